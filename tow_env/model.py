@@ -1,0 +1,243 @@
+"""The six-DOF vertical model of the towing system: elements, contact laws, equations of motion.
+
+One copy of the physics, pure numpy over a leading batch axis, used by ``simulate``, the
+integrators, the Gymnasium envs and the scripts alike. Equations and conventions are in
+``docs/model.md``; in short:
+
+* generalised coordinates ``q = [z_t, theta_t, z_n, z_a, theta_a, z_r]`` (see ``DOF_NAMES``),
+  deviations from static equilibrium, z up (m), pitch nose-up positive (rad), x forward;
+* eight force elements (``ELEMENT_NAMES``), each with a compression ``delta`` (positive when the
+  element is squeezed) that is linear in ``q`` and in the road heights ``r`` under the three road
+  wheels: ``delta = delta0 + s * (G @ q) + H @ r``, where ``s`` is 1, or ``sin(alpha_i)`` for a
+  clamp rod, or 0 for an absent rod;
+* element force ``F`` (compression positive), generalised force ``Q = sum_j s_j F_j W_j`` with
+  ``W = -G`` (the same geometry carries displacement and force, so work is consistent), and
+  ``M q'' = Q - M g + B_active f_active``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import TowingParams, check_constraint
+
+DOF_NAMES = ("tractor_z", "tractor_pitch", "nose_wheel_z", "aircraft_z", "aircraft_pitch", "main_gear_z")
+ELEMENT_NAMES = (
+    "tractor_front_tyre",
+    "tractor_rear_tyre",
+    "platform",  # nose tyre on the tractor's wheel-holding platform
+    "front_rod",  # front clamp rod on the nose-tyre tread
+    "rear_rod",  # rear clamp rod on the nose-tyre tread
+    "nose_gear_strut",
+    "main_gear_strut",
+    "main_tyre",
+)
+ROAD_WHEELS = ("tractor_front_axle", "tractor_rear_axle", "main_gear")
+N_DOF, N_ELEM, N_ROAD = 6, 8, 3
+ROD_IDX = (3, 4)
+# Contacts that can open (force clipped at zero); the oleo struts are bilateral.
+ONE_SIDED = np.array([True, True, True, True, True, False, False, True])
+# Contacts with the nose tyre follow its power-law radial law; the rest are linear.
+POWER_LAW = np.array([False, False, True, True, True, False, False, False])
+
+
+def geometry(p: TowingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``(G, H, B_active)``: compression rows per element for q (8x6) and road (8x3).
+
+    Rod rows hold the wheel-above-platform displacement ``u = z_n - (z_t - c theta_t)``; the rod
+    compression is ``sin(alpha) * u`` (scaled by ``s`` at run time). ``B_active`` (6,) maps a
+    vertical force pushing the wheel up off the platform, reacted down on the tractor at the clamp.
+    """
+    a, b, c = p.tractor_cg_to_front_axle, p.tractor_cg_to_rear_axle, p.tractor_cg_to_clamp
+    ln, lm = p.nose_wheel_to_aircraft_cg, p.main_gear_to_aircraft_cg
+    u_row = [-1.0, c, 1.0, 0.0, 0.0, 0.0]
+    G = np.array(
+        [
+            [-1.0, -a, 0.0, 0.0, 0.0, 0.0],  # front tyre: r1 - (z_t + a theta_t)
+            [-1.0, b, 0.0, 0.0, 0.0, 0.0],  # rear tyre: r2 - (z_t - b theta_t)
+            [1.0, -c, -1.0, 0.0, 0.0, 0.0],  # platform: (z_t - c theta_t) - z_n = -u
+            u_row,  # front rod: +sin(alpha1) u
+            u_row,  # rear rod: +sin(alpha2) u
+            [0.0, 0.0, 1.0, -1.0, -ln, 0.0],  # nose strut: z_n - (z_a + l_n theta_a)
+            [0.0, 0.0, 0.0, -1.0, lm, 1.0],  # main strut: z_r - (z_a - l_m theta_a)
+            [0.0, 0.0, 0.0, 0.0, 0.0, -1.0],  # main tyre: r3 - z_r
+        ]
+    )
+    H = np.zeros((N_ELEM, N_ROAD))
+    H[0, 0] = H[1, 1] = H[7, 2] = 1.0
+    return G, H, np.array(u_row)
+
+
+def mass_vector(p: TowingParams) -> np.ndarray:
+    """Diagonal of the mass matrix (kg, kg m^2) in DOF order."""
+    return np.array(
+        [p.tractor_mass, p.tractor_pitch_inertia, p.nose_wheel_mass, p.aircraft_mass, p.aircraft_pitch_inertia, p.main_gear_mass]
+    )
+
+
+def nose_tyre_law(p: TowingParams) -> tuple[float, float, float]:
+    """Return ``(C, n, eta)`` of the nose tyre's radial law ``F = C delta^n``, damping ``eta * k``.
+
+    C is calibrated so that the local stiffness ``n C delta^(n-1)`` equals Table 1's nose-tyre
+    stiffness at the unclamped static platform load ``W_n = m_a g l_m/(l_n+l_m) + m_n g``; the
+    damping of each nose-tyre contact is its local stiffness times ``eta = c_nt / k_nt`` (Table 1's
+    loss factor), so the platform contact reproduces Table 1 exactly in ``"none"`` mode.
+    """
+    n = p.nose_tyre_exponent
+    w_n = p.aircraft_mass * p.gravity * p.nose_gear_static_fraction + p.nose_wheel_mass * p.gravity
+    delta_ref = n * w_n / p.nose_tyre_stiffness
+    return w_n / delta_ref**n, n, p.nose_tyre_damping / p.nose_tyre_stiffness
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything the equations of motion need, precomputed for a batch of clamp settings.
+
+    Per-batch arrays have a leading axis of length ``batch``. Built by ``build_model``.
+    """
+
+    params: TowingParams
+    constraint: tuple[str, ...]  # per batch member
+    mass: np.ndarray  # (6,)
+    weight: np.ndarray  # (6,) gravity load per DOF, M g (zero for pitch)
+    G: np.ndarray  # (8, 6)
+    H: np.ndarray  # (8, 3)
+    b_active: np.ndarray  # (6,)
+    s: np.ndarray  # (B, 8) compression scale: 1, sin(alpha) for rods, 0 for absent rods
+    react: np.ndarray  # (B,) 1 if the rods' reaction acts on the tractor, else 0
+    f0: np.ndarray  # (B, 8) static element forces (N)
+    delta0: np.ndarray  # (B, 8) static compressions of the nose-tyre contacts (m); 0 elsewhere
+    k: np.ndarray  # (B, 8) local stiffness at equilibrium (N/m)
+    c: np.ndarray  # (B, 8) damping (N s/m)
+    tyre_c: float  # nose-tyre law coefficient C (N/m^n)
+    tyre_n: float  # nose-tyre law exponent n
+
+    @property
+    def batch(self) -> int:
+        """Number of independent systems."""
+        return self.s.shape[0]
+
+
+def static_loads(p: TowingParams, angles_deg: np.ndarray, preloads: np.ndarray, react: np.ndarray) -> np.ndarray:
+    """Static element forces (B, 8) from the equilibrium of each body under gravity.
+
+    Aircraft: nose strut ``m_a g l_m/(l_n+l_m)``, main strut the rest; main tyre adds ``m_r g``.
+    Wheel: platform = nose strut + ``m_n g`` + rods' downward push ``sum F_i sin(alpha_i)``.
+    Tractor: the two axles carry ``m_t g`` plus the net clamp load ``P`` at ``x = -c`` by moments
+    about the CG: ``F_f = (b m_t g + (b - c) P)/(a + b)``, ``F_r = (a m_t g + (a + c) P)/(a + b)``.
+    """
+    g = p.gravity
+    a, b, c = p.tractor_cg_to_front_axle, p.tractor_cg_to_rear_axle, p.tractor_cg_to_clamp
+    sin_a = np.sin(np.deg2rad(angles_deg))
+    rods_down = np.sum(preloads * sin_a, axis=-1)
+    f_ns = p.aircraft_mass * g * p.nose_gear_static_fraction
+    f_ms = p.aircraft_mass * g - f_ns
+    f_p = f_ns + p.nose_wheel_mass * g + rods_down
+    clamp_load = f_p - react * rods_down  # net downward force of the clamp on the tractor
+    f_f = (b * p.tractor_mass * g + (b - c) * clamp_load) / (a + b)
+    f_r = (a * p.tractor_mass * g + (a + c) * clamp_load) / (a + b)
+    ones = np.ones_like(f_p)
+    return np.stack(
+        [f_f, f_r, f_p, preloads[..., 0], preloads[..., 1], f_ns * ones, f_ms * ones, (f_ms + p.main_gear_mass * g) * ones],
+        axis=-1,
+    )
+
+
+def build_model(
+    params: TowingParams,
+    angles_deg: np.ndarray,
+    preloads: np.ndarray,
+    constraint: str | tuple[str, ...],
+) -> Model:
+    """Precompute the model for a batch: ``angles_deg`` and ``preloads`` of shape (B, 2).
+
+    ``constraint`` is one mode for all, or one per batch member (see ``CONSTRAINT_MODES``). In
+    ``"none"`` the rods are absent whatever the angles and preloads say.
+    """
+    angles_deg = np.atleast_2d(np.asarray(angles_deg, dtype=float))
+    preloads = np.atleast_2d(np.asarray(preloads, dtype=float))
+    batch = max(angles_deg.shape[0], preloads.shape[0], 1 if isinstance(constraint, str) else len(constraint))
+    angles_deg = np.broadcast_to(angles_deg, (batch, 2))
+    preloads = np.broadcast_to(preloads, (batch, 2))
+    modes = (constraint,) * batch if isinstance(constraint, str) else tuple(constraint)
+    if len(modes) != batch:
+        raise ValueError(f"constraint must be one mode or one per batch member ({batch}), got {len(modes)}")
+    for mode in modes:
+        check_constraint(mode)
+    rods_on = np.array([m != "none" for m in modes], dtype=float)
+    react = np.array([m == "both-ends" for m in modes], dtype=float)
+    preloads = preloads * rods_on[:, None]  # an absent rod carries nothing
+
+    p = params
+    G, H, b_active = geometry(p)
+    tyre_c, n, eta = nose_tyre_law(p)
+    f0 = static_loads(p, angles_deg, preloads, react)
+    s = np.ones((batch, N_ELEM))
+    s[:, ROD_IDX] = np.sin(np.deg2rad(angles_deg)) * rods_on[:, None]
+
+    delta0 = np.zeros((batch, N_ELEM))
+    delta0[:, POWER_LAW] = (f0[:, POWER_LAW] / tyre_c) ** (1.0 / n)
+    k = np.broadcast_to(
+        np.array(
+            [p.tractor_front_tyre_stiffness, p.tractor_rear_tyre_stiffness, 0.0, 0.0, 0.0, p.nose_gear_stiffness, p.main_gear_stiffness, p.main_tyre_stiffness]
+        ),
+        (batch, N_ELEM),
+    ).copy()
+    c = np.broadcast_to(
+        np.array(
+            [p.tractor_front_tyre_damping, p.tractor_rear_tyre_damping, 0.0, 0.0, 0.0, p.nose_gear_damping, p.main_gear_damping, p.main_tyre_damping]
+        ),
+        (batch, N_ELEM),
+    ).copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_pow = np.where(delta0 > 0.0, n * f0 / np.where(delta0 > 0.0, delta0, 1.0), 0.0)
+    k[:, POWER_LAW] = k_pow[:, POWER_LAW]
+    c[:, POWER_LAW] = eta * k_pow[:, POWER_LAW]
+    g = p.gravity
+    mass = mass_vector(p)
+    weight = mass * np.array([g, 0.0, g, g, 0.0, g])
+    return Model(p, modes, mass, weight, G, H, b_active, s, react, f0, delta0, k, c, tyre_c, n)
+
+
+def linear_contact(f0: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
+    """Linear spring-damper about its static force: ``F = f0 + k d + c d'`` (d: compression change)."""
+    return f0 + k * d + c * d_rate
+
+
+def power_contact(coef: float, n: float, delta0: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
+    """Nose-tyre radial law ``F = C (delta0 + d)^n + c d'`` while ``delta0 + d > 0``, else 0."""
+    delta = delta0 + d
+    return np.where(delta > 0.0, coef * np.maximum(delta, 0.0) ** n + c * d_rate, 0.0)
+
+
+def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray) -> np.ndarray:
+    """Element forces (B, 8), compression positive, one-sided contacts clipped at zero.
+
+    A one-sided contact opens exactly when its force would turn negative (a tyre cannot pull).
+    """
+    d = (q @ model.G.T) * model.s + r @ model.H.T
+    d_rate = (v @ model.G.T) * model.s + r_rate @ model.H.T
+    f = linear_contact(model.f0, model.k, model.c, d, d_rate)
+    f[:, POWER_LAW] = power_contact(model.tyre_c, model.tyre_n, model.delta0[:, POWER_LAW], model.c[:, POWER_LAW], d[:, POWER_LAW], d_rate[:, POWER_LAW])
+    f[:, ONE_SIDED] = np.maximum(f[:, ONE_SIDED], 0.0)
+    f[:, ROD_IDX] *= model.s[:, ROD_IDX] > 0.0  # absent rods carry nothing
+    return f
+
+
+def accelerations(
+    model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray, f_active: np.ndarray | float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(q'', F)``: generalised accelerations (B, 6) and element forces (B, 8).
+
+    ``M q'' = sum_j s_j F_j W_j - M g + B_active f_active`` with ``W = -G``. In ``"unreacted"``
+    mode the rods' force is applied to the wheel only (its tractor entries are dropped).
+    """
+    f = element_forces(model, q, v, r, r_rate)
+    sf = f * model.s
+    gen = -(sf @ model.G)
+    rods = sf[:, ROD_IDX].sum(axis=1) * (1.0 - model.react)  # rod push without reaction
+    gen[:, :2] -= rods[:, None] * -model.G[ROD_IDX[0], :2]
+    gen += np.asarray(f_active, dtype=float)[..., None] * model.b_active
+    return (gen - model.weight) / model.mass, f

@@ -1,0 +1,150 @@
+"""Physical parameters of the towing system, as frozen dataclasses in SI units.
+
+Defaults are Table 1 of Lu et al. (2024), "Dynamic analysis of an aircraft towing slip-out
+system considering vertical wheel constraints", Transportation Safety and Environment 6(4),
+tdae004, except where a comment says "our choice" (Table 1 does not give the value); the reason
+for each choice is in ``docs/model.md``. Variants come from ``dataclasses.replace``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+CONSTRAINT_MODES = ("none", "both-ends", "unreacted")
+"""Constraint modes of the nose wheel in the clamp.
+
+``"none"``: the wheel rests on the platform, held only from below (one-sided).
+``"both-ends"``: the two clamp rods also press on the tread from above; their reaction acts on
+the tractor at the clamp (the physically consistent model, and the default).
+``"unreacted"``: HYPOTHESIS mode, not physics. As ``"both-ends"``, but the rods' reaction is not
+applied to the tractor (Newton's third law is violated on purpose). It tests whether the paper's
+large clamp effects could come from such an omission; see ``docs/model.md``.
+"""
+
+
+def check_finite(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise ValueError naming ``name`` if it is not a finite number."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return out
+
+
+def check_constraint(constraint: str) -> str:
+    """Return ``constraint`` if it is one of CONSTRAINT_MODES, else raise ValueError."""
+    if not isinstance(constraint, str) or constraint not in CONSTRAINT_MODES:
+        raise ValueError(f"constraint must be one of {CONSTRAINT_MODES}, got {constraint!r}")
+    return constraint
+
+
+@dataclass(frozen=True)
+class ClampParams:
+    """Setting of the two clamp rods that hold the nose wheel on the tractor's platform.
+
+    Each rod presses on the tread along the wheel radius, at an angle to the platform plane
+    (90 deg would be straight down on top of the wheel). The paper's optimum is 63/64 deg; it
+    sweeps preloads of 4000-7000 N.
+    """
+
+    front_angle_deg: float = 63.0  # deg, paper's optimum (Sec. 4)
+    rear_angle_deg: float = 64.0  # deg, paper's optimum (Sec. 4)
+    front_preload: float = 5000.0  # N, radial; our choice inside the paper's 4000-7000 N sweep
+    rear_preload: float = 5000.0  # N, radial; our choice inside the paper's 4000-7000 N sweep
+
+    def __post_init__(self) -> None:
+        for name in ("front_angle_deg", "rear_angle_deg"):
+            value = check_finite(name, getattr(self, name))
+            if not 0.0 < value < 90.0:
+                raise ValueError(f"{name} must lie in (0, 90) degrees, got {value}")
+        for name in ("front_preload", "rear_preload"):
+            if check_finite(name, getattr(self, name)) <= 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+
+    @property
+    def angles_deg(self) -> tuple[float, float]:
+        """(front, rear) rod angles in degrees."""
+        return (self.front_angle_deg, self.rear_angle_deg)
+
+    @property
+    def preloads(self) -> tuple[float, float]:
+        """(front, rear) rod preloads in newtons."""
+        return (self.front_preload, self.rear_preload)
+
+
+# Fields that must be strictly positive (masses, inertias, lengths, stiffnesses); every other
+# numeric field (dampings) must be finite and non-negative, so damping can be switched off.
+_POSITIVE_SUFFIXES = ("_mass", "_inertia", "_stiffness", "gravity", "_exponent")
+_LENGTH_PREFIXES = ("tractor_cg_to_", "nose_wheel_to_", "main_gear_to_")
+
+
+@dataclass(frozen=True)
+class TowingParams:
+    """Six-DOF towing system: tractor (TLTV), nose wheel, aircraft (B737-800), main gear.
+
+    Geometry along x (forward), from Table 1: front axle 0.5 m ahead of the tractor CG, rear axle
+    3.5 m behind it, clamp (nose wheel) 2.0 m behind it; aircraft CG 15 m behind the nose wheel,
+    main gear 1 m behind the aircraft CG. The static nose-gear load follows from this geometry:
+    1/16 = 6.25 % of the aircraft weight (the paper's text cites 15 %; see docs/model.md).
+    """
+
+    tractor_mass: float = 1.3e4  # kg, Table 1 "TLTV sprung mass"
+    tractor_pitch_inertia: float = 5.4e4  # kg m^2, Table 1
+    nose_wheel_mass: float = 400.0  # kg, Table 1 "Nose landing gear sprung mass" (unsprung part)
+    aircraft_mass: float = 6.0e4  # kg, Table 1 "Airport [aircraft] sprung mass"
+    aircraft_pitch_inertia: float = 4.7e6  # kg m^2, Table 1
+    main_gear_mass: float = 2000.0  # kg, Table 1 "Rear-landing gear sprung mass" (unsprung part)
+    tractor_cg_to_front_axle: float = 0.5  # m, Table 1
+    tractor_cg_to_rear_axle: float = 3.5  # m, Table 1
+    tractor_cg_to_clamp: float = 2.0  # m, Table 1 (clamp 1.5 m ahead of the rear axle, also Table 1)
+    nose_wheel_to_aircraft_cg: float = 15.0  # m, Table 1
+    main_gear_to_aircraft_cg: float = 1.0  # m, Table 1
+    tractor_front_tyre_stiffness: float = 4.0e6  # N/m, Table 1 "Nose TLTV tire"
+    tractor_front_tyre_damping: float = 1000.0  # N s/m, Table 1
+    tractor_rear_tyre_stiffness: float = 5.0e6  # N/m, Table 1
+    tractor_rear_tyre_damping: float = 1000.0  # N s/m, Table 1
+    nose_tyre_stiffness: float = 2.0e6  # N/m, Table 1 "Nosewheel stiffness", at the unclamped static load
+    nose_tyre_damping: float = 800.0  # N s/m, Table 1 "Nosewheel damping"
+    nose_gear_stiffness: float = 2.0e5  # N/m, Table 1
+    nose_gear_damping: float = 1.0e4  # N s/m, Table 1
+    main_gear_stiffness: float = 1.0e6  # N/m, Table 1 "Rear-landing gear"
+    main_gear_damping: float = 4.0e4  # N s/m, Table 1
+    main_tyre_stiffness: float = 2.0e6  # N/m, our choice: Table 1 gives none; the nose tyre's value
+    main_tyre_damping: float = 800.0  # N s/m, our choice, as the nose tyre
+    nose_tyre_exponent: float = 1.5  # -, our choice: radial law F = C*delta^n of the nose tyre
+    gravity: float = 9.81  # m/s^2
+    clamp: ClampParams = field(default_factory=ClampParams)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if f.name == "clamp":
+                if not isinstance(self.clamp, ClampParams):
+                    raise ValueError(f"clamp must be a ClampParams, got {type(self.clamp).__name__}")
+                continue
+            value = check_finite(f.name, getattr(self, f.name))
+            positive = f.name.endswith(_POSITIVE_SUFFIXES) or f.name.startswith(_LENGTH_PREFIXES)
+            if positive and value <= 0.0:
+                raise ValueError(f"{f.name} must be positive, got {value}")
+            if not positive and value < 0.0:
+                raise ValueError(f"{f.name} must be non-negative, got {value}")
+        if self.nose_tyre_exponent < 1.0:
+            raise ValueError(f"nose_tyre_exponent must be >= 1 (a stiffening tyre), got {self.nose_tyre_exponent}")
+
+    @property
+    def wheel_offsets(self) -> tuple[float, float, float]:
+        """Distances (m) of the three road wheels behind the tractor front axle.
+
+        (tractor front axle, tractor rear axle, aircraft main gear): 0, a + b, a + c + l_n + l_m.
+        The aircraft nose wheel rides on the tractor and never touches the road.
+        """
+        a, b, c = self.tractor_cg_to_front_axle, self.tractor_cg_to_rear_axle, self.tractor_cg_to_clamp
+        return (0.0, a + b, a + c + self.nose_wheel_to_aircraft_cg + self.main_gear_to_aircraft_cg)
+
+    @property
+    def nose_gear_static_fraction(self) -> float:
+        """Share of the aircraft weight carried by the nose-gear strut in static equilibrium."""
+        return self.main_gear_to_aircraft_cg / (self.nose_wheel_to_aircraft_cg + self.main_gear_to_aircraft_cg)

@@ -1,0 +1,362 @@
+"""Road surface inputs: ISO 8608 random profiles, measured profiles, discrete events, wheel inputs.
+
+Conventions (shared with the rest of ``tow_env``):
+  * distance ``x`` in metres from the start of the profile, heights in metres, positive up;
+  * a profile is sampled on a uniform grid ``x_k = k * dx`` (last axis of the array);
+  * spatial frequency ``n`` in cycle/m, one-sided PSDs.
+All bad input raises ``ValueError`` whose message names the offending argument.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from numbers import Real
+from typing import Sequence, Union
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["N0", "WAVINESS", "N_MIN", "N_MAX", "ROAD_CLASSES", "validate_road_class",
+           "iso8608_psd", "iso8608_harmonics", "iso8608_profile", "temporal_psd",
+           "profile_variance", "load_profile_csv", "resample_profile", "Bump", "Trench",
+           "Joint", "add_events", "wheel_heights"]
+
+N0: float = 0.1  # ISO 8608 reference spatial frequency, cycle/m
+WAVINESS: float = 2.0  # ISO 8608 exponent w of the simplified (straight-line) PSD
+N_MIN: float = 0.011  # ISO 8608 band used for synthesis, cycle/m (wavelength ~91 m) ...
+N_MAX: float = 2.83  # ... to ~0.35 m
+# Geometric-mean G_q(n0) of each class in m^3 (ISO 8608 Table: A = 16e-6, x4 per class; class
+# bounds are x2 either side).  Built as exact powers of four so that class B is *bit-exactly*
+# 4x class A and the synthesised heights are exactly 2x for the same seed.
+ROAD_CLASSES: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
+
+# Relative slack when comparing grid frequencies to band limits, so that e.g. n_max = 1/(2 dx)
+# keeps the Nyquist cell despite rounding in i * dn.
+_REL_TOL = 1e-9
+
+
+def _finite_positive(value: object, name: str, positive: bool = True) -> float:
+    """Return ``value`` as float; ValueError naming ``name`` unless finite (and > 0)."""
+    # bool is a Real subclass but True as a length is surely a bug, so reject it.
+    ok = not isinstance(value, bool) and isinstance(value, Real) and math.isfinite(value)
+    if not ok or (positive and value <= 0):
+        what = "positive and finite" if positive else "a finite real number"
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return float(value)
+
+
+def _finite_array(a: ArrayLike, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array: {exc}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must contain only finite values (no NaN/inf)")
+    return arr
+
+
+def validate_road_class(road_class: str) -> str:
+    """Return the upper-case ISO 8608:2016 road class letter (A..H); case-insensitive."""
+    if isinstance(road_class, str) and road_class.upper() in ROAD_CLASSES:
+        return road_class.upper()
+    raise ValueError(f"road_class must be one of A..H, got {road_class!r}")
+
+
+def iso8608_psd(n: ArrayLike, road_class: str) -> np.ndarray:
+    """ISO 8608 one-sided displacement PSD ``G_q(n) = G_q(n0) (n/n0)^-w`` in m^3.
+
+    Follows the ISO 8608:2016 simplified PSD with n0 = 0.1 cycle/m, w = 2 and the class
+    geometric-mean ``G_q(n0)`` of :data:`ROAD_CLASSES`.  ``n`` (cycle/m) must be > 0 and finite
+    (the PSD diverges at n = 0).
+    """
+    g0 = ROAD_CLASSES[validate_road_class(road_class)]
+    n_arr = _finite_array(n, "n")
+    if np.any(n_arr <= 0):
+        raise ValueError("n must be positive (spatial frequency in cycle/m)")
+    return g0 * (n_arr / N0) ** (-WAVINESS)
+
+
+def _band(n_min: float, n_max: float) -> tuple[float, float]:
+    lo, hi = _finite_positive(n_min, "n_min"), _finite_positive(n_max, "n_max")
+    if lo >= hi:
+        raise ValueError(f"n_min must be < n_max, got n_min={lo}, n_max={hi}")
+    return lo, hi
+
+
+def _synthesis_grid(length: float, dx: float, n_min: float, n_max: float) -> tuple[int, int]:
+    """Validate synthesis arguments; return ``(n_points, n_fft)``."""
+    length, dx = _finite_positive(length, "length"), _finite_positive(dx, "dx")
+    n_min, n_max = _band(n_min, n_max)
+    if n_max > 0.5 / dx * (1 + _REL_TOL):
+        raise ValueError(f"dx={dx} too coarse: Nyquist 1/(2*dx)={0.5 / dx:.6g} cycle/m "
+                         f"is below n_max={n_max}")
+    n_points = int(round(length / dx)) + 1
+    if n_points < 2:
+        raise ValueError(f"length={length} must be at least dx={dx}")
+    # Smallest power of two >= n_points: the harmonic sum has period n_fft*dx >= length, so the
+    # profile never repeats within its length, and irfft is fast.
+    n_fft = 1 << (n_points - 1).bit_length()
+    return n_points, n_fft
+
+
+def iso8608_harmonics(road_class: str, length: float, dx: float, rng: np.random.Generator, *,
+                      n_min: float = N_MIN, n_max: float = N_MAX
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Harmonics ``(n_i, A_i, phi_i)`` used by :func:`iso8608_profile` (same arguments).
+
+    Harmonic superposition (Shinozuka & Jan 1972, J. Sound Vib. 25(1):111-128):
+    ``A_i = sqrt(2 G_q(n_i) dn)`` with ``n_i = i dn``, ``dn = 1/(N_fft dx)``, kept where
+    ``n_min <= n_i <= n_max``.  The factor 2 makes each sinusoid's variance ``A_i^2/2`` equal
+    ``G_q(n_i) dn``, so the one-sided PSD is reproduced (dropping it halves the PSD).
+    Phases: one ``rng.uniform(0, 2*pi, size=len(n_i))`` call in ascending frequency order.
+    """
+    g0 = ROAD_CLASSES[validate_road_class(road_class)]
+    # Only an explicit Generator: no global/legacy random state, so runs are reproducible.
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    _, n_fft = _synthesis_grid(length, dx, n_min, n_max)
+    dn = 1.0 / (n_fft * dx)
+    i = np.arange(1, n_fft // 2 + 1)  # rfft cells 1..Nyquist (n_min > 0 excludes DC)
+    freqs = i * dn
+    keep = (freqs >= n_min * (1 - _REL_TOL)) & (freqs <= n_max * (1 + _REL_TOL))
+    freqs = freqs[keep]
+    amps = np.sqrt(2.0 * g0 * (freqs / N0) ** (-WAVINESS) * dn)
+    phases = rng.uniform(0.0, 2.0 * np.pi, size=freqs.size)
+    return freqs, amps, phases
+
+
+def iso8608_profile(road_class: str, length: float, dx: float, rng: np.random.Generator, *,
+                    n_min: float = N_MIN, n_max: float = N_MAX) -> np.ndarray:
+    """Random road heights (m) at ``x_k = k dx``, ``k = 0..round(length/dx)``, ISO 8608 class.
+
+    ``q(x) = sum_i A_i sin(2 pi n_i x + phi_i)`` with the harmonics of
+    :func:`iso8608_harmonics` (Shinozuka & Jan 1972).  Because every ``n_i`` lies on the rFFT
+    grid of ``N_fft`` points, the sum is evaluated *exactly* by one inverse real FFT:
+    ``sin(theta + phi) = Re(-1j e^{i phi} e^{i theta})``.  Requires ``n_max <= 1/(2 dx)``.
+    """
+    n_points, n_fft = _synthesis_grid(length, dx, n_min, n_max)
+    freqs, amps, phases = iso8608_harmonics(road_class, length, dx, rng, n_min=n_min,
+                                            n_max=n_max)
+    idx = np.rint(freqs * n_fft * dx).astype(np.int64)
+    spec = np.zeros(n_fft // 2 + 1, dtype=complex)
+    # irfft(norm="forward"): x_k = X_0 + 2 Re sum X_i e^{2 pi i ik/N} + Re(X_{N/2}) (-1)^k, so an
+    # interior cell needs X_i = A (-1j) e^{i phi} / 2, the Nyquist cell A sin(phi) (counted once).
+    spec[idx] = 0.5 * amps * (-1j) * np.exp(1j * phases)
+    if idx.size and idx[-1] == n_fft // 2:
+        spec[-1] = amps[-1] * np.sin(phases[-1])
+    return np.fft.irfft(spec, n=n_fft, norm="forward")[:n_points]
+
+
+def temporal_psd(f: ArrayLike, road_class: str, speed: float) -> np.ndarray:
+    """Temporal PSD (m^2/Hz) seen by a wheel at constant ``speed`` v (m/s): ``G_q(f/v) / v``.
+
+    From ``n = f/v`` and conservation of variance, ``G(f) df = G_q(n) dn`` (ISO 8608:2016;
+    Wong, Theory of Ground Vehicles, ride chapter).  ``f`` in Hz, > 0.
+    """
+    v = _finite_positive(speed, "speed")
+    f_arr = _finite_array(f, "f")
+    if np.any(f_arr <= 0):
+        raise ValueError("f must be positive (temporal frequency in Hz)")
+    return iso8608_psd(f_arr / v, road_class) / v
+
+
+def profile_variance(road_class: str, n_min: float = N_MIN, n_max: float = N_MAX) -> float:
+    """Analytic height variance (m^2): ``int_{n_min}^{n_max} G_q(n) dn`` (ISO 8608 PSD).
+
+    General w != 1: ``G_q(n0) n0^w (n_max^(1-w) - n_min^(1-w)) / (1-w)``; for w = 2 this is
+    ``G_q(n0) n0^2 (1/n_min - 1/n_max)``.
+    """
+    g0 = ROAD_CLASSES[validate_road_class(road_class)]
+    n_min, n_max = _band(n_min, n_max)
+    w = WAVINESS
+    return g0 * N0**w * (n_max ** (1 - w) - n_min ** (1 - w)) / (1 - w)
+
+
+def load_profile_csv(path: Union[str, os.PathLike[str]]) -> tuple[np.ndarray, np.ndarray]:
+    """Read a measured profile: comma-separated ``distance_m,height_m`` rows, optional header.
+
+    The first line is treated as a header if it is not numeric.  Blank lines are ignored.
+    Returns ``(x, q)``; raises ValueError naming the file and the problem (missing file,
+    < 2 rows, wrong column count, non-numeric/non-finite value, x not strictly increasing).
+    """
+    where = repr(os.fspath(path))
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.read().splitlines()
+    except OSError as exc:
+        raise ValueError(f"path {where}: cannot read file ({exc.strerror})") from None
+    rows: list[tuple[float, float]] = []
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        fields = [s.strip() for s in line.split(",")]
+        try:
+            values = [float(s) for s in fields]
+        except ValueError:
+            if lineno == 1:  # the (only) header line allowed
+                continue
+            raise ValueError(f"{where} line {lineno}: non-numeric value in {line!r}") from None
+        if len(values) != 2:
+            raise ValueError(f"{where} line {lineno}: expected 2 columns, got {len(values)}")
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{where} line {lineno}: non-finite value in {line!r}")
+        rows.append((values[0], values[1]))
+    if len(rows) < 2:
+        raise ValueError(f"{where}: need at least 2 data rows, got {len(rows)}")
+    data = np.array(rows)
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise ValueError(f"{where}: distance column is not strictly increasing")
+    return data[:, 0].copy(), data[:, 1].copy()
+
+
+def resample_profile(x: ArrayLike, q: ArrayLike, dx: float) -> np.ndarray:
+    """Linearly interpolate ``q(x)`` onto ``x[0] + k dx`` for ``k = 0..floor((x[-1]-x[0])/dx)``.
+
+    Index 0 of the result corresponds to ``x[0]`` (positions are re-referenced to the first
+    sample).  Piecewise-linear interpolation (numpy.interp).
+    """
+    dx = _finite_positive(dx, "dx")
+    x_arr, q_arr = _finite_array(x, "x"), _finite_array(q, "q")
+    if x_arr.ndim != 1 or x_arr.shape != q_arr.shape or x_arr.size < 2:
+        raise ValueError(f"x and q must be 1-D with the same shape (>= 2 points), got "
+                         f"{x_arr.shape} and {q_arr.shape}")
+    if np.any(np.diff(x_arr) <= 0):
+        raise ValueError("x must be strictly increasing")
+    # Tiny slack so that a span that is a whole number of dx keeps its last point.
+    n = int(math.floor((x_arr[-1] - x_arr[0]) / dx * (1 + _REL_TOL))) + 1
+    grid = np.minimum(x_arr[0] + np.arange(n) * dx, x_arr[-1])
+    return np.interp(grid, x_arr, q_arr)
+
+
+def _check_event(position: float, **positive: float) -> None:
+    """Event fields: finite position (may be off the profile), positive finite sizes."""
+    _finite_positive(position, "position", positive=False)
+    for name, value in positive.items():
+        _finite_positive(value, name)
+
+
+def _raised_cosine(x: ArrayLike, position: float, length: float) -> np.ndarray:
+    """Unit ``(1 - cos(2 pi (x - x0)/L)) / 2`` on ``|x - position| <= L/2``, zero elsewhere."""
+    x_arr = _finite_array(x, "x")
+    s = x_arr - (position - 0.5 * length)
+    inside = (s >= 0) & (s <= length)
+    return np.where(inside, 0.5 * (1.0 - np.cos(2.0 * np.pi * s / length)), 0.0)
+
+
+@dataclass(frozen=True)
+class Bump:
+    """Raised-cosine bump: base ``length`` (m) centred at ``position`` (m), peak ``height`` > 0."""
+
+    position: float
+    length: float
+    height: float
+
+    def __post_init__(self) -> None:
+        _check_event(self.position, length=self.length, height=self.height)
+
+    def height_at(self, x: ArrayLike) -> np.ndarray:
+        """``height (1 - cos(2 pi s / length)) / 2``, s measured from the bump's leading edge."""
+        return self.height * _raised_cosine(x, self.position, self.length)
+
+
+@dataclass(frozen=True)
+class Trench:
+    """Raised-cosine dip: base ``length`` (m) centred at ``position`` (m), bottom -``depth``."""
+
+    position: float
+    length: float
+    depth: float
+
+    def __post_init__(self) -> None:
+        _check_event(self.position, length=self.length, depth=self.depth)
+
+    def height_at(self, x: ArrayLike) -> np.ndarray:
+        """``-depth (1 - cos(2 pi s / length)) / 2`` (mirror image of :class:`Bump`)."""
+        return -self.depth * _raised_cosine(x, self.position, self.length)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """Expansion joint / gap: rectangular dip of ``depth`` over ``width`` centred at ``position``.
+
+    This is the raw surface.  A tyre of finite radius bridges a narrow gap; apply a tyre
+    envelope (e.g. in the tyre model) if that matters -- it is not done here.
+    """
+
+    position: float
+    width: float
+    depth: float
+
+    def __post_init__(self) -> None:
+        _check_event(self.position, width=self.width, depth=self.depth)
+
+    def height_at(self, x: ArrayLike) -> np.ndarray:
+        """``-depth`` on the half-open ``[position - width/2, position + width/2)``, else 0."""
+        x_arr = _finite_array(x, "x")
+        # Half-open so abutting joints never double-count a grid point.
+        inside = (x_arr >= self.position - 0.5 * self.width) & \
+                 (x_arr < self.position + 0.5 * self.width)
+        return np.where(inside, -self.depth, 0.0)
+
+
+def add_events(profile: ArrayLike, dx: float,
+               events: Sequence[Union[Bump, Trench, Joint]]) -> np.ndarray:
+    """Return ``profile + sum(e.height_at(x_k))`` with ``x_k = k dx`` along the last axis.
+
+    Events superpose linearly on the surface; the input array is not modified.
+    """
+    dx = _finite_positive(dx, "dx")
+    prof = _finite_array(profile, "profile")
+    if prof.ndim < 1 or prof.shape[-1] < 1:
+        raise ValueError("profile must have at least one point along its last axis")
+    out = prof.copy()
+    x = np.arange(prof.shape[-1]) * dx
+    for k, event in enumerate(events):
+        if not isinstance(event, (Bump, Trench, Joint)):
+            raise ValueError(f"events[{k}] must be a Bump, Trench or Joint, got "
+                             f"{type(event).__name__}")
+        out = out + event.height_at(x)
+    return out
+
+
+def wheel_heights(profile: ArrayLike, dx: float, front_position: ArrayLike,
+                  offsets: Sequence[float]) -> np.ndarray:
+    """Road height under each wheel: ``q(front_position - offsets[j])``, linear interpolation.
+
+    ``offsets[j] >= 0`` is how far wheel j is behind the most forward wheel.  At constant speed
+    v, wheel j therefore sees the front wheel's input delayed by ``offsets[j] / v`` seconds
+    (the wheelbase time-delay input of ride analysis, e.g. Wong, Theory of Ground Vehicles).
+    ``profile`` is (n_points,) with any-shape ``front_position``, or (batch, n_points) with
+    ``front_position`` of shape (batch, ...) (one road per batch member).  Returns
+    ``front_position.shape + (len(offsets),)``.  Positions must lie in [0, (n_points-1) dx].
+    """
+    dx = _finite_positive(dx, "dx")
+    prof = _finite_array(profile, "profile")
+    fp = _finite_array(front_position, "front_position")
+    off = _finite_array(offsets, "offsets")
+    if off.ndim != 1 or off.size == 0 or np.any(off < 0):
+        raise ValueError("offsets must be a non-empty 1-D sequence of values >= 0")
+    if prof.ndim not in (1, 2) or prof.shape[-1] < 2:
+        raise ValueError(f"profile must be (n_points,) or (batch, n_points), n_points >= 2, "
+                         f"got shape {prof.shape}")
+    if prof.ndim == 2 and (fp.ndim < 1 or fp.shape[0] != prof.shape[0]):
+        raise ValueError(f"front_position must have shape (batch, ...) with batch="
+                         f"{prof.shape[0]} for a 2-D profile, got {fp.shape}")
+    n_points = prof.shape[-1]
+    x_end = (n_points - 1) * dx
+    pos = fp[..., None] - off  # (..., n_wheels)
+    if np.any(pos < 0) or np.any(pos > x_end):
+        raise ValueError(f"front_position - offsets must lie within [0, {x_end}] m "
+                         f"(got {pos.min()} .. {pos.max()})")
+    u = pos / dx
+    # Clip so the last grid point interpolates from the final cell (frac = 1).
+    i0 = np.clip(np.floor(u).astype(np.intp), 0, n_points - 2)
+    frac = np.clip(u - i0, 0.0, 1.0)
+    if prof.ndim == 1:
+        lo, hi = prof[i0], prof[i0 + 1]
+    else:
+        # Broadcast a batch index over all trailing axes: one road per batch member.
+        b = np.arange(prof.shape[0]).reshape((-1,) + (1,) * (pos.ndim - 1))
+        lo, hi = prof[b, i0], prof[b, i0 + 1]
+    return lo + frac * (hi - lo)
