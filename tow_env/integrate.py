@@ -164,7 +164,7 @@ def integrate_reference(
 def _select(model: Model, b: int) -> Model:
     """The single-member model ``b`` of a batch."""
     fields = {name: getattr(model, name) for name in model.__dataclass_fields__}
-    for name in ("s", "react", "f0", "delta0", "k", "c"):
+    for name in ("s", "react", "grounded", "f0", "delta0", "k", "c"):
         fields[name] = fields[name][b : b + 1]
     fields["constraint"] = (model.constraint[b],)
     return Model(**fields)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import N_DOF, ROD_IDX, Model, build_model
+from .model import N_DOF, ROD_IDX, Model, build_model, rod_rows
 from .params import TowingParams
 
 
@@ -21,7 +21,7 @@ class LinearModel:
     """``M q'' + C q' + K q = K_r r + C_r r' + B_a f_active`` per batch member.
 
     Shapes: ``mass`` (6,), ``K``, ``C`` (B, 6, 6), ``K_r``, ``C_r`` (B, 6, 3), ``B_a`` (6,).
-    ``K`` is symmetric except in ``"unreacted"`` mode, which breaks action and reaction.
+    ``K`` is symmetric except in the hypothesis modes, which break action and reaction.
     """
 
     mass: np.ndarray
@@ -56,13 +56,15 @@ def linear_matrices(model: Model) -> LinearModel:
     With ``W_eff = -G`` (rods' tractor entries dropped when unreacted), element j contributes
     ``-k_j s_j^2 W_eff_j^T G_j`` to K and ``k_j s_j W_eff_j^T H_j`` to K_r; likewise for damping.
     """
+    g_b = np.broadcast_to(model.G, (model.batch,) + model.G.shape).copy()
+    g_b[:, list(ROD_IDX)] = rod_rows(model)
     w_eff = np.broadcast_to(-model.G, (model.batch,) + model.G.shape).copy()
     for j in ROD_IDX:
         w_eff[:, j, :2] *= model.react[:, None]
     ks2 = model.k * model.s**2
     cs2 = model.c * model.s**2
-    K = -np.einsum("bj,bji,jk->bik", ks2, w_eff, model.G)
-    C = -np.einsum("bj,bji,jk->bik", cs2, w_eff, model.G)
+    K = -np.einsum("bj,bji,bjk->bik", ks2, w_eff, g_b)
+    C = -np.einsum("bj,bji,bjk->bik", cs2, w_eff, g_b)
     K_r = np.einsum("bj,bji,jw->biw", model.k * model.s, w_eff, model.H)
     C_r = np.einsum("bj,bji,jw->biw", model.c * model.s, w_eff, model.H)
     return LinearModel(model.mass, K, C, K_r, C_r, model.b_active.copy())

@@ -43,6 +43,17 @@ ONE_SIDED = np.array([True, True, True, True, True, False, False, True])
 POWER_LAW = np.array([False, False, True, True, True, False, False, False])
 
 
+def rod_rows(model: "Model") -> np.ndarray:
+    """Compression rows (B, 2, 6) of the two rods per unit ``sin(alpha)``, per batch member.
+
+    ``u = z_n - (z_t - c theta_t)`` normally; ``z_n`` alone in ``"grounded"`` mode.
+    """
+    rows = np.broadcast_to(model.G[list(ROD_IDX)], (model.batch, 2, N_DOF)).copy()
+    rows[:, :, 0] += model.grounded[:, None]
+    rows[:, :, 1] -= model.grounded[:, None] * model.params.tractor_cg_to_clamp
+    return rows
+
+
 def geometry(p: TowingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return ``(G, H, B_active)``: compression rows per element for q (8x6) and road (8x3).
 
@@ -107,6 +118,7 @@ class Model:
     b_active: np.ndarray  # (6,)
     s: np.ndarray  # (B, 8) compression scale: 1, sin(alpha) for rods, 0 for absent rods
     react: np.ndarray  # (B,) 1 if the rods' reaction acts on the tractor, else 0
+    grounded: np.ndarray  # (B,) 1 if the rods' compression follows the wheel's absolute height
     f0: np.ndarray  # (B, 8) static element forces (N)
     delta0: np.ndarray  # (B, 8) static compressions of the nose-tyre contacts (m); 0 elsewhere
     k: np.ndarray  # (B, 8) local stiffness at equilibrium (N/m)
@@ -168,6 +180,7 @@ def build_model(
         check_constraint(mode)
     rods_on = np.array([m != "none" for m in modes], dtype=float)
     react = np.array([m == "both-ends" for m in modes], dtype=float)
+    grounded = np.array([m == "grounded" for m in modes], dtype=float)
     preloads = preloads * rods_on[:, None]  # an absent rod carries nothing
 
     p = params
@@ -198,7 +211,7 @@ def build_model(
     g = p.gravity
     mass = mass_vector(p)
     weight = mass * np.array([g, 0.0, g, g, 0.0, g])
-    return Model(p, modes, mass, weight, G, H, b_active, s, react, f0, delta0, k, c, tyre_c, n)
+    return Model(p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n)
 
 
 def linear_contact(f0: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
@@ -219,6 +232,9 @@ def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_
     """
     d = (q @ model.G.T) * model.s + r @ model.H.T
     d_rate = (v @ model.G.T) * model.s + r_rate @ model.H.T
+    if model.grounded.any():  # rods follow the wheel's absolute height: add the platform's
+        d[:, ROD_IDX] += (model.grounded * (q[:, 0] - model.params.tractor_cg_to_clamp * q[:, 1]))[:, None] * model.s[:, ROD_IDX]
+        d_rate[:, ROD_IDX] += (model.grounded * (v[:, 0] - model.params.tractor_cg_to_clamp * v[:, 1]))[:, None] * model.s[:, ROD_IDX]
     f = linear_contact(model.f0, model.k, model.c, d, d_rate)
     f[:, POWER_LAW] = power_contact(model.tyre_c, model.tyre_n, model.delta0[:, POWER_LAW], model.c[:, POWER_LAW], d[:, POWER_LAW], d_rate[:, POWER_LAW])
     f[:, ONE_SIDED] = np.maximum(f[:, ONE_SIDED], 0.0)
@@ -231,8 +247,9 @@ def accelerations(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(q'', F)``: generalised accelerations (B, 6) and element forces (B, 8).
 
-    ``M q'' = sum_j s_j F_j W_j - M g + B_active f_active`` with ``W = -G``. In ``"unreacted"``
-    mode the rods' force is applied to the wheel only (its tractor entries are dropped).
+    ``M q'' = sum_j s_j F_j W_j - M g + B_active f_active`` with ``W = -G``. In the hypothesis
+    modes ``"unreacted"`` and ``"grounded"`` the rods' force acts on the wheel only (its tractor
+    entries are dropped).
     """
     f = element_forces(model, q, v, r, r_rate)
     sf = f * model.s

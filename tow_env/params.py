@@ -12,15 +12,18 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-CONSTRAINT_MODES = ("none", "both-ends", "unreacted")
+CONSTRAINT_MODES = ("none", "both-ends", "unreacted", "grounded")
 """Constraint modes of the nose wheel in the clamp.
 
 ``"none"``: the wheel rests on the platform, held only from below (one-sided).
 ``"both-ends"``: the two clamp rods also press on the tread from above; their reaction acts on
 the tractor at the clamp (the physically consistent model, and the default).
 ``"unreacted"``: HYPOTHESIS mode, not physics. As ``"both-ends"``, but the rods' reaction is not
-applied to the tractor (Newton's third law is violated on purpose). It tests whether the paper's
-large clamp effects could come from such an omission; see ``docs/model.md``.
+applied to the tractor (Newton's third law is violated on purpose).
+``"grounded"``: HYPOTHESIS mode, not physics. The rods act between the wheel and the ground (their
+compression follows the wheel's absolute displacement, and nothing reacts on the tractor), as if
+the clamp were fixed in space. The two hypothesis modes test how the paper's large clamp effects
+could have arisen; see ``docs/model.md``. Neither is ever a default.
 """
 
 
