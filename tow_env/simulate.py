@@ -111,6 +111,7 @@ def simulate(
     events: Sequence[roads.Bump | roads.Trench | roads.Joint] = (),
     method: str = "fast",
     record: bool = True,
+    progress: bool | str = False,
 ) -> SimulationResult:
     """Drive the towing system over a road at constant speed and return its response.
 
@@ -132,6 +133,7 @@ def simulate(
     :param events: bumps, trenches, joints added to the road, positions along the profile (m).
     :param method: ``"fast"`` (batched ETD2RK) or ``"reference"`` (scipy solve_ivp, slow).
     :param record: keep the time histories; False keeps only RMS values (for large sweeps).
+    :param progress: show a tqdm progress bar over time steps (a string is used as its label).
     """
     p = TowingParams() if params is None else params
     if not isinstance(p, TowingParams):
@@ -200,9 +202,17 @@ def simulate(
         accs = np.empty((batch, n_t, N_DOF))
         fs = np.empty((batch, n_t, len(ELEMENT_NAMES)))
 
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm  # imported here: the physics does not need it otherwise
+
+        bar = tqdm(total=n_t, desc=progress if isinstance(progress, str) else "simulate", unit="step", leave=False)
+
     if method == "fast":
 
         def collect(k: int, x: np.ndarray, acc: np.ndarray, forces: np.ndarray) -> None:
+            if bar is not None and (k % 500 == 0 or k == n_t - 1):
+                bar.update(k + 1 - bar.n)
             if record:
                 xs[:, k], accs[:, k], fs[:, k] = x, acc, forces
             if window[k]:
@@ -223,6 +233,8 @@ def simulate(
         if record:
             xs, accs, fs = x_ref, acc_all, f_all
 
+    if bar is not None:
+        bar.close()
     rms = {name: np.sqrt(sq[:, j] / n_win) for name, j in RMS_KEYS.items()}
     n_open[:, ~ONE_SIDED] = 0.0
     n_open[model.s == 0.0] = 0.0  # an absent rod (constraint "none") is not an open contact
