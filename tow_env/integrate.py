@@ -34,7 +34,8 @@ N_STATE = 2 * N_DOF
 
 @dataclass(frozen=True)
 class Discretization:
-    """ETD2RK matrices for step ``dt``: ``phi`` (B,12,12), ``p0``/``p1`` (B,12,6), ``a_low`` (B,6,12).
+    """ETD2RK matrices for step ``dt``: ``phi`` (B,12,12), ``p0``/``p1`` (B,12,6), ``a_low`` (B,6,12),
+    without the batch axis when all members share them.
 
     Only the velocity rows of ``g`` are non-zero (``x = [q, q']`` and ``q'`` is exact in ``A``), so
     ``p0``/``p1`` keep the columns acting on them.
@@ -48,22 +49,36 @@ class Discretization:
 
 
 def discretize(model: Model, dt: float) -> Discretization:
-    """Van Loan block exponential of ``[[A, E, 0], [0, 0, I], [0, 0, 0]] dt`` (E selects q'' rows)."""
+    """ETD2RK matrices of ``model``'s linearisation for step ``dt``.
+
+    Van Loan: the block exponential of ``[[A, E, 0], [0, 0, I], [0, 0, 0]] dt`` (E selects the
+    q'' rows) holds ``Phi``, ``P0`` and ``h P1``. When every batch member has the same ``A`` the
+    matrices are stored once (2-D), and each step is a plain matrix product.
+    ``model`` may be a reference (say, the nominal clamp) of the model that is integrated: the
+    step stays exact for the nonlinear model, only its accuracy depends on how close they are.
+    """
     if not (np.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt must be positive and finite, got {dt}")
     A = linear_matrices(model).state_matrices()[0]
-    batch = A.shape[0]
+    shared = bool(np.all(A == A[:1]))
+    if shared:
+        A = A[:1]
     n, m = N_STATE, N_DOF
-    big = np.zeros((batch, n + 2 * m, n + 2 * m))
+    big = np.zeros((A.shape[0], n + 2 * m, n + 2 * m))
     big[:, :n, :n] = A
     big[:, N_DOF:n, n : n + m] = np.eye(m)
     big[:, n : n + m, n + m :] = np.eye(m)
     ex = scipy.linalg.expm(big * dt)
-    return Discretization(dt, ex[:, :n, :n], ex[:, :n, n : n + m], ex[:, :n, n + m :] / dt, A[:, N_DOF:, :])
+    mats = (ex[:, :n, :n], ex[:, :n, n : n + m], ex[:, :n, n + m :] / dt, A[:, N_DOF:, :])
+    if shared:
+        mats = tuple(np.ascontiguousarray(mat[0]) for mat in mats)
+    return Discretization(dt, *mats)
 
 
 def _bmv(mat: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Batched matrix-vector product (B, i, j) x (B, j) -> (B, i)."""
+    """Matrix-vector product per batch member: (i, j) or (B, i, j) with (B, j) -> (B, i)."""
+    if mat.ndim == 2:
+        return x @ mat.T
     return np.einsum("bij,bj->bi", mat, x)
 
 

@@ -17,6 +17,7 @@ integrators, the Gymnasium envs and the scripts alike. Equations and conventions
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -258,3 +259,29 @@ def accelerations(
     gen[:, :2] -= rods[:, None] * -model.G[ROD_IDX[0], :2]
     gen += np.asarray(f_active, dtype=float)[..., None] * model.b_active
     return (gen - model.weight) / model.mass, f
+
+
+def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Model:
+    """The same system with the rods moved to new angles and preloads, equilibrium unchanged.
+
+    For clamp actuators that act during a run: the coordinates stay measured from the
+    equilibrium that ``model`` was built for (``build_model``), and only the rods change. A rod's
+    cylinder is locked between adjustments, so a preload is set by moving it: its static
+    compression becomes ``(F_i / C)^(1/n)``, the compression at which the tyre law gives ``F_i``
+    with the wheel at the reference position. The wheel then settles to its new equilibrium by
+    itself. Rod damping follows the new local stiffness (``eta * k``). ``angles_deg`` and
+    ``preloads`` are (B, 2); rods absent in ``"none"`` stay absent.
+    """
+    angles_deg = np.broadcast_to(np.asarray(angles_deg, dtype=float), (model.batch, 2))
+    preloads = np.broadcast_to(np.asarray(preloads, dtype=float), (model.batch, 2))
+    present = model.s[:, ROD_IDX] > 0.0
+    s = model.s.copy()
+    s[:, ROD_IDX] = np.sin(np.deg2rad(angles_deg)) * present
+    delta0, k, c, f0 = model.delta0.copy(), model.k.copy(), model.c.copy(), model.f0.copy()
+    rod_delta0 = (preloads / model.tyre_c) ** (1.0 / model.tyre_n) * present
+    eta = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
+    delta0[:, ROD_IDX] = rod_delta0
+    f0[:, ROD_IDX] = preloads * present
+    k[:, ROD_IDX] = np.where(present, model.tyre_n * preloads / np.where(present, rod_delta0, 1.0), 0.0)
+    c[:, ROD_IDX] = eta * k[:, ROD_IDX]
+    return dataclasses.replace(model, s=s, delta0=delta0, k=k, c=c, f0=f0)
