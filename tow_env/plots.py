@@ -66,6 +66,8 @@ def reproduction_figures(res: dict[str, Any]) -> dict[str, bytes]:
             for j, m in enumerate(MODES):
                 ax.semilogy(f, pxx[i, j, :, k], lw=0.9, **MODE_STYLE[m])
             ax.set_xlim(0, 20)
+            top = pxx[i, :, :, k].max()
+            ax.set_ylim(top * 1e-7, top * 3.0)  # seven decades: the band edge, not roundoff
             ax.set_title(f"{what[k]} PSD, {v:.0f} km/h (mean of {acc.shape[2]} roads)")
             ax.set_ylabel("(m/s²)²/Hz")
             ax.grid(alpha=0.3, which="both")
@@ -81,7 +83,7 @@ def reproduction_figures(res: dict[str, Any]) -> dict[str, bytes]:
     sweep = res["angle_sweep"]
     ang = np.asarray(sweep["angles_deg"])
     modes = list(sweep["tractor_rms"])
-    fig, axes = plt.subplots(1, len(modes), figsize=(5 * len(modes), 4.2))
+    fig, axes = plt.subplots(1, len(modes), figsize=(6.2 * len(modes), 4.6), constrained_layout=True)
     for ax, m in zip(np.atleast_1d(axes), modes):
         grid = np.asarray(sweep["tractor_rms"][m]["paired_change_pct_grid"])
         im = ax.pcolormesh(ang, ang, grid.T, shading="nearest", cmap="coolwarm", vmin=-np.abs(grid).max(), vmax=np.abs(grid).max())

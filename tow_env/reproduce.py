@@ -168,6 +168,7 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
                                                                              "grid_range_pct": float(100.0 * (mean[:-1].max() - mean[:-1].min()) / mean[-1]),
                                                                              "spread_between_seeds": float(at[j][-1].std(ddof=1))}}})
 
+    out["checks"] = sensitivity_checks(p, seeds[: cfg.psd_seeds], min(cfg.duration, 30.0), cfg.settle_time, progress)
     out["quantities"] = quantities
     out["force_sweep"] = force_sweep
     out["angle_sweep"] = angle_sweep
@@ -175,6 +176,34 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
     out["_series"] = {"t": rec.t, "acc": rec.acceleration[..., [0, 2]].reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 2),
                       "road": rec.road.reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 3)[:, 0],
                       "f": f, "pxx": pxx.mean(axis=2), "window": window}
+    return out
+
+
+def sensitivity_checks(p: TowingParams, seeds: list[int], duration: float, settle_time: float, progress: bool) -> dict[str, Any]:
+    """Paired RMS changes (%) for the modelling choices the docs quote: integration step, main tyre.
+
+    Each entry: max over seeds and speeds (10, 40 km/h) of |RMS / RMS_ref - 1| in %, for the
+    tractor CG and the nose gear, ``"both-ends"``.
+    """
+    speeds = [v for v in SPEEDS for _ in seeds]
+    seed_list = seeds * len(SPEEDS)
+    common = dict(speed_kmh=speeds, seed=seed_list, duration=duration, settle_time=settle_time, record=False)
+
+    def rms(**kw: Any) -> np.ndarray:
+        r = simulate(**{**common, **kw})
+        return np.stack([r.rms["tractor_cg_acc"], r.rms["nose_gear_acc"]])
+
+    def change(a: np.ndarray, ref: np.ndarray) -> dict[str, float]:
+        d = 100.0 * np.abs(a / ref - 1.0).max(axis=1)
+        return {"tractor_pct": float(d[0]), "nose_pct": float(d[1])}
+
+    ref = rms(params=p, dt=0.001, progress=progress and "checks: dt 1 ms")
+    out: dict[str, Any] = {"reference": "dt = 1 ms", "seeds": seeds, "duration": duration}
+    for dt in (0.002, 0.004):
+        out[f"dt_{dt * 1e3:.0f}ms_vs_1ms"] = change(rms(params=p, dt=dt), ref)
+    base = rms(params=p)
+    stiff = rms(params=dataclasses.replace(p, main_tyre_stiffness=1.0e7))
+    out["main_tyre_1e7_vs_default"] = change(stiff, base)
     return out
 
 
@@ -214,6 +243,10 @@ def markdown(res: dict[str, Any], command: str) -> str:
         paper = q["paper"]
         paper_txt = "/".join(f"{x:g}" for x in paper) if isinstance(paper, (list, tuple)) else f"{paper:g}"
         lines.append(f"| {q['label']} | {q['unit']} | {paper_txt} | {_fmt(q['model'])} |")
+    checks = res["checks"]
+    lines += ["", f"Sensitivity checks (`both-ends`, {len(checks['seeds'])} roads, {checks['duration']:.0f} s, 10 and 40 km/h; "
+              "largest paired RMS change, tractor / nose gear): "
+              + "; ".join(f"{k}: {v['tractor_pct']:.2f} % / {v['nose_pct']:.2f} %" for k, v in checks.items() if isinstance(v, dict))]
     lines += ["", "Figures: `time_domain.png`, `psd.png`, `angle_sweep.png`, `force_sweep.png`, `road.png`.", ""]
     return "\n".join(lines)
 
