@@ -126,6 +126,7 @@ class Model:
     c: np.ndarray  # (B, 8) damping (N s/m)
     tyre_c: float  # nose-tyre law coefficient C (N/m^n)
     tyre_n: float  # nose-tyre law exponent n
+    linear: bool = False  # True: every element linear and bilateral (the tangent model)
 
     @property
     def batch(self) -> int:
@@ -163,11 +164,14 @@ def build_model(
     angles_deg: np.ndarray,
     preloads: np.ndarray,
     constraint: str | tuple[str, ...],
+    linear: bool = False,
 ) -> Model:
     """Precompute the model for a batch: ``angles_deg`` and ``preloads`` of shape (B, 2).
 
     ``constraint`` is one mode for all, or one per batch member (see ``CONSTRAINT_MODES``). In
-    ``"none"`` the rods are absent whatever the angles and preloads say.
+    ``"none"`` the rods are absent whatever the angles and preloads say. ``linear=True`` gives
+    the tangent model: every element linear at its static stiffness and bilateral (no contact
+    loss), for verification against linear analyses.
     """
     angles_deg = np.atleast_2d(np.asarray(angles_deg, dtype=float))
     preloads = np.atleast_2d(np.asarray(preloads, dtype=float))
@@ -212,7 +216,7 @@ def build_model(
     g = p.gravity
     mass = mass_vector(p)
     weight = mass * np.array([g, 0.0, g, g, 0.0, g])
-    return Model(p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n)
+    return Model(p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n, bool(linear))
 
 
 def linear_contact(f0: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
@@ -237,6 +241,8 @@ def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_
         d[:, ROD_IDX] += (model.grounded * (q[:, 0] - model.params.tractor_cg_to_clamp * q[:, 1]))[:, None] * model.s[:, ROD_IDX]
         d_rate[:, ROD_IDX] += (model.grounded * (v[:, 0] - model.params.tractor_cg_to_clamp * v[:, 1]))[:, None] * model.s[:, ROD_IDX]
     f = linear_contact(model.f0, model.k, model.c, d, d_rate)
+    if model.linear:
+        return f * (model.s > 0.0)  # absent rods carry nothing
     f[:, POWER_LAW] = power_contact(model.tyre_c, model.tyre_n, model.delta0[:, POWER_LAW], model.c[:, POWER_LAW], d[:, POWER_LAW], d_rate[:, POWER_LAW])
     f[:, ONE_SIDED] = np.maximum(f[:, ONE_SIDED], 0.0)
     f[:, ROD_IDX] *= model.s[:, ROD_IDX] > 0.0  # absent rods carry nothing

@@ -112,6 +112,7 @@ def simulate(
     method: str = "fast",
     record: bool = True,
     progress: bool | str = False,
+    linear: bool = False,
 ) -> SimulationResult:
     """Drive the towing system over a road at constant speed and return its response.
 
@@ -134,6 +135,9 @@ def simulate(
     :param method: ``"fast"`` (batched ETD2RK) or ``"reference"`` (scipy solve_ivp, slow).
     :param record: keep the time histories; False keeps only RMS values (for large sweeps).
     :param progress: show a tqdm progress bar over time steps (a string is used as its label).
+    :param linear: integrate the tangent model instead (every contact linear and bilateral, no
+        contact loss): for comparison with linear analyses; ``contact`` then marks where a
+        contact would have pulled (force <= 0). The default is the nonlinear model.
     """
     p = TowingParams() if params is None else params
     if not isinstance(p, TowingParams):
@@ -192,7 +196,7 @@ def simulate(
     heights = _road_heights(road_class, seeds, needed, road_dx, profile, events, front, offsets)
     heights *= fade_window(t, fade_in)[None, :, None]
 
-    model = build_model(p, angles, preloads, tuple(modes))
+    model = build_model(p, angles, preloads, tuple(modes), linear=linear)
     window = t >= settle_time
     n_win = int(window.sum())
     sq = np.zeros((batch, N_DOF))
@@ -241,7 +245,7 @@ def simulate(
     settings = dict(
         speed_kmh=speeds.tolist(), duration=duration, road_class=road_class, seed=seeds.tolist(),
         clamp_angles_deg=angles.tolist(), clamp_preloads=preloads.tolist(), constraint=modes,
-        dt=dt, road_dx=road_dx, settle_time=settle_time, fade_in=fade_in, method=method,
+        dt=dt, road_dx=road_dx, settle_time=settle_time, fade_in=fade_in, method=method, linear=linear,
         start_position=start, wheel_offsets=offsets,
     )
     batched = (
