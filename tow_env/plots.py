@@ -77,7 +77,7 @@ def reproduction_figures(res: dict[str, Any]) -> dict[str, bytes]:
     for ax in axes[1]:
         ax.set_xlabel("frequency (Hz)")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("Acceleration PSDs (Welch, 0.05 Hz bins; cf. paper Figs. 4-7 (b)); dotted: the paper's peak frequencies")
+    fig.suptitle(f"Acceleration PSDs (Welch, {f[1] - f[0]:.2g} Hz bins; cf. paper Figs. 4-7 (b)); dotted: the paper's peak frequencies")
     figs["psd.png"] = _png(fig)
 
     sweep = res["angle_sweep"]
@@ -117,7 +117,7 @@ def reproduction_figures(res: dict[str, Any]) -> dict[str, bytes]:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     for i, v in enumerate(SPEEDS):
         axes[0].plot(t[show], 1e3 * road[i, 0, show, 0], lw=0.8, label=f"{v:.0f} km/h")
-        fr, pr = scipy.signal.welch(road[i][:, window, 0], fs=1.0 / res["config"]["dt"], nperseg=4096, axis=-1)
+        fr, pr = scipy.signal.welch(road[i][:, window, 0], fs=1.0 / res["config"]["dt"], nperseg=min(4096, int(window.sum())), axis=-1)
         nr = fr / (v / 3.6)
         sel = (nr > 0.02) & (nr < 2.83)
         axes[1].loglog(nr[sel], pr.mean(axis=0)[sel] * (v / 3.6), lw=0.9, label=f"front axle, {v:.0f} km/h")

@@ -109,7 +109,8 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
     )
     window = rec.t >= cfg.settle_time
     acc = rec.acceleration[:, window][..., [0, 2]].reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 2)
-    f, pxx = scipy.signal.welch(acc, fs=1.0 / cfg.dt, nperseg=int(round(20.0 / cfg.dt)), axis=3)  # 0.05 Hz bins
+    nperseg = min(int(round(20.0 / cfg.dt)), acc.shape[3])  # 0.05 Hz bins when the record allows
+    f, pxx = scipy.signal.welch(acc, fs=1.0 / cfg.dt, nperseg=nperseg, axis=3)
     peaks = {
         "tractor_peak_hz_10kmh": [(m, 0.5, 20.0, pxx[0, j, :, :, 0]) for j, m in enumerate(MODES)],
         "nose_peak_hz_40kmh_1_6": [(m, 1.0, 6.0, pxx[1, j, :, :, 1]) for j, m in enumerate(MODES)],
