@@ -5,7 +5,7 @@ scipy only; see ``docs/model.md`` for every equation and parameter source.
 """
 
 from . import road
-from .linear import LinearModel, linear_matrices, modal_frequencies
+from .linear import ACTION_INPUTS, LinearModel, StateSpace, linear_matrices, linearize, modal_frequencies
 from .model import DOF_NAMES, ELEMENT_NAMES, ROAD_WHEELS, build_model
 from .params import CONSTRAINT_MODES, ClampParams, TowingParams
 from .simulate import RMS_KEYS, SimulationResult, simulate
@@ -13,6 +13,7 @@ from .simulate import RMS_KEYS, SimulationResult, simulate
 __version__ = "0.1.0"
 
 __all__ = [
+    "ACTION_INPUTS",
     "CONSTRAINT_MODES",
     "ClampParams",
     "DOF_NAMES",
@@ -21,9 +22,11 @@ __all__ = [
     "RMS_KEYS",
     "ROAD_WHEELS",
     "SimulationResult",
+    "StateSpace",
     "TowingParams",
     "build_model",
     "linear_matrices",
+    "linearize",
     "modal_frequencies",
     "road",
     "simulate",

@@ -83,3 +83,83 @@ def modal_frequencies(params: TowingParams | None = None) -> np.ndarray:
     if np.any(eig <= 0.0):
         raise ValueError(f"stiffness matrix is not positive definite (eigenvalues {eig}); check params")
     return np.sort(np.sqrt(eig) / (2.0 * np.pi))
+
+
+ACTION_INPUTS = {
+    "clamp": ("front_preload", "rear_preload", "front_angle", "rear_angle"),
+    "active": ("front_preload", "rear_preload", "front_angle", "rear_angle", "active_force"),
+}
+"""Plant inputs of each action set, in physical units: N, N, rad, rad (and N for the active force)."""
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """``x' = A x + B u + E w``, ``y = C x + D u + F w`` about static equilibrium.
+
+    ``x = [q, q']`` (12, ``model.DOF_NAMES`` then their rates), ``u`` the actuator outputs of an
+    action set in physical units (``ACTION_INPUTS``: changes of preload in N, of angle in rad,
+    active force in N), ``w = [r_1, r_2, r_3, r_1', r_2', r_3']`` the road heights under the three
+    road wheels and their rates, ``y = [tractor CG vertical acceleration, nose-gear vertical
+    acceleration]`` (m/s^2). The actuators' own lags are not included: they belong to the env.
+    """
+
+    A: np.ndarray  # (12, 12)
+    B: np.ndarray  # (12, n_u)
+    E: np.ndarray  # (12, 6)
+    C: np.ndarray  # (2, 12)
+    D: np.ndarray  # (2, n_u)
+    F: np.ndarray  # (2, 6)
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...] = ("tractor_cg_acc", "nose_gear_acc")
+
+
+def linearize(
+    params: TowingParams | None = None,
+    action_set: str = "active",
+    constraint: str = "both-ends",
+    angles_deg: tuple[float, float] | None = None,
+    preloads: tuple[float, float] | None = None,
+) -> StateSpace:
+    """State-space model of the simulator, linearised at static equilibrium, for an action set.
+
+    ``A`` and ``E`` come from ``linear_matrices``. The clamp columns of ``B`` are the derivatives
+    of ``model.accelerations`` with respect to the rod settings applied through
+    ``model.set_clamp`` (central differences of the simulator itself, so a model-based controller
+    and the env start from the same model): a preload step ``dF_i`` pushes the wheel down and the
+    tractor up by ``sin(alpha_i) dF_i``; an angle step ``d alpha_i`` turns the preload and changes
+    that push by ``F_i cos(alpha_i) d alpha_i``. The active-force column is ``M^-1 B_a``.
+    In ``"none"`` the clamp columns are zero (no rods).
+    """
+    from .model import N_DOF, accelerations, set_clamp  # local: avoid widening the module's imports
+
+    p = TowingParams() if params is None else params
+    if action_set not in ACTION_INPUTS:
+        raise ValueError(f"action_set must be one of {tuple(ACTION_INPUTS)}, got {action_set!r}")
+    angles = np.asarray(p.clamp.angles_deg if angles_deg is None else angles_deg, dtype=float)
+    loads = np.asarray(p.clamp.preloads if preloads is None else preloads, dtype=float)
+    model = build_model(p, angles, loads, constraint)
+    A, B_r, B_rd, B_f = linear_matrices(model).state_matrices()
+    A, E = A[0], np.concatenate([B_r[0], B_rd[0]], axis=1)
+    zeros_q, zeros_r = np.zeros((1, N_DOF)), np.zeros((1, 3))
+
+    def acc(angles_: np.ndarray, loads_: np.ndarray) -> np.ndarray:
+        moved = set_clamp(model, angles_[None], loads_[None])
+        return accelerations(moved, zeros_q, zeros_q, zeros_r, zeros_r)[0][0]
+
+    cols = []
+    for i in range(2):  # preloads, N
+        h = 1e-3 * loads[i]
+        dl = np.zeros(2)
+        dl[i] = h
+        cols.append((acc(angles, loads + dl) - acc(angles, loads - dl)) / (2 * h))
+    for i in range(2):  # angles, rad
+        h = 1e-4
+        da = np.zeros(2)
+        da[i] = np.rad2deg(h)
+        cols.append((acc(angles + da, loads) - acc(angles - da, loads)) / (2 * h))
+    B = np.zeros((2 * N_DOF, len(ACTION_INPUTS[action_set])))
+    B[N_DOF:, :4] = np.stack(cols, axis=1)
+    if action_set == "active":
+        B[:, 4] = B_f
+    rows = [N_DOF + 0, N_DOF + 2]
+    return StateSpace(A, B, E, A[rows], B[rows], E[rows], ACTION_INPUTS[action_set])
