@@ -128,6 +128,14 @@ class Model:
     tyre_n: float  # nose-tyre law exponent n
     linear: bool = False  # True: every element linear and bilateral (the tangent model)
 
+    def __post_init__(self) -> None:
+        # Derived once, for the hot path (the dataclass is frozen, hence object.__setattr__).
+        object.__setattr__(self, "W", -self.G)
+        object.__setattr__(self, "inv_mass", 1.0 / self.mass)
+        object.__setattr__(self, "present", (self.s > 0.0).astype(float))
+        object.__setattr__(self, "any_grounded", bool(np.any(self.grounded)))
+        object.__setattr__(self, "any_unreacted", bool(np.any(self.react[self.present[:, 3] > 0.0] == 0.0)))
+
     @property
     def batch(self) -> int:
         """Number of independent systems."""
@@ -226,8 +234,16 @@ def linear_contact(f0: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray, 
 
 def power_contact(coef: float, n: float, delta0: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
     """Nose-tyre radial law ``F = C (delta0 + d)^n + c d'`` while ``delta0 + d > 0``, else 0."""
-    delta = delta0 + d
-    return np.where(delta > 0.0, coef * np.maximum(delta, 0.0) ** n + c * d_rate, 0.0)
+    delta = np.maximum(delta0 + d, 0.0)
+    # n = 1.5 (the default) as delta * sqrt(delta): several times faster than a float power.
+    spring = coef * delta * np.sqrt(delta) if n == 1.5 else coef * delta**n
+    return np.where(delta > 0.0, spring + c * d_rate, 0.0)
+
+
+# Column slices of the element layout (ELEMENT_NAMES), used on the hot path instead of masks.
+_POW = slice(2, 5)  # platform and the two rods: POWER_LAW
+_RODS = slice(3, 5)  # ROD_IDX
+_ONE_SIDED_LEADING = slice(0, 5)  # ONE_SIDED is these columns plus the main tyre (7)
 
 
 def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray) -> np.ndarray:
@@ -237,15 +253,17 @@ def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_
     """
     d = (q @ model.G.T) * model.s + r @ model.H.T
     d_rate = (v @ model.G.T) * model.s + r_rate @ model.H.T
-    if model.grounded.any():  # rods follow the wheel's absolute height: add the platform's
-        d[:, ROD_IDX] += (model.grounded * (q[:, 0] - model.params.tractor_cg_to_clamp * q[:, 1]))[:, None] * model.s[:, ROD_IDX]
-        d_rate[:, ROD_IDX] += (model.grounded * (v[:, 0] - model.params.tractor_cg_to_clamp * v[:, 1]))[:, None] * model.s[:, ROD_IDX]
+    if model.any_grounded:  # rods follow the wheel's absolute height: add the platform's
+        scale = model.grounded[:, None] * model.s[:, _RODS]
+        d[:, _RODS] += (q[:, 0] - model.params.tractor_cg_to_clamp * q[:, 1])[:, None] * scale
+        d_rate[:, _RODS] += (v[:, 0] - model.params.tractor_cg_to_clamp * v[:, 1])[:, None] * scale
     f = linear_contact(model.f0, model.k, model.c, d, d_rate)
     if model.linear:
-        return f * (model.s > 0.0)  # absent rods carry nothing
-    f[:, POWER_LAW] = power_contact(model.tyre_c, model.tyre_n, model.delta0[:, POWER_LAW], model.c[:, POWER_LAW], d[:, POWER_LAW], d_rate[:, POWER_LAW])
-    f[:, ONE_SIDED] = np.maximum(f[:, ONE_SIDED], 0.0)
-    f[:, ROD_IDX] *= model.s[:, ROD_IDX] > 0.0  # absent rods carry nothing
+        return f * model.present  # absent rods carry nothing
+    f[:, _POW] = power_contact(model.tyre_c, model.tyre_n, model.delta0[:, _POW], model.c[:, _POW], d[:, _POW], d_rate[:, _POW])
+    np.maximum(f[:, _ONE_SIDED_LEADING], 0.0, out=f[:, _ONE_SIDED_LEADING])
+    np.maximum(f[:, 7], 0.0, out=f[:, 7])
+    f[:, _RODS] *= model.present[:, _RODS]  # absent rods carry nothing
     return f
 
 
@@ -260,11 +278,15 @@ def accelerations(
     """
     f = element_forces(model, q, v, r, r_rate)
     sf = f * model.s
-    gen = -(sf @ model.G)
-    rods = sf[:, ROD_IDX].sum(axis=1) * (1.0 - model.react)  # rod push without reaction
-    gen[:, :2] -= rods[:, None] * -model.G[ROD_IDX[0], :2]
-    gen += np.asarray(f_active, dtype=float)[..., None] * model.b_active
-    return (gen - model.weight) / model.mass, f
+    gen = sf @ model.W
+    if model.any_unreacted:  # rod push without its reaction on the tractor
+        rods = (sf[:, 3] + sf[:, 4]) * (1.0 - model.react)
+        gen[:, :2] -= rods[:, None] * model.W[3, :2]
+    if np.ndim(f_active) or f_active != 0.0:
+        gen += np.asarray(f_active, dtype=float)[..., None] * model.b_active
+    gen -= model.weight
+    gen *= model.inv_mass
+    return gen, f
 
 
 def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Model:
