@@ -151,28 +151,30 @@ def integrate_reference(
 ) -> np.ndarray:
     """Accurate reference: scipy ``solve_ivp`` per batch member, states at the samples (B, n_t, 12).
 
-    Uses the same first-order-hold input as ``integrate_fast``; ``max_step = dt`` so that the
-    solver never steps over a kink of the input. Slow: for tests and benchmarks.
+    Uses the same first-order-hold input as ``integrate_fast``. The input's rate jumps at every
+    sample, so each interval ``[t_k, t_k+1]`` is solved on its own: the solver then never steps
+    across a kink of the input (which costs an adaptive solver dozens of rejected steps).
+    Slow: for tests and benchmarks.
     """
     batch, n_t, _ = road.shape
-    t = np.arange(n_t) * dt
     rate = np.diff(road, axis=1) / dt
     out = np.empty((batch, n_t, N_STATE))
     for b in range(batch):
         sub = _select(model, b)
+        x = np.zeros(N_STATE) if x0 is None else np.array(x0, dtype=float)[b]
+        out[b, 0] = x
+        for k in range(n_t - 1):
+            r0, rk = road[b, k], rate[b, k : k + 1]
 
-        def rhs(time: float, x: np.ndarray, b: int = b, sub: Model = sub) -> np.ndarray:
-            k = min(int(time / dt), n_t - 2)
-            frac = time / dt - k
-            r = road[b, k] + frac * (road[b, k + 1] - road[b, k])
-            acc, _ = accelerations(sub, x[None, :N_DOF], x[None, N_DOF:], r[None], rate[b, k][None])
-            return np.concatenate([x[N_DOF:], acc[0]])
+            def rhs(tau: float, y: np.ndarray, r0: np.ndarray = r0, rk: np.ndarray = rk) -> np.ndarray:
+                acc, _ = accelerations(sub, y[None, :N_DOF], y[None, N_DOF:], (r0 + tau * rk[0])[None], rk)
+                return np.concatenate([y[N_DOF:], acc[0]])
 
-        x_init = np.zeros(N_STATE) if x0 is None else np.asarray(x0, dtype=float)[b]
-        sol = scipy.integrate.solve_ivp(rhs, (t[0], t[-1]), x_init, method=method, t_eval=t, rtol=rtol, atol=atol, max_step=dt)
-        if not sol.success:
-            raise FloatingPointError(f"reference integration failed for batch member {b}: {sol.message}")
-        out[b] = sol.y.T
+            sol = scipy.integrate.solve_ivp(rhs, (0.0, dt), x, method=method, rtol=rtol, atol=atol)
+            if not sol.success:
+                raise FloatingPointError(f"reference integration failed for batch member {b} at t = {k * dt:.4f} s: {sol.message}")
+            x = sol.y[:, -1]
+            out[b, k + 1] = x
     return out
 
 

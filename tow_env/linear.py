@@ -21,7 +21,8 @@ class LinearModel:
     """``M q'' + C q' + K q = K_r r + C_r r' + B_a f_active`` per batch member.
 
     Shapes: ``mass`` (6,), ``K``, ``C`` (B, 6, 6), ``K_r``, ``C_r`` (B, 6, 3), ``B_a`` (6,).
-    ``K`` is symmetric except in the hypothesis modes, which break action and reaction.
+    ``K`` is symmetric except in ``"unreacted"``, which breaks action and reaction (``"grounded"``
+    rods are springs from the wheel to the ground, so K stays symmetric there).
     """
 
     mass: np.ndarray

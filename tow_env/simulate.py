@@ -48,9 +48,9 @@ class SimulationResult:
     velocity: np.ndarray | None  # (B, n_t, 6) m/s or rad/s
     acceleration: np.ndarray | None  # (B, n_t, 6) m/s^2 or rad/s^2
     forces: np.ndarray | None  # (B, n_t, 8) N, element forces, compression positive
-    contact: np.ndarray | None  # (B, n_t, 8) bool, contact closed (always True for the struts)
+    contact: np.ndarray | None  # (B, n_t, 8) bool: force > 0 (struts always True; absent rods False)
     rms: dict[str, np.ndarray]  # RMS_KEYS over t >= settle_time, each (B,)
-    contact_open_fraction: np.ndarray  # (B, 8) share of the RMS window each contact was open
+    contact_open_fraction: np.ndarray  # (B, 8) share of the RMS window each contact was open (0 if absent)
     settings: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -123,7 +123,8 @@ def simulate(
     :param seed: road seed(s): ``numpy.random.default_rng(seed)`` draws the road phases.
     :param clamp_angles_deg: (front, rear) rod angles in (0, 90) deg, or (B, 2); default params.clamp.
     :param clamp_preloads: (front, rear) rod preloads, N, > 0, or (B, 2); default params.clamp.
-    :param constraint: ``"none"``, ``"both-ends"`` (default) or the hypothesis ``"unreacted"``.
+    :param constraint: ``"none"``, ``"both-ends"`` (default), or a hypothesis mode ``"unreacted"`` or
+        ``"grounded"`` (not physics; see ``params.CONSTRAINT_MODES``).
     :param dt: integration and output step, s.
     :param road_dx: spacing of the generated road profile, m.
     :param settle_time: initial time excluded from the RMS values, s.

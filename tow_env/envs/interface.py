@@ -1,0 +1,139 @@
+"""The agent's side of TowSlipOut, batched: action scaling, observation, reward, termination, info.
+
+Shared by ``TowSlipOutEnv`` (B = 1) and ``TowSlipOutVectorEnv``; the tables in the
+``TowSlipOutEnv`` docstring describe what these functions compute.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from gymnasium import spaces
+
+from ..model import N_DOF
+from .core import StepSummary, TowingCore
+from .task import SPEED_RANGE_KMH, Episode, Task
+
+OBS_CLIP = 10.0  # sensor channels are scaled and clipped to +-OBS_CLIP
+SENSORS = (  # name, unit, scale: observation = value / scale (about one passive class-A RMS)
+    ("tractor_acc", "m/s^2", 2.0),
+    ("tractor_pitch_rate", "rad/s", 0.05),
+    ("nose_gear_acc", "m/s^2", 3.0),
+    ("wheel_displacement", "m", 0.002),
+    ("wheel_velocity", "m/s", 0.02),
+)
+PREVIEW_SCALE = 0.01  # m
+STATE_SCALES = np.array([0.01, 0.003, 0.01, 0.01, 0.001, 0.01, 0.1, 0.05, 0.1, 0.02, 0.003, 0.03])  # m, rad, m/s, rad/s
+TERMINATION_REASONS = ("numerical_failure", "wheel_disengaged", "wheel_displacement", "nose_strut_force", "rod_force")
+"""Reasons in ``info["termination_reason"]``, in order of precedence ("" while running)."""
+
+
+class Interface:
+    """Spaces and the batched maps between ``TowingCore`` and the agent for one ``Task``."""
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+        self.n_act = len(task.actuators)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.n_act,), dtype=np.float32)
+        names = [s[0] for s in SENSORS] + [a.name for a in task.actuators] + ["speed"]
+        names += [f"preview_{i}" for i in range(task.preview_points)]
+        if task.full_state:
+            names += [f"state_{i}" for i in range(2 * N_DOF)]
+        self.obs_names = tuple(names)
+        n_sens, n_act, n_prev = len(SENSORS), self.n_act, task.preview_points
+        high = np.full(len(names), OBS_CLIP, dtype=np.float32)
+        high[n_sens : n_sens + n_act + 1] = 1.0  # actuator states and speed lie in [-1, 1]
+        self.high = high
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        noisy = np.ones(len(names), dtype=bool)
+        noisy[n_sens : n_sens + n_act + 1] = False
+        self.noisy = noisy
+        self.sensor_scale = np.array([s[2] for s in SENSORS])
+        self.prev_slice = slice(n_sens + n_act + 1, n_sens + n_act + 1 + n_prev)
+
+    # ------------------------------------------------------------------------------------ action
+    def check_action(self, action: Any, batch: int | None) -> np.ndarray:
+        """Actions as float64 (B, n_act) clipped to [-1, 1]; ValueError on a wrong shape or NaN/inf."""
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a numeric array, got {type(action).__name__}") from None
+        shape = (self.n_act,) if batch is None else (batch, self.n_act)
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got NaN or inf in {a.tolist()}")
+        return np.clip(a.reshape(-1, self.n_act), -1.0, 1.0)
+
+    # ------------------------------------------------------------------------------- observation
+    def observe(self, core: TowingCore, rngs: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        """Observations (B, n_obs) float32: scaled sensors, actuators, speed, preview, state."""
+        acc, x = core.acc, core.x
+        u, u_dot = core.wheel_relative()
+        parts = [np.stack([acc[:, 0], x[:, N_DOF + 1], acc[:, 2], u, u_dot], axis=1) / self.sensor_scale]
+        parts.append(core.actuators.normalise(core.state))
+        mid = 0.5 * (SPEED_RANGE_KMH[0] + SPEED_RANGE_KMH[1])
+        parts.append(((core.speed_now() * 3.6 - mid) / (SPEED_RANGE_KMH[1] - mid))[:, None])
+        if self.task.preview_points:
+            parts.append(core.preview_now() / PREVIEW_SCALE)
+        if self.task.full_state:
+            parts.append(x / STATE_SCALES)
+        obs = np.concatenate(parts, axis=1)
+        if rngs is not None and self.task.obs_noise > 0.0:
+            n = int(self.noisy.sum())
+            obs[:, self.noisy] += self.task.obs_noise * np.stack([rng.normal(size=n) for rng in rngs])
+        obs = np.nan_to_num(obs, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
+        return np.clip(obs, -self.high, self.high).astype(np.float32)
+
+    # ------------------------------------------------------------------------- reward and end
+    def outcome(
+        self, core: TowingCore, s: StepSummary, action: np.ndarray, prev_action: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Rewards (B,), terminated (B,) and info arrays of one step (see the env docstring)."""
+        t = self.task
+        lever = np.mean((action[:, :4] - prev_action[:, :4]) ** 2, axis=1)
+        costs = {
+            "cost_tractor": t.w_tractor * s.tractor_ms / t.a_ref_tractor**2,
+            "cost_nose": t.w_nose * s.nose_ms / t.a_ref_nose**2,
+            "cost_effort": t.w_effort * (lever + s.force_ms),
+            "cost_contact": t.w_contact * s.open_fraction,
+        }
+        with np.errstate(invalid="ignore"):
+            checks = (
+                s.failed,
+                s.disengaged,
+                s.u_max > t.wheel_displacement_limit,
+                s.strut_max > t.nose_strut_force_limit,
+                s.rod_max > t.rod_force_limit,
+            )
+        reason = np.full(core.batch, "", dtype=object)
+        for name, hit in zip(reversed(TERMINATION_REASONS), reversed(checks)):
+            reason[hit] = name
+        terminated = reason != ""
+        costs["cost_termination"] = np.where(terminated, t.termination_penalty, 0.0)
+        costs = {k: np.nan_to_num(v, nan=0.0, posinf=0.0) for k, v in costs.items()}
+        reward = -sum(costs.values())
+        rms = core.running_rms()
+        info: dict[str, np.ndarray] = dict(costs)
+        info.update(
+            tractor_acc_ms=s.tractor_ms, nose_gear_acc_ms=s.nose_ms,
+            tractor_acc_rms=rms[:, 0], nose_gear_acc_rms=rms[:, 1],
+            contact_open_fraction=s.open_fraction, wheel_displacement_max=s.u_max,
+            nose_strut_force_max=s.strut_max, rod_force_max=s.rod_max,
+            speed_kmh=core.speed_now() * 3.6, time=core.n_sub * core.h,
+        )
+        info = {k: np.nan_to_num(np.asarray(v, dtype=np.float64)) for k, v in info.items()}
+        info["termination_reason"] = reason
+        info["numerical_failure"] = s.failed.copy()
+        return reward, terminated, info
+
+
+def episode_info(ep: Episode) -> dict[str, Any]:
+    """The ``reset`` info of one episode: what was drawn."""
+    return {
+        "road_class": ep.road_class, "road_split": ep.road_split, "road_seed": ep.road_seed,
+        "speed_kmh": ep.speed_kmh, "aircraft_mass": ep.params.aircraft_mass,
+        "aircraft_cg": ep.params.nose_wheel_to_aircraft_cg,
+        "nose_tyre_stiffness": ep.params.nose_tyre_stiffness,
+    }

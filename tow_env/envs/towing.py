@@ -1,0 +1,253 @@
+"""``TowSlipOutEnv``: a towbarless tractor towing a Boeing 737-800 over a rough road, as a Gymnasium env."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from ..params import TowingParams
+from .actuators import ActuatorSpec
+from .core import TowingCore
+from .interface import Interface, episode_info
+from .task import SPEED_RANGE_KMH, Event, Task
+
+
+def single_info(info: Mapping[str, np.ndarray], i: int = 0) -> dict[str, Any]:
+    """Entry ``i`` of batched info arrays as plain Python values."""
+    return {k: v[i].item() if isinstance(v[i], np.generic) else v[i] for k, v in info.items()}
+
+
+class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
+    r"""
+    ## Description
+
+    A towbarless aircraft-towing tractor (TLTV) carries the nose wheel of a Boeing 737-800 on its
+    wheel-holding platform, where two clamp rods press the tread down from the front and from the
+    rear. The tractor tows the aircraft along a random ISO 8608 road. The vertical dynamics are the
+    six-DOF model of Lu et al. (2024), *Transportation Safety and Environment* 6(4), tdae004
+    (tractor bounce and pitch, nose-gear unsprung mass, aircraft bounce and pitch, main-gear
+    unsprung mass), in ``tow_env.model``; see ``docs/model.md``. The agent adjusts the clamp
+    (rod preloads and angles) and, in the ``"active"`` action set, a vertical force at the clamp, to
+    keep the tractor body and the nose gear quiet without letting the wheel slip out of the clamp.
+
+    Physics: ``control_hz`` control steps per second (default 50, ``env.dt`` = 0.02 s), each of
+    ``substeps`` ETD2 physics steps (default 5, ``env.physics_dt`` = 4 ms), the step that
+    ``tow_env.simulate`` is verified at. Actions reach the system through first-order-lag,
+    rate- and range-limited actuators (``tow_env.envs.actuators``, updated every physics step).
+
+    ## Action Space
+
+    ``Box(-1, 1, (n,), float32)``. Action 0 is the nominal setting (``params.clamp``: 5000 N,
+    63/64 deg; no active force), -1 and +1 the ends of each actuator's range, piecewise linear in
+    between. Actions outside [-1, 1] are clipped; a NaN/inf action or a wrong shape raises ValueError.
+
+    | Num | Action (setpoint)            | Unit | -1     | 0      | +1     | Set            |
+    |-----|------------------------------|------|--------|--------|--------|----------------|
+    | 0   | front rod preload            | N    | 2000   | 5000   | 10000  | clamp, active  |
+    | 1   | rear rod preload             | N    | 2000   | 5000   | 10000  | clamp, active  |
+    | 2   | front rod angle              | deg  | 40     | 63     | 80     | clamp, active  |
+    | 3   | rear rod angle               | deg  | 40     | 64     | 80     | clamp, active  |
+    | 4   | active force at the clamp    | N    | -10000 | 0      | +10000 | active         |
+
+    Actuators (our choice, no public TLTV data; see ``tow_env.envs.actuators``): preload lag 0.2 s,
+    rate 20 kN/s; angle lag 0.5 s, rate 20 deg/s; active force lag ``1/(2 pi 10 Hz)``, rate
+    500 kN/s. The active force acts between platform and nose wheel: positive pushes the wheel up
+    and the tractor down. With ``constraint="none"`` the rods are absent and actions 0-3 do nothing
+    (their actuators still move and are observed).
+
+    ## Observation Space
+
+    ``Box(float32)`` with finite bounds; every value is scaled as below and clipped to its bounds.
+    Never NaN.
+
+    | Num     | Observation                                                   | Unit   | Scale  | Bounds |
+    |---------|---------------------------------------------------------------|--------|--------|--------|
+    | 0       | tractor CG vertical acceleration                              | m/s^2  | 2.0    | +-10   |
+    | 1       | tractor pitch rate                                            | rad/s  | 0.05   | +-10   |
+    | 2       | nose-gear (unsprung mass) vertical acceleration               | m/s^2  | 3.0    | +-10   |
+    | 3       | wheel displacement above the platform, u = z_n - (z_t - c th_t)| m      | 0.002  | +-10   |
+    | 4       | its rate du/dt                                                | m/s    | 0.02   | +-10   |
+    | 5..5+n-1| actuator states, normalised as the actions                    | -      | -      | +-1    |
+    | 5+n     | towing speed, (v - 25 km/h) / 15 km/h                         | -      | -      | +-1    |
+    | next P  | road height at ``preview_points`` points up to ``preview_distance`` ahead of the front axle (if P > 0) | m | 0.01 | +-10 |
+    | next 12 | full state ``[q, q']`` in ``tow_env.model.DOF_NAMES`` order (if ``full_state``) | m, rad, m/s, rad/s | ``interface.STATE_SCALES`` | +-10 |
+
+    ``n`` is 4 (``"clamp"``) or 5 (``"active"``). Accelerations are those of the last physics
+    state of the step. With ``obs_noise`` > 0, Gaussian noise of that standard deviation (in the
+    scaled units) is added to every channel except actuator states and speed.
+
+    ## Rewards
+
+    Per control step, with ``<.>`` the mean over the step's physics substeps (the states the step
+    produced), ``a_t`` the tractor CG and ``a_n`` the nose-gear vertical acceleration:
+
+    *r = -( w_tractor <a_t^2> / a_ref_tractor^2 + w_nose <a_n^2> / a_ref_nose^2
+    + w_effort (mean_i (Delta a_i)^2 + <(f_active / 10 kN)^2>) + w_contact * open
+    + termination_penalty * terminated )*
+
+    ``Delta a_i`` is the change of clamp action i since the last step, ``open`` the share of
+    substeps with the platform contact or a rod off the tread. Defaults: ``w_tractor = w_nose =
+    0.5``, ``a_ref_tractor = 2.0``, ``a_ref_nose = 3.0`` m/s^2 (about the passive class-A RMS at
+    25-40 km/h, measured with ``tow_env.simulate``: tractor 2.0-2.7, nose gear 2.5-3.6), so a
+    passive step at the reference levels scores -1, and a whole episode's return maps onto the
+    RMS: ``-mean(r) = w_tractor (RMS_t / a_ref_t)^2 + w_nose (RMS_n / a_ref_n)^2`` when the other
+    terms are zero. ``w_effort = 0.01``, ``w_contact = 1``; ``termination_penalty = 2000`` exceeds
+    the passive return of a whole 20 s episode (about -300 to -1500 on class A), so ending early
+    never pays. Every term is in ``info`` (``cost_*``), with the step's mean squares
+    (``tractor_acc_ms``, ``nose_gear_acc_ms``) and the running RMS of the episode so far
+    (``tractor_acc_rms``, ``nose_gear_acc_rms``, m/s^2).
+
+    ## Starting State
+
+    Static equilibrium (state 0) at the nominal clamp, actuators at rest on nominal. The road is
+    flat where the front axle starts and the random surface is blended in over ``fade_distance``
+    metres ahead of it (a raised cosine, ``simulate.fade_window``, applied to the surface, so the
+    preview shows what the wheels will meet), so there is no start-up transient; no warm-up steps.
+    Per episode, from ``np_random``: the road class (if several), the road seed, the speed and
+    the randomised parameters. The road is one period of an ISO 8608 harmonic sum at least
+    ``road_length`` m long: it continues seamlessly (repeating) if an episode outlasts it.
+
+    ## Episode End
+
+    Termination, with ``info["termination_reason"]`` ("" while running; in this precedence):
+    ``"numerical_failure"`` (non-finite state: the last finite observation is returned and
+    ``info["numerical_failure"]`` is True), ``"wheel_disengaged"`` (platform contact and every rod
+    open at once), ``"wheel_displacement"`` (``|u|`` > ``wheel_displacement_limit``, 0.03 m: about
+    the nose tyre's static deflection), ``"nose_strut_force"`` (nose-gear strut force >
+    ``nose_strut_force_limit``, 100 kN: 2.7 times its static 36.8 kN), ``"rod_force"`` (a rod force >
+    ``rod_force_limit``, 30 kN: 3 times the top preload). The limits are our choice. Truncation:
+    by the time limit only, 1000 steps (20 s) as registered (``TimeLimit``; the vector env counts
+    ``max_episode_steps`` itself). The unwrapped env never truncates.
+
+    ## Arguments
+
+    ```python
+    env = gymnasium.make("tow_env:TowSlipOut-v0", action_set="active", preview_points=10)
+    ```
+
+    - ``action_set``: ``"clamp"`` (default) or ``"active"``.
+    - ``constraint``: ``"both-ends"`` (default: rods press on the tread, reacted on the tractor)
+      or ``"none"`` (no rods).
+    - ``params``: ``TowingParams`` or a dict of its fields (Table 1 defaults).
+    - ``control_hz`` (50), ``substeps`` (5): the physics step is ``1/(control_hz substeps)`` <= 10 ms.
+    - ``road_class``: ISO 8608 class ``"A"`` (default) .. ``"H"``, or a sequence drawn from per episode.
+    - ``road_split``: ``"train"`` (default) or ``"eval"``: disjoint road streams whatever the seed.
+    - ``speed_kmh``: fixed speed or ``(low, high)`` drawn uniformly, within 10-40 km/h (default the whole range).
+    - ``speed_profile``: None (constant) or ``(accelerate_s, cruise_s, decelerate_s)``: from
+      10 km/h up to the drawn speed, cruise, back to 10 km/h, then hold; the front axle's
+      position is the integral of the speed.
+    - ``events``: ``road.Bump/Trench/Joint``, positions in m ahead of the front axle's start;
+      ``random_events``: number of random ones per episode (drawn from the road's stream).
+    - ``aircraft_mass`` (kg), ``aircraft_cg`` (m from the nose wheel back to the aircraft CG, the
+      wheelbase kept), ``tyre_stiffness_scale`` (factor on all four tyre stiffnesses): None
+      (``params``), a value, or a ``(low, high)`` range drawn per episode (domain randomisation:
+      each env then gets its own model and discretisation, a slower path).
+    - ``fade_distance`` (10 m), ``road_dx`` (0.02 m), ``road_length`` (300 m).
+    - ``preview_points`` (0), ``preview_distance`` (5 m), ``full_state`` (False), ``obs_noise`` (0).
+    - ``w_tractor``, ``w_nose``, ``a_ref_tractor``, ``a_ref_nose``, ``w_effort``, ``w_contact``,
+      ``termination_penalty``: the reward above.
+    - ``wheel_displacement_limit``, ``nose_strut_force_limit``, ``rod_force_limit``: termination.
+    - ``actuators``: overrides per kind, ``{"preload"|"angle"|"active": ActuatorSpec or dict of fields}``.
+    - ``render_mode``: None or ``"rgb_array"`` (side view, displacements exaggerated).
+
+    ``reset(options=...)`` overrides any of ``road_class``, ``road_split``, ``speed_kmh``,
+    ``speed_profile``, ``events``, ``random_events``, ``aircraft_mass``, ``aircraft_cg``,
+    ``tyre_stiffness_scale`` for one episode, and accepts ``road_seed`` (an int: that exact road of
+    the split). Unknown keys or bad values raise ValueError naming them.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        action_set: str = "clamp",
+        constraint: str = "both-ends",
+        params: TowingParams | Mapping[str, Any] | None = None,
+        control_hz: float = 50.0,
+        substeps: int = 5,
+        road_class: str | Sequence[str] = "A",
+        road_split: str = "train",
+        speed_kmh: float | tuple[float, float] = SPEED_RANGE_KMH,
+        speed_profile: tuple[float, float, float] | None = None,
+        events: Sequence[Event] = (),
+        random_events: int = 0,
+        aircraft_mass: float | tuple[float, float] | None = None,
+        aircraft_cg: float | tuple[float, float] | None = None,
+        tyre_stiffness_scale: float | tuple[float, float] | None = None,
+        fade_distance: float = 10.0,
+        road_dx: float = 0.02,
+        road_length: float = 300.0,
+        preview_points: int = 0,
+        preview_distance: float = 5.0,
+        full_state: bool = False,
+        obs_noise: float = 0.0,
+        w_tractor: float = 0.5,
+        w_nose: float = 0.5,
+        a_ref_tractor: float = 2.0,
+        a_ref_nose: float = 3.0,
+        w_effort: float = 0.01,
+        w_contact: float = 1.0,
+        termination_penalty: float = 2000.0,
+        wheel_displacement_limit: float = 0.03,
+        nose_strut_force_limit: float = 1.0e5,
+        rod_force_limit: float = 3.0e4,
+        actuators: Mapping[str, ActuatorSpec | Mapping[str, float]] | None = None,
+    ) -> None:
+        kwargs = {k: v for k, v in locals().items() if k not in ("self", "render_mode", "__class__")}
+        self.task = Task(**kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.interface = Interface(self.task)
+        self.core = TowingCore(self.task, 1)
+        self.action_space = self.interface.action_space
+        self.observation_space = self.interface.observation_space
+        self.dt = self.task.dt  # s, one control step
+        self.physics_dt = self.task.physics_dt  # s, one physics substep
+        self.episode = None
+        self._prev_action = np.zeros((1, self.interface.n_act))
+        self._obs = np.zeros((1, self.observation_space.shape[0]), dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode (see Starting State); ``options`` as in the class docstring."""
+        super().reset(seed=seed)
+        settings = self.task.settings(options)
+        self.episode = self.task.sample_episode(self.np_random, settings)
+        self.core.reset(np.array([0]), [self.episode])
+        self._prev_action[:] = 0.0
+        self._obs = self.interface.observe(self.core, [self.np_random])
+        return self._obs[0].copy(), episode_info(self.episode)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One control step: ``substeps`` physics steps toward the action's setpoints."""
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        a = self.interface.check_action(action, None)
+        summary = self.core.step(self.core.actuators.setpoint(a))
+        reward, terminated, info = self.interface.outcome(self.core, summary, a, self._prev_action)
+        self._prev_action = a
+        obs = self.interface.observe(self.core, [self.np_random])
+        obs[summary.failed] = self._obs[summary.failed]
+        self._obs = obs
+        return obs[0].copy(), float(reward[0]), bool(terminated[0]), False, single_info(info)
+
+    def render(self) -> np.ndarray | None:
+        """Side view (H, W, 3) uint8 with ``render_mode="rgb_array"``; None otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import render_frame
+
+        return render_frame(self.core, 0)
+
+    @property
+    def road_profile(self) -> np.ndarray:
+        """The current episode's road (m, spacing ``road_dx``), one period, events included, not faded."""
+        return self.core.profile[0, :-1].copy()
