@@ -103,13 +103,8 @@ def _fast_vs_reference(speed_kmh: float, mode: str, duration: float, settle: flo
         assert fast.rms[key] == pytest.approx(ref.rms[key], rel=5e-3)
 
 
-def test_fast_matches_reference_quick() -> None:
-    # The reference (DOP853, rtol 1e-10) costs ~9 s per simulated second at 40 km/h, so the
-    # default run keeps one short case; the 8 s cases below are marked slow.
-    _fast_vs_reference(40.0, "both-ends", duration=2.0, settle=1.0, fade=0.5)
-
-
-@pytest.mark.slow
+# The reference (DOP853, rtol 1e-10, one solve per sample interval) costs ~0.2 s of wall time
+# per simulated second, so the 8 s cases run by default (~8 s in all).
 @pytest.mark.parametrize("speed_kmh", [40.0, 10.0])
 @pytest.mark.parametrize("mode", ["none", "both-ends"])
 def test_fast_matches_reference(speed_kmh, mode) -> None:

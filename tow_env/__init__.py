@@ -9,6 +9,7 @@ from .linear import ACTION_INPUTS, LinearModel, StateSpace, linear_matrices, lin
 from .model import DOF_NAMES, ELEMENT_NAMES, ROAD_WHEELS, build_model
 from .params import CONSTRAINT_MODES, ClampParams, TowingParams
 from .simulate import RMS_KEYS, SimulationResult, simulate
+from .envs import TowSlipOutEnv, TowSlipOutVectorEnv
 
 __version__ = "0.1.0"
 
@@ -23,6 +24,8 @@ __all__ = [
     "ROAD_WHEELS",
     "SimulationResult",
     "StateSpace",
+    "TowSlipOutEnv",
+    "TowSlipOutVectorEnv",
     "TowingParams",
     "build_model",
     "linear_matrices",
@@ -31,3 +34,20 @@ __all__ = [
     "road",
     "simulate",
 ]
+
+
+def _register_envs() -> None:
+    """Register TowSlipOut-v0 with gymnasium (once), so ``gymnasium.make("tow_env:TowSlipOut-v0")``
+    and ``gymnasium.make_vec`` work; Gymnasium 1.x reads no entry-point group, only this import."""
+    import gymnasium
+
+    if "TowSlipOut-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="TowSlipOut-v0",
+            entry_point="tow_env.envs.towing:TowSlipOutEnv",
+            vector_entry_point="tow_env.envs.vector:TowSlipOutVectorEnv",
+            max_episode_steps=1000,  # 20 s at the default 50 Hz control rate
+        )
+
+
+_register_envs()

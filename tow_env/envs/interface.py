@@ -67,8 +67,8 @@ class Interface:
         return np.clip(a.reshape(-1, self.n_act), -1.0, 1.0)
 
     # ------------------------------------------------------------------------------- observation
-    def observe(self, core: TowingCore, rngs: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        """Observations (B, n_obs) float32: scaled sensors, actuators, speed, preview, state."""
+    def observe(self, core: TowingCore) -> np.ndarray:
+        """Noise-free observations (B, n_obs), float64, unclipped: sensors, actuators, speed, preview, state."""
         acc, x = core.acc, core.x
         u, u_dot = core.wheel_relative()
         parts = [np.stack([acc[:, 0], x[:, N_DOF + 1], acc[:, 2], u, u_dot], axis=1) / self.sensor_scale]
@@ -79,12 +79,17 @@ class Interface:
             parts.append(core.preview_now() / PREVIEW_SCALE)
         if self.task.full_state:
             parts.append(x / STATE_SCALES)
-        obs = np.concatenate(parts, axis=1)
-        if rngs is not None and self.task.obs_noise > 0.0:
+        return np.concatenate(parts, axis=1)
+
+    def finish(self, obs: np.ndarray, rows: Sequence[int] | slice, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        """Rows ``rows`` of ``obs`` with sensor noise (one draw per row from its env's generator,
+        in row order), NaN-free and clipped to the bounds, as float32 (len(rows), n_obs)."""
+        out = obs[rows].copy()
+        if self.task.obs_noise > 0.0:
             n = int(self.noisy.sum())
-            obs[:, self.noisy] += self.task.obs_noise * np.stack([rng.normal(size=n) for rng in rngs])
-        obs = np.nan_to_num(obs, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
-        return np.clip(obs, -self.high, self.high).astype(np.float32)
+            out[:, self.noisy] += self.task.obs_noise * np.stack([rng.normal(size=n) for rng in rngs])
+        out = np.nan_to_num(out, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
+        return np.clip(out, -self.high, self.high).astype(np.float32)
 
     # ------------------------------------------------------------------------- reward and end
     def outcome(

@@ -223,7 +223,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(np.array([0]), [self.episode])
         self._prev_action[:] = 0.0
-        self._obs = self.interface.observe(self.core, [self.np_random])
+        self._obs = self.interface.finish(self.interface.observe(self.core), slice(None), [self.np_random])
         return self._obs[0].copy(), episode_info(self.episode)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -234,8 +234,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         summary = self.core.step(self.core.actuators.setpoint(a))
         reward, terminated, info = self.interface.outcome(self.core, summary, a, self._prev_action)
         self._prev_action = a
-        obs = self.interface.observe(self.core, [self.np_random])
-        obs[summary.failed] = self._obs[summary.failed]
+        obs = self.interface.finish(self.interface.observe(self.core), slice(None), [self.np_random])
+        obs[summary.failed] = self._obs[summary.failed]  # the last finite observation
         self._obs = obs
         return obs[0].copy(), float(reward[0]), bool(terminated[0]), False, single_info(info)
 

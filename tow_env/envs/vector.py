@@ -1,0 +1,175 @@
+"""``TowSlipOutVectorEnv``: N TowSlipOut envs stepped as one batch by the same engine as the single env."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .core import TowingCore
+from .interface import Interface, episode_info
+from .task import Task
+
+
+def _merge(infos: dict[str, Any], values: dict[str, np.ndarray], rows: np.ndarray, n: int) -> None:
+    """Put per-row ``values`` (len(rows),) into ``infos`` with gymnasium's ``_key`` masks."""
+    for key, v in values.items():
+        v = np.asarray(v)
+        if key not in infos:
+            infos[key] = np.full(n, None, dtype=object) if v.dtype == object else np.zeros(n, dtype=v.dtype)
+            infos["_" + key] = np.zeros(n, dtype=bool)
+        infos[key][rows] = v
+        infos["_" + key][rows] = True
+
+
+class TowSlipOutVectorEnv(VectorEnv):
+    """``num_envs`` TowSlipOut-v0 envs in one batch (one ``TowingCore`` of batch ``num_envs``).
+
+    Same keyword arguments as ``TowSlipOutEnv`` (all envs share them), plus:
+
+    :param num_envs: number of envs.
+    :param max_episode_steps: truncate each env's episode after this many steps (None: never).
+        ``gymnasium.make_vec`` passes the registered 1000 unless given another value.
+    :param render_mode: None or ``"rgb_array"`` (``render()`` returns one frame per env).
+
+    Autoreset: ``AutoresetMode.NEXT_STEP``, gymnasium's default and ``SyncVectorEnv``'s: the step
+    after an env's episode ended resets it, ignores its action and returns its first observation
+    with reward 0 and ``terminated = truncated = False``. ``reset(options={"reset_mask": mask})``
+    resets only the envs where ``mask`` (bool, (num_envs,)) is True, as ``SyncVectorEnv`` does.
+
+    Seeding: ``reset(seed=s)`` seeds env i with ``s + i`` (a list gives one seed per env), as
+    ``SyncVectorEnv`` does, and each env draws from its own generator in the single env's order,
+    so env i follows the single env reset with ``seed=s + i``. Infos are dicts of arrays with
+    boolean ``_key`` masks (gymnasium 1.x). A ``road_seed`` option may be an int (the same road for
+    every env, for paired comparisons) or one per env.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1000, render_mode: str | None = None, **kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.task = Task(**kwargs)
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.render_mode = render_mode
+        self.interface = Interface(self.task)
+        self.core = TowingCore(self.task, self.num_envs)
+        self.single_action_space = self.interface.action_space
+        self.single_observation_space = self.interface.observation_space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.dt, self.physics_dt = self.task.dt, self.task.physics_dt
+        n = self.num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._prev_action = np.zeros((n, self.interface.n_act))
+        self._obs = np.zeros((n, self.single_observation_space.shape[0]), dtype=np.float32)
+        self._started = False
+        self.episodes: list[Any] = [None] * n
+
+    # ------------------------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all envs (or those of ``options["reset_mask"]``); see the class docstring."""
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed must be None, an int or {n} seeds, got {len(seeds)}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            idx = np.arange(n)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (n,) or mask.dtype != bool or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) with a True value, got {mask!r}")
+            if not self._started:
+                raise ValueError("options['reset_mask'] needs a full reset() first")
+            idx = np.flatnonzero(mask)
+        road_seeds = options.get("road_seed")
+        if road_seeds is not None and not isinstance(road_seeds, (int, np.integer)):
+            road_seeds = list(road_seeds)
+            if len(road_seeds) != n:
+                raise ValueError(f"options['road_seed'] must be an int or {n} ints, got {len(road_seeds)}")
+        for i in idx:
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+        per_env = isinstance(road_seeds, list)
+        settings = None if per_env else self.task.settings(options)
+        episodes = []
+        for i in idx:
+            if per_env:
+                settings = self.task.settings({**options, "road_seed": road_seeds[i]})
+            episodes.append(self.task.sample_episode(self._rngs[i], settings))
+        infos: dict[str, Any] = {}
+        self._reset_rows(idx, episodes, infos)
+        self._autoreset[idx] = False
+        self._started = True
+        return self._obs.copy(), infos
+
+    def _reset_rows(self, idx: np.ndarray, episodes: list[Any], infos: dict[str, Any]) -> None:
+        """New episodes for rows ``idx``: engine, counters, observations, reset infos."""
+        self.core.reset(idx, episodes)
+        for i, ep in zip(idx, episodes):
+            self.episodes[i] = ep
+        self._steps[idx] = 0
+        self._prev_action[idx] = 0.0
+        self._obs[idx] = self.interface.finish(self.interface.observe(self.core), idx, [self._rngs[i] for i in idx])
+        drawn = [episode_info(ep) for ep in episodes]
+        _merge(infos, {k: np.array([d[k] for d in drawn], dtype=object if isinstance(drawn[0][k], str) else None) for k in drawn[0]}, idx, self.num_envs)
+
+    # ------------------------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every env; envs whose episode ended at the last step are reset instead (NEXT_STEP)."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = self.interface.check_action(actions, self.num_envs)
+        resetting = np.flatnonzero(self._autoreset)
+        stepping = np.flatnonzero(~self._autoreset)
+        summary = self.core.step(self.core.actuators.setpoint(a))
+        reward, terminated, info = self.interface.outcome(self.core, summary, a, self._prev_action)
+        self._prev_action = a
+        self._steps += 1
+        if self.max_episode_steps is None:
+            truncated = np.zeros(self.num_envs, dtype=bool)
+        else:
+            truncated = self._steps >= self.max_episode_steps
+        obs = self.interface.finish(self.interface.observe(self.core), stepping, [self._rngs[i] for i in stepping])
+        failed = summary.failed[stepping]
+        obs[failed] = self._obs[stepping][failed]  # the last finite observation
+        self._obs[stepping] = obs
+        infos: dict[str, Any] = {}
+        _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
+        if resetting.size:
+            episodes = [self.task.sample_episode(self._rngs[i], self.task.settings(None)) for i in resetting]
+            self._reset_rows(resetting, episodes, infos)
+            reward[resetting] = 0.0
+            terminated[resetting] = False
+            truncated[resetting] = False
+        self._autoreset = terminated | truncated
+        return self._obs.copy(), reward, terminated, truncated, infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One side-view frame (H, W, 3) uint8 per env with ``render_mode="rgb_array"``."""
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import render_frame
+
+        return tuple(render_frame(self.core, i) for i in range(self.num_envs))
+
+    def road_profile(self, i: int) -> np.ndarray:
+        """Env ``i``'s current road (m, spacing ``road_dx``), one period, events included, not faded."""
+        return self.core.profile[i, :-1].copy()
