@@ -130,5 +130,5 @@ class Actuators:
 
     def step(self, state: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
         """State after one physics step of ``h`` toward ``setpoint`` (lag, rate limit, range)."""
-        move = np.clip(self.gain * (setpoint - state), -self.max_step, self.max_step)
-        return np.clip(state + move, self.low, self.high)
+        move = np.minimum(np.maximum(self.gain * (setpoint - state), -self.max_step), self.max_step)
+        return np.minimum(np.maximum(state + move, self.low), self.high)

@@ -35,6 +35,7 @@ from .actuators import Actuators
 from .task import SPEED_RANGE_KMH, Episode, Task
 
 CHUNK_STEPS = 250  # control steps of road heights computed at once (5 s at 50 Hz)
+FILL_BLOCK = 64  # envs per block when computing road heights
 N_STATE = 2 * N_DOF
 
 
@@ -141,13 +142,14 @@ class TowingCore:
         self._shared = None
 
     # ------------------------------------------------------------------------------------- road
-    def front_position(self, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Distance of the tractor front axle along the road (m) at times ``t`` (len(idx), m)."""
-        v = self.speed[idx, None]
+    def front_position(self, rows: slice | np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Distance of the tractor front axle along the road (m) at times ``t`` (b, m) of envs ``rows``."""
+        sel = rows
+        v = self.speed[sel, None]
         x = self.x0 + v * t
-        prof = self.has_profile[idx]
+        prof = self.has_profile[sel]
         if prof.any():
-            knots = self.knots[idx][:, None, :]  # (b, 1, 4)
+            knots = self.knots[sel][:, None, :]  # (b, 1, 4)
             vs = SPEED_RANGE_KMH[0] / 3.6
             speeds = np.stack([np.full_like(v[:, 0], vs), v[:, 0], v[:, 0], np.full_like(v[:, 0], vs)], axis=1)[:, None, :]
             dist = vs * np.maximum(t - knots[..., 3], 0.0)
@@ -172,21 +174,43 @@ class TowingCore:
         return np.where(self.has_profile, vs + (self.speed - vs) * (up - down), self.speed)
 
     def _fill(self, idx: np.ndarray, j0: int) -> None:
-        """Road heights (substeps j0..M+1) and previews (control steps j0/S..K) of envs ``idx``."""
-        if len(idx) == 0:
-            return
-        n = self.n_sub[idx, None] + np.arange(self.M + 2 - j0)
-        front = self.front_position(idx, n * self.h)  # (b, m)
-        wheels = front[:, :, None] - self.offsets  # (b, m, 3), unwrapped distance
+        """Road heights (substeps j0..M+1) and previews (control steps j0/S..K) of envs ``idx``.
+
+        In blocks of ``FILL_BLOCK`` envs, so that the temporaries stay small (a few MB) instead
+        of hundreds of MB of fresh pages for a large batch.
+        """
+        if len(idx) == self.batch:
+            for lo in range(0, self.batch, FILL_BLOCK):
+                self._fill_rows(slice(lo, min(lo + FILL_BLOCK, self.batch)), j0)
+        else:
+            for lo in range(0, len(idx), FILL_BLOCK):
+                self._fill_rows(np.asarray(idx[lo : lo + FILL_BLOCK]), j0)
+
+    def _fill_rows(self, rows: slice | np.ndarray, j0: int) -> None:
+        n = self.n_sub[rows, None] + np.arange(self.M + 2 - j0)
+        b = n.shape[0]
+        front = self.front_position(rows, n * self.h)  # (b, m)
+        wheels = front[:, :, None] - self.offsets  # (b, m, 3), unwrapped distance along the road
         k0 = j0 // self.S
         ahead = front[:, :: self.S, None][:, : self.K + 1 - k0] + self.preview_offsets  # (b, k, P)
-        pos = np.concatenate([wheels.reshape(len(idx), -1), ahead.reshape(len(idx), -1)], axis=1)
-        prof = self.profile if len(idx) == self.batch else self.profile[idx]  # no 100 MB copies
-        h = roads.wheel_heights(prof, self.task.road_dx, np.mod(pos, self.task.road_period), (0.0,))[..., 0]
-        h *= fade_window(pos - self.x0, self.task.fade_distance)
+        pos = np.concatenate([wheels.reshape(b, -1), ahead.reshape(b, -1)], axis=1)
+        fade = self.task.fade_distance
+        near = pos < self.x0 + fade if fade > 0.0 else None  # where the surface is still fading in
+        if near is not None and near.any():
+            weight = fade_window(pos[near] - self.x0, fade)
+        else:
+            near = None
+        period = self.task.road_period
+        if pos.max() >= period:  # the road is periodic (mod is exact for in-range values)
+            np.mod(pos, period, out=pos)
+        # one 1-D call per env: several times faster than the batched (2-D profile) gather
+        ids = range(*rows.indices(self.batch)) if isinstance(rows, slice) else rows
+        h = np.stack([roads.wheel_heights(self.profile[i], self.task.road_dx, pos[k], (0.0,))[:, 0] for k, i in enumerate(ids)])
+        if near is not None:
+            h[near] *= weight
         split = wheels.shape[1] * 3
-        self.heights[idx, j0:] = h[:, :split].reshape(wheels.shape)
-        self.preview[idx, k0:] = h[:, split:].reshape(ahead.shape)
+        self.heights[rows, j0:] = h[:, :split].reshape(wheels.shape)
+        self.preview[rows, k0:] = h[:, split:].reshape(ahead.shape)
 
     # ---------------------------------------------------------------------------------- episodes
     def reset(self, idx: np.ndarray, episodes: list[Episode]) -> None:
@@ -239,26 +263,25 @@ class TowingCore:
         """The substeps of one control step for the envs of group ``g``."""
         rows, model, disc = g.rows, g.model, g.disc
         x, acc, state = self.x[rows], self.acc[rows], self.state[rows]
-        heights = self.heights[rows]
-        inv_h, p = 1.0 / self.h, self.p
+        p = self.p
+        road = self.heights[rows, p : p + self.S + 2]  # (b, S+2, 3): this step's samples + 1
+        rates = np.diff(road, axis=1) * (1.0 / self.h)  # first-order hold: constant per substep
         fa = 0.0
         for j in range(self.S):
-            r1 = heights[:, p + j + 1]
-            rate = (r1 - heights[:, p + j]) * inv_h
+            r1 = road[:, j + 1]
             new_state = self.actuators.step(state, setpoint)
             if self.active:
                 fa = new_state[:, 4]
                 self._buf_fa[j, rows] = fa
-            x_new = etd2_step(model, disc, x, acc, r1, rate, fa)
-            finite = np.isfinite(x_new).all(axis=1)
-            if not finite.all():  # keep the last finite state; the env terminates
-                x_new[~finite] = x[~finite]
-                self._failed[rows] |= ~finite
+            x_new = etd2_step(model, disc, x, acc, r1, rates[:, j], fa)
+            if not np.isfinite(x_new.sum()):  # keep the last finite state; the env terminates
+                bad = ~np.isfinite(x_new).all(axis=1)
+                x_new[bad] = x[bad]
+                self._failed[rows] |= bad
             if self.rods and np.any(new_state[:, :4] != state[:, :4]):
                 model = set_clamp(model, new_state[:, 2:4], new_state[:, 0:2])
             x, state = x_new, new_state
-            rate_next = (heights[:, p + j + 2] - r1) * inv_h
-            acc, forces = accelerations(model, x[:, :N_DOF], x[:, N_DOF:], r1, rate_next, fa)
+            acc, forces = accelerations(model, x[:, :N_DOF], x[:, N_DOF:], r1, rates[:, j + 1], fa)
             self._buf_acc[j, rows] = acc[:, 0:3:2]  # tractor CG (0) and nose gear (2)
             self._buf_f[j, rows] = forces
             self._buf_q[j, rows] = x[:, :N_DOF]

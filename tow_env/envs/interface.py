@@ -85,11 +85,12 @@ class Interface:
         """Rows ``rows`` of ``obs`` with sensor noise (one draw per row from its env's generator,
         in row order), NaN-free and clipped to the bounds, as float32 (len(rows), n_obs)."""
         out = obs[rows].copy()
-        if self.task.obs_noise > 0.0:
+        if self.task.obs_noise > 0.0 and len(out):
             n = int(self.noisy.sum())
             out[:, self.noisy] += self.task.obs_noise * np.stack([rng.normal(size=n) for rng in rngs])
-        out = np.nan_to_num(out, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
-        return np.clip(out, -self.high, self.high).astype(np.float32)
+        if not np.isfinite(out).all():
+            out = np.nan_to_num(out, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
+        return np.minimum(np.maximum(out, -self.high), self.high).astype(np.float32)
 
     # ------------------------------------------------------------------------- reward and end
     def outcome(
@@ -117,8 +118,10 @@ class Interface:
             reason[hit] = name
         terminated = reason != ""
         costs["cost_termination"] = np.where(terminated, t.termination_penalty, 0.0)
-        costs = {k: np.nan_to_num(v, nan=0.0, posinf=0.0) for k, v in costs.items()}
-        reward = -sum(costs.values())
+        bad = s.failed.any()
+        if bad:  # a failed env's other terms are meaningless (maybe NaN): only its penalty counts
+            costs = {k: v if k == "cost_termination" else np.where(s.failed, 0.0, np.nan_to_num(v)) for k, v in costs.items()}
+        reward = -(costs["cost_tractor"] + costs["cost_nose"] + costs["cost_effort"] + costs["cost_contact"] + costs["cost_termination"])
         rms = core.running_rms()
         info: dict[str, np.ndarray] = dict(costs)
         info.update(
@@ -128,7 +131,8 @@ class Interface:
             nose_strut_force_max=s.strut_max, rod_force_max=s.rod_max,
             speed_kmh=core.speed_now() * 3.6, time=core.n_sub * core.h,
         )
-        info = {k: np.nan_to_num(np.asarray(v, dtype=np.float64)) for k, v in info.items()}
+        if bad:
+            info = {k: np.nan_to_num(np.asarray(v, dtype=np.float64)) for k, v in info.items()}
         info["termination_reason"] = reason
         info["numerical_failure"] = s.failed.copy()
         return reward, terminated, info

@@ -224,7 +224,7 @@ class Task:
         self.randomised = any(r is not None and r[0] != r[1] for r in (self.aircraft_mass, self.aircraft_cg, self.tyre_stiffness_scale))
         self.start_position = max(self.params.wheel_offsets)  # front axle start: every wheel on the profile
         if self.start_position + 40.0 / 3.6 * 20.0 + self.preview_distance > self.road_period:
-            raise ValueError(f"road_length={road_length} m is too short for a 20 s episode at 40 km/h")
+            raise ValueError(f"road_length={road_length} m is too short: the road would repeat within a 20 s episode at 40 km/h")
         for k, e in enumerate(self.events):
             if self.start_position + e.position > self.road_period:
                 raise ValueError(f"events[{k}].position must be <= {self.road_period - self.start_position:.1f} m, got {e.position}")

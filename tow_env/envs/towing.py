@@ -94,7 +94,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     passive step at the reference levels scores -1, and a whole episode's return maps onto the
     RMS: ``-mean(r) = w_tractor (RMS_t / a_ref_t)^2 + w_nose (RMS_n / a_ref_n)^2`` when the other
     terms are zero. ``w_effort = 0.01``, ``w_contact = 1``; ``termination_penalty = 2000`` exceeds
-    the passive return of a whole 20 s episode (about -300 to -1500 on class A), so ending early
+    the passive return of a whole 20 s episode (about -250 to -1500 on class A), so ending early
     never pays. Every term is in ``info`` (``cost_*``), with the step's mean squares
     (``tractor_acc_ms``, ``nose_gear_acc_ms``) and the running RMS of the episode so far
     (``tractor_acc_rms``, ``nose_gear_acc_rms``, m/s^2).

@@ -147,7 +147,8 @@ class TowSlipOutVectorEnv(VectorEnv):
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
             truncated = self._steps >= self.max_episode_steps
-        obs = self.interface.finish(self.interface.observe(self.core), stepping, [self._rngs[i] for i in stepping])
+        rngs = [self._rngs[i] for i in stepping] if self.task.obs_noise > 0.0 else []
+        obs = self.interface.finish(self.interface.observe(self.core), stepping, rngs)
         failed = summary.failed[stepping]
         obs[failed] = self._obs[stepping][failed]  # the last finite observation
         self._obs[stepping] = obs
