@@ -51,7 +51,7 @@ def rollout(env, n, seed=0, actions=None, options=None):
         {"render_mode": "rgb_array"},
         {"constraint": "none", "speed_profile": (2.0, 3.0, 2.0)},
         {"aircraft_mass": (45000.0, 70000.0), "aircraft_cg": (14.6, 15.2), "tyre_stiffness_scale": (0.9, 1.1)},
-        {"road_class": ("A", "B"), "random_events": 2, "road_split": "eval"},
+        {"road_class": ("A", "B"), "random_events": 2, "road_split": "test"},
     ],
 )
 def test_checkers_pass_without_warnings(kwargs):
@@ -191,13 +191,13 @@ def test_road_splits_are_disjoint_and_road_seed_is_explicit():
             out.append(env.unwrapped.road_profile)
         return out
 
-    train, evaluation = roads_of("train", range(4)), roads_of("eval", range(4))
+    train, evaluation = roads_of("train", range(4)), roads_of("test", range(4))
     assert not any(np.array_equal(a, b) for a in train for b in evaluation)
     env.reset(seed=1, options={"road_seed": 42})
     a = env.unwrapped.road_profile
     env.reset(seed=2, options={"road_seed": 42})
     np.testing.assert_array_equal(a, env.unwrapped.road_profile)
-    env.reset(seed=2, options={"road_seed": 42, "road_split": "eval"})
+    env.reset(seed=2, options={"road_seed": 42, "road_split": "test"})
     assert not np.array_equal(a, env.unwrapped.road_profile)
 
 
@@ -289,7 +289,7 @@ def test_bad_actions_raise(action, match):
         ({"action_set": "throttle"}, "action_set"),
         ({"constraint": "unreacted"}, "constraint"),
         ({"road_class": "Z"}, "road_class"),
-        ({"road_split": "test"}, "road_split"),
+        ({"road_split": "eval"}, "road_split"),
         ({"speed_kmh": 50.0}, "speed_kmh"),
         ({"speed_kmh": (5.0, 20.0)}, "speed_kmh"),
         ({"params": {"aircraft_mass": -1.0}}, "aircraft_mass"),

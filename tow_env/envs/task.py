@@ -22,7 +22,7 @@ from .actuators import ActuatorSpec, actuator_specs
 ACTION_SETS = ("clamp", "active")
 ENV_CONSTRAINTS = ("both-ends", "none")  # the hypothesis modes are not offered in the env
 SPEED_RANGE_KMH = (10.0, 40.0)  # supported towing speeds (the paper's 10 and 40 km/h bracket it)
-ROAD_SPLITS = {"train": 0, "eval": 1}  # SeedSequence prefix of each split's road stream
+ROAD_SPLITS = {"train": 0, "validation": 1, "test": 2}  # SeedSequence prefix of each split's road stream: training, model selection during training (EvalCallback), held-out scoring (evaluate.py)
 Event = roads.Bump | roads.Trench | roads.Joint
 EPISODE_OPTIONS = (
     "road_class", "road_split", "road_seed", "speed_kmh", "speed_profile", "events", "random_events",

@@ -133,7 +133,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``params``: ``TowingParams`` or a dict of its fields (Table 1 defaults).
     - ``control_hz`` (50), ``substeps`` (5): the physics step is ``1/(control_hz substeps)`` <= 10 ms.
     - ``road_class``: ISO 8608 class ``"A"`` (default) .. ``"H"``, or a sequence drawn from per episode.
-    - ``road_split``: ``"train"`` (default) or ``"eval"``: disjoint road streams whatever the seed.
+    - ``road_split``: ``"train"`` (default), ``"validation"`` (model selection while training) or
+      ``"test"`` (held-out scoring, ``evaluate.py``): disjoint road streams whatever the seed.
     - ``speed_kmh``: fixed speed or ``(low, high)`` drawn uniformly, within 10-40 km/h (default the whole range).
     - ``speed_profile``: None (constant) or ``(accelerate_s, cruise_s, decelerate_s)``: from
       10 km/h up to the drawn speed, cruise, back to 10 km/h, then hold; the front axle's
