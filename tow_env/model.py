@@ -17,7 +17,7 @@ integrators, the Gymnasium envs and the scripts alike. Equations and conventions
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -302,14 +302,19 @@ def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Mod
     """
     angles_deg = np.broadcast_to(np.asarray(angles_deg, dtype=float), (model.batch, 2))
     preloads = np.broadcast_to(np.asarray(preloads, dtype=float), (model.batch, 2))
-    present = model.s[:, ROD_IDX] > 0.0
-    s = model.s.copy()
-    s[:, ROD_IDX] = np.sin(np.deg2rad(angles_deg)) * present
-    delta0, k, c, f0 = model.delta0.copy(), model.k.copy(), model.c.copy(), model.f0.copy()
+    present = model.present[:, _RODS]
     rod_delta0 = (preloads / model.tyre_c) ** (1.0 / model.tyre_n) * present
+    k_rod = model.tyre_n * preloads / np.where(present > 0.0, rod_delta0, 1.0) * present
     eta = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
-    delta0[:, ROD_IDX] = rod_delta0
-    f0[:, ROD_IDX] = preloads * present
-    k[:, ROD_IDX] = np.where(present, model.tyre_n * preloads / np.where(present, rod_delta0, 1.0), 0.0)
-    c[:, ROD_IDX] = eta * k[:, ROD_IDX]
-    return dataclasses.replace(model, s=s, delta0=delta0, k=k, c=c, f0=f0)
+    moved = copy.copy(model)  # a shallow copy: no __post_init__, the derived fields stay valid
+    for name, value in (
+        ("s", np.sin(np.deg2rad(angles_deg)) * present),
+        ("delta0", rod_delta0),
+        ("f0", preloads * present),
+        ("k", k_rod),
+        ("c", eta * k_rod),
+    ):
+        arr = getattr(model, name).copy()
+        arr[:, _RODS] = value
+        object.__setattr__(moved, name, arr)
+    return moved
