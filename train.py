@@ -1,0 +1,546 @@
+"""Train an SB3 agent (PPO, or SAC) on TowSlipOut-v0.
+
+Reads top to bottom like CleanRL's ``ppo_continuous_action.py``: arguments and config, run
+directory, seeding, envs, agent, callbacks, ``learn``, final save. Usage::
+
+    python train.py --action-set active --config configs/ppo_active.yaml
+    python train.py --action-set clamp --n-envs 16 --total-timesteps 2000000 --seed 1
+    python train.py --resume runs/TowSlipOut-v0__active__ppo__seed0__1700000000
+
+Training env: the native vector env (``TowSlipOutSB3VecEnv``, ``road_split="train"``) in
+``VecMonitor`` and ``VecNormalize`` (observations and rewards). Validation: an ``EvalCallback`` on
+``road_split="validation"`` roads (the same episodes at every evaluation: the eval env is reseeded
+with ``eval_seed`` before each), its ``VecNormalize`` observation statistics copied from training
+and frozen, rewards unnormalised. Test roads are never touched here (they are ``evaluate.py``'s).
+
+A run directory ``{run_dir}/{env}__{action_set}__{algo}__seed{seed}__{unix time}`` holds:
+``config.json`` (every setting, package versions, the command line), ``COMMAND.txt``,
+``model.zip`` + ``vecnormalize.pkl`` (final), ``best/`` (best on validation roads),
+``checkpoints/`` (``model_{steps}.zip`` + ``vecnormalize_{steps}.pkl``, written atomically),
+``evaluations.npz`` (EvalCallback), ``train_episodes.csv`` (training episode returns),
+``training_curve.png`` and ``tb/`` (TensorBoard). ``agents.ppo.PPOAgent.load`` reads the run
+directory (or ``best/``) as it reads a shipped ``policies/ppo_*`` folder.
+
+The config file (YAML or JSON) may set the top-level keys of ``DEFAULTS`` and ``hyperparams``
+(keyword arguments of the SB3 algorithm; ``"lin_<x>"`` is a linear decay from ``x`` to 0, and
+``policy_kwargs.activation_fn`` is a name such as ``"tanh"``), ``env_kwargs`` (``TowSlipOutEnv``
+arguments) and ``normalize`` (``VecNormalize`` arguments). Options given on the command line win
+over the file. Bad input gives a one-line ``train.py: error: ...`` and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import inspect
+import json
+import os
+import pickle
+import platform
+import shlex
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+ENV_ID = "TowSlipOut-v0"
+ALGOS = ("ppo", "sac")
+ACTION_SETS = ("clamp", "active")
+DEFAULTS: dict[str, Any] = {
+    "algo": "ppo",
+    "action_set": "clamp",
+    "n_envs": 16,
+    "total_timesteps": 1_000_000,
+    "seed": 0,
+    "eval_freq": 100_000,  # env steps (summed over envs) between validation runs
+    "eval_episodes": 16,  # validation episodes (20 s each) per evaluation
+    "eval_envs": 16,
+    "eval_seed": 0,  # seed of the validation episodes: the same roads whatever the training seed
+    "checkpoint_freq": 250_000,  # env steps between checkpoints
+    "torch_threads": 1,  # the env steps in numpy; one torch thread leaves it the other core
+}
+SECTIONS = ("hyperparams", "env_kwargs", "normalize")
+NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+RUN_FILES = ("model.zip", "vecnormalize.pkl", "config.json")
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line, exit status 2."""
+
+
+# ------------------------------------------------------------------------------ arguments, config
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Command-line options; those left out are None (config file, then ``DEFAULTS``, decide)."""
+    ap = argparse.ArgumentParser(
+        prog="train.py", description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULTS.items()),
+    )
+    ap.add_argument("--algo", choices=ALGOS, help="SB3 algorithm (default ppo)")
+    ap.add_argument("--action-set", help="'clamp' (rod preloads and angles) or 'active' (+ active force)")
+    ap.add_argument("--n-envs", type=int, help="training envs in the native vector env (default 16)")
+    ap.add_argument("--total-timesteps", type=int, help="env steps summed over envs (default 1e6)")
+    ap.add_argument("--seed", type=int, help="seed of torch, numpy, the policy and the training roads (default 0)")
+    ap.add_argument("--config", type=Path, help="YAML or JSON file: hyperparams, env_kwargs, normalize, top-level options")
+    ap.add_argument("--run-dir", type=Path, default=Path("runs"), help="folder of run directories (default runs/)")
+    ap.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
+    ap.add_argument("--eval-freq", type=int, help="env steps between validation runs (default 100000; 0: none)")
+    ap.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default 250000)")
+    ap.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=True, help="SB3 progress bar (default on)")
+    ap.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
+    return ap.parse_args(argv)
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """The config file as a dict (YAML or JSON by suffix; YAML is a superset of JSON)."""
+    if not path.is_file():
+        raise UsageError(f"config file not found: {path}")
+    text = path.read_text()
+    try:
+        if path.suffix == ".json":
+            data = json.loads(text)
+        else:
+            import yaml
+
+            data = yaml.safe_load(text)
+    except Exception as exc:  # noqa: BLE001  (any parse error is bad input)
+        raise UsageError(f"cannot parse config file {path}: {str(exc).splitlines()[0]}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise UsageError(f"config file {path} must hold a mapping, got {type(data).__name__}")
+    return data
+
+
+def _allowed_hyperparams(algo: str) -> tuple[set[str], set[str]]:
+    """Keyword arguments of the SB3 algorithm and of its MlpPolicy that a config may set."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+
+    cls, policy = (PPO, ActorCriticPolicy) if algo == "ppo" else (SAC, SACPolicy)
+    owned = {"self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
+    algo_keys = set(inspect.signature(cls.__init__).parameters) - owned
+    policy_keys = set(inspect.signature(policy.__init__).parameters) - {"self", "observation_space", "action_space", "lr_schedule"}
+    return algo_keys, policy_keys
+
+
+def _allowed_env_kwargs() -> dict[str, Any]:
+    """``TowSlipOutEnv`` keyword arguments (with their defaults) that a config may set."""
+    from tow_env.envs.towing import TowSlipOutEnv
+
+    params = inspect.signature(TowSlipOutEnv.__init__).parameters
+    return {k: p.default for k, p in params.items() if k not in ("self", "render_mode", "action_set", "road_split")}
+
+
+def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """Merge ``DEFAULTS`` < config file < command line; check every key and value."""
+    config = read_config(args.config) if args.config is not None else {}
+    where = f" in {args.config}" if args.config is not None else ""
+    unknown = sorted(set(config) - set(DEFAULTS) - set(SECTIONS))
+    if unknown:
+        raise UsageError(f"unknown config key {unknown[0]!r}{where} (allowed: {', '.join(list(DEFAULTS) + list(SECTIONS))})")
+    s: dict[str, Any] = {k: config.get(k, v) for k, v in DEFAULTS.items()}
+    for key in DEFAULTS:
+        value = getattr(args, key, None)
+        if value is not None:
+            s[key] = value
+    if s["algo"] not in ALGOS:
+        raise UsageError(f"algo must be one of {ALGOS}, got {s['algo']!r}")
+    if s["action_set"] not in ACTION_SETS:
+        raise UsageError(f"action set must be one of {ACTION_SETS}, got {s['action_set']!r}")
+    for key in ("n_envs", "total_timesteps", "eval_episodes", "eval_envs", "torch_threads"):
+        if isinstance(s[key], bool) or not isinstance(s[key], int) or s[key] < 1:
+            raise UsageError(f"{key} must be a positive integer, got {s[key]!r}")
+    for key in ("seed", "eval_seed", "eval_freq", "checkpoint_freq"):
+        if isinstance(s[key], bool) or not isinstance(s[key], int) or s[key] < 0:
+            raise UsageError(f"{key} must be a non-negative integer, got {s[key]!r}")
+    for section in SECTIONS:
+        if not isinstance(config.get(section, {}), dict):
+            raise UsageError(f"config key {section!r}{where} must be a mapping")
+    algo_keys, policy_keys = _allowed_hyperparams(s["algo"])
+    hyper = dict(config.get("hyperparams", {}))
+    for key in sorted(hyper):
+        if key not in algo_keys:
+            raise UsageError(f"unknown config key 'hyperparams.{key}'{where} (not an argument of SB3 {s['algo'].upper()})")
+    for key in sorted(hyper.get("policy_kwargs") or {}):
+        if key not in policy_keys:
+            raise UsageError(f"unknown config key 'hyperparams.policy_kwargs.{key}'{where}")
+    env_defaults = _allowed_env_kwargs()
+    env_kwargs = dict(config.get("env_kwargs", {}))
+    for key in sorted(env_kwargs):
+        if key in ("action_set", "road_split"):
+            raise UsageError(f"config key 'env_kwargs.{key}'{where} is set by train.py ({'use action_set at the top level' if key == 'action_set' else 'train and validation splits are fixed'})")
+        if key not in env_defaults:
+            raise UsageError(f"unknown config key 'env_kwargs.{key}'{where} (not an argument of TowSlipOutEnv)")
+    normalize = dict(config.get("normalize", {}))
+    for key in sorted(normalize):
+        if key not in NORMALIZE_KEYS:
+            raise UsageError(f"unknown config key 'normalize.{key}'{where} (allowed: {', '.join(NORMALIZE_KEYS)})")
+    s["hyperparams"] = hyper
+    s["env_kwargs"] = {"action_set": s["action_set"], **{k: _jsonable(v) for k, v in env_defaults.items()}, **env_kwargs}
+    s["normalize"] = {**NORMALIZE_DEFAULTS, "gamma": hyper.get("gamma", 0.99), **normalize}
+    return s
+
+
+def _jsonable(value: Any) -> Any:
+    """Env defaults as JSON values (tuples to lists)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+def build_hyperparams(hyper: dict[str, Any]) -> dict[str, Any]:
+    """Config hyperparameters as SB3 arguments: ``"lin_x"`` schedules, activation names."""
+    import torch
+    from stable_baselines3.common.utils import LinearSchedule
+
+    out = {}
+    for key, value in hyper.items():
+        if isinstance(value, str) and value.startswith("lin_"):
+            try:
+                value = LinearSchedule(float(value[4:]), 0.0, 1.0)
+            except ValueError:
+                raise UsageError(f"hyperparams.{key}: cannot read linear schedule {value!r} (expected 'lin_<number>')") from None
+        out[key] = value
+    pk = dict(out.get("policy_kwargs") or {})
+    if "activation_fn" in pk:
+        name = pk["activation_fn"]
+        if name not in ACTIVATIONS:
+            raise UsageError(f"hyperparams.policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {name!r}")
+        pk["activation_fn"] = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU, "leaky_relu": torch.nn.LeakyReLU, "silu": torch.nn.SiLU, "gelu": torch.nn.GELU}[name]
+    if pk:
+        out["policy_kwargs"] = pk
+    return out
+
+
+# ------------------------------------------------------------------------------------------ envs
+def make_envs(s: dict[str, Any], seed: int):
+    """Training env (train roads) and validation env (validation roads), both VecNormalize'd."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
+
+    try:
+        train = TowSlipOutSB3VecEnv(num_envs=s["n_envs"], road_split="train", **s["env_kwargs"])
+        val = TowSlipOutSB3VecEnv(num_envs=s["eval_envs"], road_split="validation", **s["env_kwargs"])
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"bad env_kwargs: {exc}") from None
+    train.seed(seed)
+    train_env = VecNormalize(VecMonitor(train), **s["normalize"])
+    val_env = VecNormalize(VecMonitor(ReseedOnReset(val, s["eval_seed"])), training=False, norm_obs=s["normalize"]["norm_obs"], norm_reward=False)
+    return train_env, val_env
+
+
+def _reseed_wrapper():
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _ReseedOnReset(VecEnvWrapper):
+        """Reseed before every reset, so that each validation run sees the same episodes."""
+
+        def __init__(self, venv, seed: int) -> None:
+            super().__init__(venv)
+            self.eval_seed = seed
+
+        def reset(self):
+            self.venv.seed(self.eval_seed)
+            return self.venv.reset()
+
+        def step_wait(self):
+            return self.venv.step_wait()
+
+    return _ReseedOnReset
+
+
+def ReseedOnReset(venv, seed: int):  # noqa: N802  (a class built on first use: SB3 imports lazily)
+    return _reseed_wrapper()(venv, seed)
+
+
+# ------------------------------------------------------------------------------- atomic saving
+def atomic_write(path: Path, write) -> None:
+    """``write(file)`` into a temp file beside ``path``, then ``os.replace`` it onto ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_pair(model, vecnorm, model_path: Path, vecnorm_path: Path) -> None:
+    """Model zip, then its VecNormalize pickle, each written atomically."""
+    atomic_write(model_path, lambda f: model.save(f))
+    atomic_write(vecnorm_path, lambda f: pickle.dump(vecnorm, f))
+
+
+def last_checkpoint(run_dir: Path) -> tuple[int, Path, Path]:
+    """(steps, model, vecnormalize) of the newest complete checkpoint of ``run_dir``."""
+    folder = run_dir / "checkpoints"
+    found = []
+    for p in folder.glob("model_*.zip") if folder.is_dir() else []:
+        try:
+            steps = int(p.stem.split("_")[1])
+        except (IndexError, ValueError):
+            continue
+        vn = folder / f"vecnormalize_{steps}.pkl"
+        if vn.is_file():
+            found.append((steps, p, vn))
+    if not found:
+        raise UsageError(f"cannot resume {run_dir}: no checkpoint (checkpoints/model_<steps>.zip with vecnormalize_<steps>.pkl)")
+    return max(found)
+
+
+# ------------------------------------------------------------------------------------ callbacks
+def make_callbacks(run_dir: Path, s: dict[str, Any], val_env, start_steps: int):
+    """Checkpoints, training-episode log, validation EvalCallback (+ best model), in one list."""
+    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+    class Checkpoint(BaseCallback):
+        """Atomic model + VecNormalize checkpoints every ``freq`` env steps, after an update."""
+
+        def __init__(self, freq: int) -> None:
+            super().__init__()
+            self.freq = freq
+            self.next = (start_steps // freq + 1) * freq if freq else None
+
+        def _save(self) -> None:
+            n = self.num_timesteps
+            folder = run_dir / "checkpoints"
+            save_pair(self.model, self.model.get_vec_normalize_env(), folder / f"model_{n}.zip", folder / f"vecnormalize_{n}.pkl")
+
+        def _on_rollout_start(self) -> None:  # the parameters have just been updated
+            if self.next is not None and self.num_timesteps >= self.next:
+                self._save()
+                self.next = (self.num_timesteps // self.freq + 1) * self.freq
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.freq:
+                self._save()
+
+    class EpisodeLog(BaseCallback):
+        """Append (timesteps, return, length) of every finished training episode to a CSV."""
+
+        def _on_training_start(self) -> None:
+            path = run_dir / "train_episodes.csv"
+            rows = []
+            if path.is_file():  # a resumed run keeps the episodes up to its checkpoint
+                with open(path, newline="") as f:
+                    rows = [r for r in csv.reader(f)][1:]
+                rows = [r for r in rows if int(r[0]) <= start_steps]
+            self.file = open(path, "w", newline="")
+            self.writer = csv.writer(self.file)
+            self.writer.writerows([["timesteps", "return", "length"], *rows])
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                ep = info.get("episode")
+                if ep is not None:
+                    self.writer.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"]])
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.file.flush()
+
+        def _on_training_end(self) -> None:
+            self.file.close()
+
+    class SaveBest(BaseCallback):
+        """Called by EvalCallback on a new best validation return: save into ``best/``."""
+
+        def _on_step(self) -> bool:
+            best = run_dir / "best"
+            save_pair(self.model, self.model.get_vec_normalize_env(), best / "model.zip", best / "vecnormalize.pkl")
+            (best / "config.json").write_text((run_dir / "config.json").read_text())
+            return True
+
+    callbacks = [Checkpoint(s["checkpoint_freq"]), EpisodeLog()]
+    if s["eval_freq"]:
+        ev = EvalCallback(
+            val_env, callback_on_new_best=SaveBest(), n_eval_episodes=s["eval_episodes"],
+            eval_freq=max(s["eval_freq"] // s["n_envs"], 1), log_path=str(run_dir), deterministic=True, verbose=0,
+        )
+        old = run_dir / "evaluations.npz"
+        if old.is_file():  # a resumed run keeps the evaluations up to its checkpoint
+            with np.load(old) as d:
+                keep = d["timesteps"] <= start_steps
+                ev.evaluations_timesteps = d["timesteps"][keep].tolist()
+                ev.evaluations_results = d["results"][keep].tolist()
+                ev.evaluations_length = d["ep_lengths"][keep].tolist()
+            if ev.evaluations_results:
+                ev.best_mean_reward = float(np.max(np.mean(ev.evaluations_results, axis=1)))
+        callbacks.append(ev)
+    return callbacks
+
+
+# ------------------------------------------------------------------------------ training curve
+def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path | None:
+    """``training_curve.png``: validation return (mean, 95% CI) and training episode returns vs steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = out or run_dir / "training_curve.png"
+    fig, ax = plt.subplots(figsize=(7, 4))
+    path = run_dir / "train_episodes.csv"
+    if path.is_file():
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        if len(data):
+            ax.plot(data[:, 0], data[:, 1], ".", ms=1.5, alpha=0.25, color="0.5", label="training episode return")
+            k = min(200, len(data))
+            smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
+            ax.plot(data[k - 1 :, 0], smooth, color="0.2", lw=1, label=f"training, running mean of {k}")
+    path = run_dir / "evaluations.npz"
+    if path.is_file():
+        with np.load(path) as d:
+            t, r = d["timesteps"], d["results"]
+        if len(t):
+            m = r.mean(axis=1)
+            ci = 1.96 * r.std(axis=1, ddof=1) / np.sqrt(r.shape[1]) if r.shape[1] > 1 else 0 * m
+            ax.plot(t, m, "o-", color="C0", ms=3, label=f"validation return (mean of {r.shape[1]} roads)")
+            ax.fill_between(t, m - ci, m + ci, color="C0", alpha=0.2)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("episode return (20 s)")
+    ax.set_title(run_dir.name, fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# -------------------------------------------------------------------------------------- records
+def versions() -> dict[str, str]:
+    """Versions of Python and the packages a run depends on."""
+    from importlib import metadata
+
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for pkg in ("numpy", "scipy", "gymnasium", "stable-baselines3", "torch", "tow_env"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            if pkg == "tow_env":
+                import tow_env
+
+                out[pkg] = tow_env.__version__
+    return out
+
+
+def command_line() -> str:
+    """The exact command line of this process (relative to the working directory)."""
+    return shlex.join(["python", *sys.argv])
+
+
+# ------------------------------------------------------------------------------------------ main
+def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ()) -> Any:
+    """Train (or resume) and return the model; ``extra_callbacks`` are added to ``learn``."""
+    args = parse_args(argv)
+    if args.resume is not None:
+        run_dir = args.resume
+        cfg_path = run_dir / "config.json"
+        if not cfg_path.is_file():
+            raise UsageError(f"cannot resume {run_dir}: no config.json")
+        try:
+            record = json.loads(cfg_path.read_text())
+            s = record["settings"]
+        except (ValueError, KeyError) as exc:
+            raise UsageError(f"cannot resume {run_dir}: corrupt config.json ({exc})") from None
+        for key in ("algo", "action_set", "n_envs", "seed", "config"):
+            if getattr(args, key) is not None:
+                raise UsageError(f"--{key.replace('_', '-')} cannot change when resuming (the run's config.json fixes it)")
+        for key in ("total_timesteps", "eval_freq", "checkpoint_freq"):
+            if getattr(args, key) is not None:
+                s[key] = getattr(args, key)
+        start_steps, ckpt_model, ckpt_vecnorm = last_checkpoint(run_dir)
+    else:
+        s = resolve_settings(args)
+        name = f"{ENV_ID}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
+        run_dir = args.run_dir / name
+        k = 1
+        while run_dir.exists():  # two runs started within the same second
+            run_dir, k = args.run_dir / f"{name}_{k}", k + 1
+        record = {"env_id": ENV_ID, "settings": s, "train_road_split": "train", "eval_road_split": "validation"}
+        start_steps = 0
+
+    # Seeding: python, numpy, torch (CPU, deterministic kernels), the policy, the roads.
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import tow_env  # noqa: F401  (registers the env)
+
+    torch.set_num_threads(s["torch_threads"])
+    torch.use_deterministic_algorithms(True)
+    seed = s["seed"] + start_steps  # a resumed run draws new training roads
+    set_random_seed(seed)
+    algo_cls = PPO if s["algo"] == "ppo" else SAC
+    hyper = build_hyperparams(s["hyperparams"])
+    train_env, val_env = make_envs(s, seed)
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    tb = str(run_dir / "tb")
+    if start_steps:
+        try:
+            norm = VecNormalize.load(str(ckpt_vecnorm), train_env.venv)
+            model = algo_cls.load(ckpt_model, env=norm, device="cpu", seed=seed)
+        except Exception as exc:  # noqa: BLE001  (a truncated or foreign file)
+            raise UsageError(f"cannot resume {run_dir}: corrupt checkpoint {ckpt_model.name} ({type(exc).__name__}: {exc})") from None
+        train_env = norm
+        model.tensorboard_log = tb
+        record.setdefault("resumes", []).append({"from_checkpoint": str(ckpt_model), "timesteps": start_steps, "command": command_line(), "time": time.time()})
+    else:
+        try:
+            model = algo_cls("MlpPolicy", train_env, seed=seed, device="cpu", tensorboard_log=tb, verbose=args.verbose, **hyper)
+        except (TypeError, ValueError, AssertionError) as exc:
+            raise UsageError(f"bad hyperparams: {exc}") from None
+        record.update(command=command_line(), cwd=os.getcwd(), time=time.time(), versions=versions())
+    record["settings"] = s
+    (run_dir / "config.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    (run_dir / "COMMAND.txt").write_text("\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n")
+
+    callbacks = make_callbacks(run_dir, s, val_env, start_steps) + list(extra_callbacks)
+    print(f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {s['total_timesteps']} steps -> {run_dir}", flush=True)
+    t0 = time.time()
+    model.learn(
+        total_timesteps=max(s["total_timesteps"] - start_steps, 0), callback=callbacks, tb_log_name=s["algo"],
+        reset_num_timesteps=start_steps == 0, progress_bar=args.progress_bar,
+    )
+    save_pair(model, model.get_vec_normalize_env(), run_dir / "model.zip", run_dir / "vecnormalize.pkl")
+    plot_training_curve(run_dir)
+    record.setdefault("wall_time_s", []).append(round(time.time() - t0, 1))
+    (run_dir / "config.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    print(f"train.py: done, {model.num_timesteps} steps in {time.time() - t0:.0f} s -> {run_dir}", flush=True)
+    train_env.close()
+    val_env.close()
+    return model
+
+
+def cli(argv: Sequence[str] | None = None) -> int:
+    """``main`` with bad input reported as one line and exit status 2."""
+    try:
+        main(argv)
+    except UsageError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    except zipfile.BadZipFile as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli())
