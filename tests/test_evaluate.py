@@ -1,0 +1,155 @@
+"""The evaluation: determinism, pairing, held-out roads, statistics, and evaluate.py end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from agents import make_agent
+from agents.evaluation import evaluate, held_out_road_seeds, interval, rollout, summarise
+from agents.skyhook import SkyhookAgent
+
+ROOT = Path(__file__).resolve().parents[1]
+ACTIVE = {"action_set": "active"}
+
+
+def _small(seed=0):
+    agents = {"passive": make_agent("passive", ACTIVE), "skyhook": SkyhookAgent(ACTIVE, gain=3e4), "lqr": make_agent("lqr", ACTIVE)}
+    return evaluate(agents, ACTIVE, speeds=(10.0, 40.0), n_roads=3, seed=seed, steps=120)
+
+
+def test_deterministic_paired_and_held_out():
+    a, b = _small(), _small()
+    for name in a["episodes"]:
+        for key, value in a["episodes"][name].items():
+            assert np.array_equal(value, b["episodes"][name][key]), (name, key)
+    eps = a["episodes"]
+    assert a["road_seeds"] == held_out_road_seeds(3, 0) == [0, 1, 2]
+    for name, e in eps.items():
+        assert set(e["road_split"].ravel()) == {"test"}
+        assert np.array_equal(e["road_seed"][0], np.array([[0, 1, 2], [0, 1, 2]]))
+        # the same road under every agent, even with another observation layout (lqr: full state)
+        assert np.array_equal(e["road_crc"], eps["passive"]["road_crc"])
+        assert np.array_equal(e["speed_kmh"][0, :, 0], [10.0, 40.0])
+    assert len(set(eps["passive"]["road_crc"][0, 0])) == 3  # three different roads
+    assert not np.array_equal(eps["skyhook"]["return"], eps["passive"]["return"])
+    other = _small(seed=1)
+    assert other["road_seeds"] == [10**6, 10**6 + 1, 10**6 + 2]
+    assert not set(other["episodes"]["passive"]["road_crc"].ravel()) & set(eps["passive"]["road_crc"].ravel())
+
+
+def test_only_test_roads():
+    with pytest.raises(ValueError, match="test"):
+        evaluate({"passive": make_agent("passive", ACTIVE)}, {**ACTIVE, "road_split": "train"}, n_roads=2, steps=5)
+
+
+def test_agent_dynamics_must_match_the_evaluation():
+    with pytest.raises(ValueError, match="action_set"):
+        evaluate({"passive": make_agent("passive", {"action_set": "clamp"})}, ACTIVE, n_roads=2, steps=5)
+
+
+def test_metrics_known_answers():
+    """Return = sum of rewards; RMS = the env's running RMS; early termination is recorded."""
+    from tow_env.envs import TowSlipOutVectorEnv
+
+    eps = [("A", 30.0, 5), ("A", 30.0, 6)]
+    cfg = {**ACTIVE, "road_split": "test"}
+    res = rollout(make_agent("passive", ACTIVE), eps, cfg, steps=80)
+    env = TowSlipOutVectorEnv(num_envs=2, max_episode_steps=80, **cfg)
+    env.reset(seed=0, options={"road_seed": [5, 6], "speed_kmh": 30.0})
+    total = np.zeros(2)
+    for _ in range(80):
+        _, r, _, _, info = env.step(np.zeros((2, 5), dtype=np.float32))
+        total += r
+    np.testing.assert_allclose(res["return"], total, rtol=1e-12)
+    np.testing.assert_allclose(res["tractor_rms"], info["tractor_acc_rms"], rtol=1e-12)
+    np.testing.assert_allclose(res["nose_rms"], info["nose_gear_acc_rms"], rtol=1e-12)
+    assert np.all(res["steps"] == 80) and not res["terminated"].any()
+    tight = rollout(make_agent("passive", ACTIVE), eps, {**cfg, "wheel_displacement_limit": 1e-5}, steps=200)
+    assert tight["terminated"].all() and np.all(tight["steps"] < 200)
+    assert set(tight["termination_reason"]) == {"wheel_displacement"} and np.all(tight["return"] <= -2000.0)
+
+
+def test_interval_and_paired_summary():
+    mean, half = interval(np.array([1.0, 2.0, 3.0]))
+    assert mean == 2.0 and half == pytest.approx(scipy.stats.t.ppf(0.975, 2) / np.sqrt(3))
+    ep = lambda x: {m: np.array(x, dtype=float).reshape(1, 1, -1) for m in ("return", "tractor_rms", "nose_rms")} | {"terminated": np.zeros((1, 1, 3), bool)}
+    res = {"road_classes": ["A"], "speeds": [10.0], "episodes": {"passive": ep([2.0, 4.0, 6.0]), "x": ep([1.0, 3.0, 5.0])}}
+    s = summarise(res)["A"]["10"]["x"]["paired"]["tractor_rms"]
+    assert s["mean"] == -1.0 and s["ci95"] == [-1.0, -1.0]  # the same change on every road: zero width
+    assert s["mean_pct"] == pytest.approx(-25.0)
+
+
+def _run(*args, timeout=300):
+    return subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+
+
+def test_evaluate_cli_end_to_end(tmp_path):
+    out = tmp_path / "ev"
+    r = _run("--agents", "passive", "best_fixed", "skyhook", "lqr", "--action-set", "active", "--speeds", "10", "--roads", "2",
+             "--steps", "60", "--out", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "results.json").read_text())
+    for key in ("command", "version", "config", "skipped", "agents", "summary", "episodes", "runtime_s"):
+        assert key in data
+    assert data["config"]["road_split"] == "test" and data["config"]["road_seeds"] == [0, 1]
+    row = data["summary"]["active"]["A"]["10"]
+    assert set(row) == {"passive", "best_fixed", "skyhook", "lqr"}
+    assert "paired" in row["lqr"] and "paired" not in row["passive"]
+    crc = {n: e["road_crc"] for n, e in data["episodes"]["active"].items()}
+    assert all(v == crc["passive"] for v in crc.values())
+    md = (out / "results.md").read_text()
+    assert "| km/h | agent | tractor CG RMS" in md and "| 10 | lqr |" in md
+    for name in ("rms_vs_speed_active.png", "time_domain_active.png", "psd_active.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*.tmp"))  # atomic writes left no temporary files
+
+
+def _corrupt_policy(tmp_path: Path, what: str) -> Path:
+    d = tmp_path / what
+    d.mkdir()
+    if what == "missing_model":
+        (d / "config.json").write_text(json.dumps({"settings": {"algo": "ppo", "env_kwargs": {"action_set": "active"}}}))
+    elif what == "corrupt_model":
+        (d / "config.json").write_text(json.dumps({"settings": {"algo": "ppo", "env_kwargs": {"action_set": "active"}}}))
+        (d / "model.zip").write_bytes(b"not a zip file")
+        (d / "vecnormalize.pkl").write_bytes(b"not a pickle")
+    else:
+        (d / "config.json").write_text("{broken")
+        (d / "model.zip").write_bytes(b"x")
+        (d / "vecnormalize.pkl").write_bytes(b"x")
+    return d
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--agents", "passive", "nosuchagent"], "nosuchagent"),
+    (["--speeds", "50"], "50"),
+    (["--speeds", "5"], "5 km/h"),
+    (["--road-classes", "Z"], "'Z'"),
+    (["--agents", "ppo", "--action-set", "active", "--ppo-dir", "/nonexistent/ppo"], "/nonexistent/ppo"),
+    (["--agents", "lqr", "--action-set", "clamp"], "lqr"),
+    (["--speeds", "fast"], "fast"),
+])
+def test_evaluate_cli_bad_input(args, needle, tmp_path):
+    r = _run(*args, "--out", str(tmp_path / "o"), "--roads", "2", "--steps", "5", "--no-progress", timeout=60)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "o" / "results.json").exists()
+
+
+@pytest.mark.parametrize("what", ["missing_model", "corrupt_model", "corrupt_config"])
+def test_evaluate_cli_bad_policy_files(what, tmp_path):
+    d = _corrupt_policy(tmp_path, what)
+    r = _run("--agents", "ppo", "--action-set", "active", "--ppo-dir", str(d), "--roads", "2", "--steps", "5", "--out", str(tmp_path / "o"),
+             "--no-progress", timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert {"missing_model": "model.zip", "corrupt_model": "model.zip", "corrupt_config": "config.json"}[what] in lines[0]
