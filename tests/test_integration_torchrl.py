@@ -1,0 +1,43 @@
+"""TorchRL: ``GymEnv("tow_env:TowSlipOut-v0")`` passes ``check_env_specs`` (extra ``[torchrl]``)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("torchrl", reason="TorchRL is an optional extra: pip install -e '.[torchrl]'")
+
+import torch  # noqa: E402
+from torchrl.envs import GymEnv, RewardSum, SerialEnv, StepCounter, TransformedEnv  # noqa: E402
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+import tow_env  # noqa: E402, F401  (registers TowSlipOut-v0)
+
+ENV_ID = "tow_env:TowSlipOut-v0"
+
+
+@pytest.mark.parametrize("action_set, n_act", [("clamp", 4), ("active", 5)])
+def test_gym_env_passes_check_env_specs(action_set, n_act):
+    env = GymEnv(ENV_ID, action_set=action_set)
+    check_env_specs(env, seed=0)
+    assert env.action_spec.shape == (n_act,)
+    assert torch.equal(env.action_spec.space.low, -torch.ones(n_act))
+    env.close()
+
+
+def test_rollout_with_transforms():
+    env = TransformedEnv(GymEnv(ENV_ID, preview_points=5), StepCounter(max_steps=40))
+    env.append_transform(RewardSum())
+    check_env_specs(env, seed=0)
+    td = env.rollout(100)  # stops at the first done: the 40-step truncation
+    assert td.batch_size == (40,)
+    assert td["next", "truncated"][-1].item() and not td["next", "terminated"].any()
+    assert torch.isfinite(td["next", "observation"]).all()
+    assert td["next", "episode_reward"][-1].item() == pytest.approx(td["next", "reward"].sum().item(), rel=1e-5)
+    env.close()
+
+
+def test_serial_batch_of_gym_envs():
+    env = SerialEnv(2, lambda: GymEnv(ENV_ID))
+    check_env_specs(env, seed=0)
+    assert env.rollout(5).batch_size == (2, 5)
+    env.close()
