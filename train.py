@@ -24,8 +24,9 @@ directory (or ``best/``) as it reads a shipped ``policies/ppo_*`` folder.
 The config file (YAML or JSON) may set the top-level keys of ``DEFAULTS`` and ``hyperparams``
 (keyword arguments of the SB3 algorithm; ``"lin_<x>"`` is a linear decay from ``x`` to 0, and
 ``policy_kwargs.activation_fn`` is a name such as ``"tanh"``), ``env_kwargs`` (``TowSlipOutEnv``
-arguments) and ``normalize`` (``VecNormalize`` arguments). Options given on the command line win
-over the file. Bad input gives a one-line ``train.py: error: ...`` and exit status 2.
+arguments) and ``normalize`` (``VecNormalize`` arguments); ``policy`` is SB3's ``"MlpPolicy"`` or
+``"BoundedMeanPolicy"`` (``agents.ppo``: the Gaussian mean bounded by tanh, see there why).
+Options given on the command line win over the file. Bad input gives a one-line ``train.py: error: ...`` and exit status 2.
 """
 
 from __future__ import annotations
@@ -41,17 +42,32 @@ import shlex
 import sys
 import tempfile
 import time
-import zipfile
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+import torch
+import yaml
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import LinearSchedule, set_random_seed
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
+from stable_baselines3.sac.policies import SACPolicy
+
+import tow_env  # noqa: F401  (registers TowSlipOut-v0)
+from agents.ppo import BoundedMeanPolicy
+from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
+from tow_env.envs.towing import TowSlipOutEnv
 
 ENV_ID = "TowSlipOut-v0"
 ALGOS = ("ppo", "sac")
 ACTION_SETS = ("clamp", "active")
 DEFAULTS: dict[str, Any] = {
     "algo": "ppo",
+    "policy": "MlpPolicy",  # or "BoundedMeanPolicy" (PPO only: agents.ppo, tanh-bounded Gaussian mean)
     "action_set": "clamp",
     "n_envs": 16,
     "total_timesteps": 1_000_000,
@@ -66,7 +82,9 @@ DEFAULTS: dict[str, Any] = {
 SECTIONS = ("hyperparams", "env_kwargs", "normalize")
 NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
-RUN_FILES = ("model.zip", "vecnormalize.pkl", "config.json")
+POLICIES = {"MlpPolicy": "MlpPolicy", "BoundedMeanPolicy": BoundedMeanPolicy}
+UMASK = os.umask(0)
+os.umask(UMASK)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
 
 
@@ -74,10 +92,17 @@ class UsageError(Exception):
     """Bad input: reported as one line, exit status 2."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors as one line (no usage block), like ``UsageError``."""
+
+    def error(self, message: str):
+        raise UsageError(message)
+
+
 # ------------------------------------------------------------------------------ arguments, config
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """Command-line options; those left out are None (config file, then ``DEFAULTS``, decide)."""
-    ap = argparse.ArgumentParser(
+    ap = OneLineParser(
         prog="train.py", description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULTS.items()),
     )
@@ -105,8 +130,6 @@ def read_config(path: Path) -> dict[str, Any]:
         if path.suffix == ".json":
             data = json.loads(text)
         else:
-            import yaml
-
             data = yaml.safe_load(text)
     except Exception as exc:  # noqa: BLE001  (any parse error is bad input)
         raise UsageError(f"cannot parse config file {path}: {str(exc).splitlines()[0]}") from None
@@ -119,10 +142,6 @@ def read_config(path: Path) -> dict[str, Any]:
 
 def _allowed_hyperparams(algo: str) -> tuple[set[str], set[str]]:
     """Keyword arguments of the SB3 algorithm and of its MlpPolicy that a config may set."""
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.policies import ActorCriticPolicy
-    from stable_baselines3.sac.policies import SACPolicy
-
     cls, policy = (PPO, ActorCriticPolicy) if algo == "ppo" else (SAC, SACPolicy)
     owned = {"self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
     algo_keys = set(inspect.signature(cls.__init__).parameters) - owned
@@ -132,8 +151,6 @@ def _allowed_hyperparams(algo: str) -> tuple[set[str], set[str]]:
 
 def _allowed_env_kwargs() -> dict[str, Any]:
     """``TowSlipOutEnv`` keyword arguments (with their defaults) that a config may set."""
-    from tow_env.envs.towing import TowSlipOutEnv
-
     params = inspect.signature(TowSlipOutEnv.__init__).parameters
     return {k: p.default for k, p in params.items() if k not in ("self", "render_mode", "action_set", "road_split")}
 
@@ -152,6 +169,8 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
             s[key] = value
     if s["algo"] not in ALGOS:
         raise UsageError(f"algo must be one of {ALGOS}, got {s['algo']!r}")
+    if s["policy"] not in POLICIES or (s["algo"] == "sac" and s["policy"] != "MlpPolicy"):
+        raise UsageError(f"policy must be one of {tuple(POLICIES)} (SAC: MlpPolicy only), got {s['policy']!r}")
     if s["action_set"] not in ACTION_SETS:
         raise UsageError(f"action set must be one of {ACTION_SETS}, got {s['action_set']!r}")
     for key in ("n_envs", "total_timesteps", "eval_episodes", "eval_envs", "torch_threads"):
@@ -195,9 +214,6 @@ def _jsonable(value: Any) -> Any:
 
 def build_hyperparams(hyper: dict[str, Any]) -> dict[str, Any]:
     """Config hyperparameters as SB3 arguments: ``"lin_x"`` schedules, activation names."""
-    import torch
-    from stable_baselines3.common.utils import LinearSchedule
-
     out = {}
     for key, value in hyper.items():
         if isinstance(value, str) and value.startswith("lin_"):
@@ -220,10 +236,6 @@ def build_hyperparams(hyper: dict[str, Any]) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------ envs
 def make_envs(s: dict[str, Any], seed: int):
     """Training env (train roads) and validation env (validation roads), both VecNormalize'd."""
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
-
     try:
         train = TowSlipOutSB3VecEnv(num_envs=s["n_envs"], road_split="train", **s["env_kwargs"])
         val = TowSlipOutSB3VecEnv(num_envs=s["eval_envs"], road_split="validation", **s["env_kwargs"])
@@ -231,32 +243,24 @@ def make_envs(s: dict[str, Any], seed: int):
         raise UsageError(f"bad env_kwargs: {exc}") from None
     train.seed(seed)
     train_env = VecNormalize(VecMonitor(train), **s["normalize"])
-    val_env = VecNormalize(VecMonitor(ReseedOnReset(val, s["eval_seed"])), training=False, norm_obs=s["normalize"]["norm_obs"], norm_reward=False)
+    frozen = {k: v for k, v in s["normalize"].items() if k in ("norm_obs", "clip_obs", "epsilon")}
+    val_env = VecNormalize(VecMonitor(ReseedOnReset(val, s["eval_seed"])), training=False, norm_reward=False, **frozen)
     return train_env, val_env
 
 
-def _reseed_wrapper():
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+class ReseedOnReset(VecEnvWrapper):
+    """Reseed before every reset, so that each validation run sees the same episodes."""
 
-    class _ReseedOnReset(VecEnvWrapper):
-        """Reseed before every reset, so that each validation run sees the same episodes."""
+    def __init__(self, venv: VecEnv, seed: int) -> None:
+        super().__init__(venv)
+        self.eval_seed = seed
 
-        def __init__(self, venv, seed: int) -> None:
-            super().__init__(venv)
-            self.eval_seed = seed
+    def reset(self):
+        self.venv.seed(self.eval_seed)
+        return self.venv.reset()
 
-        def reset(self):
-            self.venv.seed(self.eval_seed)
-            return self.venv.reset()
-
-        def step_wait(self):
-            return self.venv.step_wait()
-
-    return _ReseedOnReset
-
-
-def ReseedOnReset(venv, seed: int):  # noqa: N802  (a class built on first use: SB3 imports lazily)
-    return _reseed_wrapper()(venv, seed)
+    def step_wait(self):
+        return self.venv.step_wait()
 
 
 # ------------------------------------------------------------------------------- atomic saving
@@ -269,11 +273,17 @@ def atomic_write(path: Path, write) -> None:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~UMASK)  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_json(path: Path, record: dict[str, Any]) -> None:
+    """``record`` as indented JSON, written atomically."""
+    atomic_write(path, lambda f: f.write((json.dumps(record, indent=2, default=str) + "\n").encode()))
 
 
 def save_pair(model, vecnorm, model_path: Path, vecnorm_path: Path) -> None:
@@ -300,122 +310,186 @@ def last_checkpoint(run_dir: Path) -> tuple[int, Path, Path]:
 
 
 # ------------------------------------------------------------------------------------ callbacks
-def make_callbacks(run_dir: Path, s: dict[str, Any], val_env, start_steps: int):
-    """Checkpoints, training-episode log, validation EvalCallback (+ best model), in one list."""
-    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+class Checkpoint(BaseCallback):
+    """Atomic model + VecNormalize checkpoints every ``freq`` env steps (0: only at the end).
 
-    class Checkpoint(BaseCallback):
-        """Atomic model + VecNormalize checkpoints every ``freq`` env steps, after an update."""
+    Saved at the start of a rollout, just after an update, so that a checkpoint's parameters and
+    step count belong together; resuming discards the partial rollout collected since.
+    """
 
-        def __init__(self, freq: int) -> None:
-            super().__init__()
-            self.freq = freq
-            self.next = (start_steps // freq + 1) * freq if freq else None
+    def __init__(self, run_dir: Path, freq: int, start_steps: int) -> None:
+        super().__init__()
+        self.folder, self.freq = run_dir / "checkpoints", freq
+        self.next = (start_steps // freq + 1) * freq if freq else None
 
-        def _save(self) -> None:
-            n = self.num_timesteps
-            folder = run_dir / "checkpoints"
-            save_pair(self.model, self.model.get_vec_normalize_env(), folder / f"model_{n}.zip", folder / f"vecnormalize_{n}.pkl")
+    def _save(self) -> None:
+        n = self.num_timesteps
+        save_pair(self.model, self.model.get_vec_normalize_env(), self.folder / f"model_{n}.zip", self.folder / f"vecnormalize_{n}.pkl")
 
-        def _on_rollout_start(self) -> None:  # the parameters have just been updated
-            if self.next is not None and self.num_timesteps >= self.next:
-                self._save()
-                self.next = (self.num_timesteps // self.freq + 1) * self.freq
+    def _on_rollout_start(self) -> None:
+        if self.next is not None and self.num_timesteps >= self.next:
+            self._save()
+            self.next = (self.num_timesteps // self.freq + 1) * self.freq
 
-        def _on_step(self) -> bool:
-            return True
+    def _on_step(self) -> bool:
+        return True
 
-        def _on_training_end(self) -> None:
-            if self.freq:
-                self._save()
+    def _on_training_end(self) -> None:
+        self._save()
 
-    class EpisodeLog(BaseCallback):
-        """Append (timesteps, return, length) of every finished training episode to a CSV."""
 
-        def _on_training_start(self) -> None:
-            path = run_dir / "train_episodes.csv"
-            rows = []
-            if path.is_file():  # a resumed run keeps the episodes up to its checkpoint
-                with open(path, newline="") as f:
-                    rows = [r for r in csv.reader(f)][1:]
-                rows = [r for r in rows if int(r[0]) <= start_steps]
-            self.file = open(path, "w", newline="")
-            self.writer = csv.writer(self.file)
-            self.writer.writerows([["timesteps", "return", "length"], *rows])
+class EpisodeLog(BaseCallback):
+    """Append (timesteps, return, length) of every finished training episode to a CSV.
 
-        def _on_step(self) -> bool:
-            for info in self.locals["infos"]:
-                ep = info.get("episode")
-                if ep is not None:
-                    self.writer.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"]])
-            return True
+    Returns are VecMonitor's: raw env rewards, before VecNormalize.
+    """
 
-        def _on_rollout_end(self) -> None:
-            self.file.flush()
+    def __init__(self, run_dir: Path, start_steps: int) -> None:
+        super().__init__()
+        self.path, self.start_steps = run_dir / "train_episodes.csv", start_steps
 
-        def _on_training_end(self) -> None:
-            self.file.close()
+    def _on_training_start(self) -> None:
+        rows = []
+        if self.path.is_file():  # a resumed run keeps the episodes up to its checkpoint
+            with open(self.path, newline="") as f:
+                rows = [r for r in list(csv.reader(f))[1:] if int(r[0]) <= self.start_steps]
+        self.file = open(self.path, "w", newline="")
+        self.writer = csv.writer(self.file)
+        self.writer.writerows([["timesteps", "return", "length"], *rows])
 
-    class SaveBest(BaseCallback):
-        """Called by EvalCallback on a new best validation return: save into ``best/``."""
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            ep = info.get("episode")
+            if ep is not None:
+                self.writer.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"]])
+        return True
 
-        def _on_step(self) -> bool:
-            best = run_dir / "best"
-            save_pair(self.model, self.model.get_vec_normalize_env(), best / "model.zip", best / "vecnormalize.pkl")
-            (best / "config.json").write_text((run_dir / "config.json").read_text())
-            return True
+    def _on_rollout_end(self) -> None:
+        self.file.flush()
 
-    callbacks = [Checkpoint(s["checkpoint_freq"]), EpisodeLog()]
-    if s["eval_freq"]:
-        ev = EvalCallback(
-            val_env, callback_on_new_best=SaveBest(), n_eval_episodes=s["eval_episodes"],
-            eval_freq=max(s["eval_freq"] // s["n_envs"], 1), log_path=str(run_dir), deterministic=True, verbose=0,
-        )
-        old = run_dir / "evaluations.npz"
-        if old.is_file():  # a resumed run keeps the evaluations up to its checkpoint
-            with np.load(old) as d:
-                keep = d["timesteps"] <= start_steps
-                ev.evaluations_timesteps = d["timesteps"][keep].tolist()
-                ev.evaluations_results = d["results"][keep].tolist()
-                ev.evaluations_length = d["ep_lengths"][keep].tolist()
-            if ev.evaluations_results:
-                ev.best_mean_reward = float(np.max(np.mean(ev.evaluations_results, axis=1)))
-        callbacks.append(ev)
-    return callbacks
+    def _on_training_end(self) -> None:
+        self.file.close()
+
+
+class SaveBest(BaseCallback):
+    """EvalCallback's ``callback_on_new_best``: model, VecNormalize and config into ``best/``."""
+
+    def __init__(self, run_dir: Path) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+
+    def _on_step(self) -> bool:
+        best = self.run_dir / "best"
+        save_pair(self.model, self.model.get_vec_normalize_env(), best / "model.zip", best / "vecnormalize.pkl")
+        record = json.loads((self.run_dir / "config.json").read_text())
+        record["best_timesteps"] = self.num_timesteps
+        write_json(best / "config.json", record)
+        return True
+
+
+def make_eval_callback(run_dir: Path, s: dict[str, Any], val_env: VecEnv, start_steps: int) -> EvalCallback:
+    """EvalCallback on the validation env; a resumed run keeps the evaluations up to its checkpoint."""
+    ev = EvalCallback(
+        val_env, callback_on_new_best=SaveBest(run_dir), n_eval_episodes=s["eval_episodes"],
+        eval_freq=max(s["eval_freq"] // s["n_envs"], 1), log_path=str(run_dir), deterministic=True, verbose=0,
+    )
+    old = run_dir / "evaluations.npz"
+    if start_steps and old.is_file():
+        with np.load(old) as d:
+            keep = d["timesteps"] <= start_steps
+            ev.evaluations_timesteps = d["timesteps"][keep].tolist()
+            ev.evaluations_results = d["results"][keep].tolist()
+            ev.evaluations_length = d["ep_lengths"][keep].tolist()
+        if ev.evaluations_results:
+            ev.best_mean_reward = float(np.max(np.mean(ev.evaluations_results, axis=1)))
+    return ev
+
+
+class Passive:
+    """Action 0 (the paper's 63/64 deg, 5000 N, no active force), with SB3's ``predict``."""
+
+    def __init__(self, n_act: int) -> None:
+        self.n_act = n_act
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((len(obs), self.n_act), dtype=np.float32), None
+
+
+def passive_validation(s: dict[str, Any], val_env: VecEnv) -> dict[str, list[float]]:
+    """Passive's returns and lengths on the EvalCallback's validation episodes (the curve's reference)."""
+    returns, lengths = evaluate_policy(Passive(val_env.action_space.shape[0]), val_env, n_eval_episodes=s["eval_episodes"], return_episode_rewards=True)
+    return {"returns": [float(r) for r in returns], "lengths": [int(n) for n in lengths]}
 
 
 # ------------------------------------------------------------------------------ training curve
-def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path | None:
-    """``training_curve.png``: validation return (mean, 95% CI) and training episode returns vs steps."""
+def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path:
+    """``training_curve.png``: returns against env steps (top) and validation gain over passive (bottom).
+
+    Top: training episode returns (VecMonitor, stochastic policy, random speeds) with their running
+    mean, the validation return (deterministic, mean over the validation roads) and passive on the
+    same roads. Bottom: the validation return's change against passive in % of passive's mean
+    |return| with its 95 % t-interval, paired per road when every episode ran to its time limit.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import scipy.stats
 
     out = out or run_dir / "training_curve.png"
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, height_ratios=(3, 2))
+    record = json.loads((run_dir / "config.json").read_text()) if (run_dir / "config.json").is_file() else {}
+    passive = record.get("passive_validation")
     path = run_dir / "train_episodes.csv"
-    if path.is_file():
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        if len(data):
-            ax.plot(data[:, 0], data[:, 1], ".", ms=1.5, alpha=0.25, color="0.5", label="training episode return")
-            k = min(200, len(data))
-            smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
-            ax.plot(data[k - 1 :, 0], smooth, color="0.2", lw=1, label=f"training, running mean of {k}")
+    with open(path, newline="") if path.is_file() else open(os.devnull) as f:
+        rows = list(csv.reader(f))[1:]
+    lines = []
+    if rows:
+        data = np.array(rows, dtype=float)
+        ax.plot(data[:, 0], data[:, 1], ".", ms=1.5, alpha=0.2, color="0.6", label="training episode return")
+        k = min(200, len(data))
+        smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
+        ax.plot(data[k - 1 :, 0], smooth, color="0.2", lw=1, label=f"training, running mean of {k} episodes")
+        lines.append(smooth)
     path = run_dir / "evaluations.npz"
     if path.is_file():
         with np.load(path) as d:
-            t, r = d["timesteps"], d["results"]
+            t, r, n = d["timesteps"], d["results"], d["ep_lengths"]
         if len(t):
+            tq = scipy.stats.t.ppf(0.975, max(r.shape[1] - 1, 1))
             m = r.mean(axis=1)
-            ci = 1.96 * r.std(axis=1, ddof=1) / np.sqrt(r.shape[1]) if r.shape[1] > 1 else 0 * m
-            ax.plot(t, m, "o-", color="C0", ms=3, label=f"validation return (mean of {r.shape[1]} roads)")
-            ax.fill_between(t, m - ci, m + ci, color="C0", alpha=0.2)
-    ax.set_xlabel("env steps")
+            ax.plot(t, m, "o-", color="C0", ms=3, label=f"validation return (deterministic, mean of {r.shape[1]} roads)")
+            lines.append(m)
+            if passive:
+                p = np.array(passive["returns"])
+                base = abs(p.mean())
+                paired = len(p) == r.shape[1] and len(set(passive["lengths"])) == 1 and (n == passive["lengths"][0]).all()
+                diff = 100.0 * (r - p) / base if paired else 100.0 * (r - p.mean()) / base
+                dm = diff.mean(axis=1)
+                dci = tq * diff.std(axis=1, ddof=1) / np.sqrt(diff.shape[1]) if diff.shape[1] > 1 else 0 * dm
+                bx.plot(t, dm, "o-", color="C0", ms=3, label="validation return - passive" + (" (paired per road)" if paired else ""))
+                bx.fill_between(t, dm - dci, dm + dci, color="C0", alpha=0.2)
+    if passive:
+        ax.axhline(np.mean(passive["returns"]), color="C3", ls="--", lw=1, label="passive (action 0), same validation roads")
+        bx.axhline(0.0, color="C3", ls="--", lw=1)
+    best = run_dir / "best" / "config.json"
+    if best.is_file():
+        for a in (ax, bx):
+            a.axvline(json.loads(best.read_text())["best_timesteps"], color="C2", ls=":", lw=1, label="best on validation (best/)" if a is ax else None)
+    if lines:  # zoom on the curves, not on the spread of single training episodes
+        lo, hi = min(x.min() for x in lines), max(x.max() for x in lines)
+        if passive:
+            lo, hi = min(lo, np.mean(passive["returns"])), max(hi, np.mean(passive["returns"]))
+        pad = 0.15 * (hi - lo) + 1e-9
+        ax.set_ylim(lo - pad, hi + pad)
     ax.set_ylabel("episode return (20 s)")
     ax.set_title(run_dir.name, fontsize=8)
-    ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
+    bx.set_ylabel("change vs passive (%)")
+    bx.set_xlabel("env steps")
+    bx.legend(fontsize=7, loc="lower right")
+    for a in (ax, bx):
+        a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -439,9 +513,17 @@ def versions() -> dict[str, str]:
     return out
 
 
-def command_line() -> str:
-    """The exact command line of this process (relative to the working directory)."""
-    return shlex.join(["python", *sys.argv])
+def resolved_algo_kwargs(algo_cls: type, hyper: dict[str, Any]) -> dict[str, Any]:
+    """Every keyword argument of the SB3 algorithm as used: its defaults updated by ``hyper``."""
+    params = inspect.signature(algo_cls.__init__).parameters
+    out = {k: p.default for k, p in params.items() if p.default is not inspect.Parameter.empty and not k.startswith("_")}
+    out.update(hyper)
+    return {k: v if isinstance(v, (int, float, str, bool, list, dict, type(None))) else repr(v) for k, v in out.items()}
+
+
+def command_line(argv: Sequence[str] | None) -> str:
+    """The exact command line: this process's, or ``train.py`` with ``argv`` if ``main`` got them."""
+    return shlex.join(["python", *sys.argv] if argv is None else ["python", "train.py", *argv])
 
 
 # ------------------------------------------------------------------------------------------ main
@@ -456,7 +538,10 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         try:
             record = json.loads(cfg_path.read_text())
             s = record["settings"]
-        except (ValueError, KeyError) as exc:
+            missing = sorted((set(DEFAULTS) | set(SECTIONS)) - set(s))
+            if missing or "command" not in record:
+                raise KeyError(f"missing {missing[0] if missing else 'command'!r}")
+        except (ValueError, KeyError, TypeError) as exc:
             raise UsageError(f"cannot resume {run_dir}: corrupt config.json ({exc})") from None
         for key in ("algo", "action_set", "n_envs", "seed", "config"):
             if getattr(args, key) is not None:
@@ -476,13 +561,7 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         start_steps = 0
 
     # Seeding: python, numpy, torch (CPU, deterministic kernels), the policy, the roads.
-    import torch
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    import tow_env  # noqa: F401  (registers the env)
-
+    warnings.filterwarnings("ignore", message="rich is experimental")  # tqdm's note on SB3's progress bar
     torch.set_num_threads(s["torch_threads"])
     torch.use_deterministic_algorithms(True)
     seed = s["seed"] + start_steps  # a resumed run draws new training roads
@@ -496,23 +575,33 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
     if start_steps:
         try:
             norm = VecNormalize.load(str(ckpt_vecnorm), train_env.venv)
-            model = algo_cls.load(ckpt_model, env=norm, device="cpu", seed=seed)
+            model = algo_cls.load(ckpt_model, env=norm, device="cpu")
         except Exception as exc:  # noqa: BLE001  (a truncated or foreign file)
             raise UsageError(f"cannot resume {run_dir}: corrupt checkpoint {ckpt_model.name} ({type(exc).__name__}: {exc})") from None
         train_env = norm
+        model.set_random_seed(seed)
         model.tensorboard_log = tb
-        record.setdefault("resumes", []).append({"from_checkpoint": str(ckpt_model), "timesteps": start_steps, "command": command_line(), "time": time.time()})
+        record.setdefault("resumes", []).append({"from_checkpoint": str(ckpt_model), "timesteps": start_steps, "command": command_line(argv), "time": time.time()})
     else:
         try:
-            model = algo_cls("MlpPolicy", train_env, seed=seed, device="cpu", tensorboard_log=tb, verbose=args.verbose, **hyper)
+            model = algo_cls(POLICIES[s["policy"]], train_env, seed=seed, device="cpu", tensorboard_log=tb, verbose=args.verbose, **hyper)
         except (TypeError, ValueError, AssertionError) as exc:
             raise UsageError(f"bad hyperparams: {exc}") from None
-        record.update(command=command_line(), cwd=os.getcwd(), time=time.time(), versions=versions())
+        record.update(
+            command=command_line(argv), cwd=os.getcwd(), time=time.time(), versions=versions(),
+            args={k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
+            algo_kwargs=resolved_algo_kwargs(algo_cls, s["hyperparams"]),
+        )
     record["settings"] = s
-    (run_dir / "config.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    if s["eval_freq"] and "passive_validation" not in record:
+        record["passive_validation"] = passive_validation(s, val_env)
+    write_json(run_dir / "config.json", record)
     (run_dir / "COMMAND.txt").write_text("\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n")
 
-    callbacks = make_callbacks(run_dir, s, val_env, start_steps) + list(extra_callbacks)
+    callbacks = [Checkpoint(run_dir, s["checkpoint_freq"], start_steps), EpisodeLog(run_dir, start_steps)]
+    if s["eval_freq"]:
+        callbacks.append(make_eval_callback(run_dir, s, val_env, start_steps))
+    callbacks += list(extra_callbacks)
     print(f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {s['total_timesteps']} steps -> {run_dir}", flush=True)
     t0 = time.time()
     model.learn(
@@ -522,7 +611,7 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
     save_pair(model, model.get_vec_normalize_env(), run_dir / "model.zip", run_dir / "vecnormalize.pkl")
     plot_training_curve(run_dir)
     record.setdefault("wall_time_s", []).append(round(time.time() - t0, 1))
-    (run_dir / "config.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    write_json(run_dir / "config.json", record)
     print(f"train.py: done, {model.num_timesteps} steps in {time.time() - t0:.0f} s -> {run_dir}", flush=True)
     train_env.close()
     val_env.close()
@@ -534,9 +623,6 @@ def cli(argv: Sequence[str] | None = None) -> int:
     try:
         main(argv)
     except UsageError as exc:
-        print(f"train.py: error: {exc}", file=sys.stderr)
-        return 2
-    except zipfile.BadZipFile as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -1,0 +1,139 @@
+"""``PPOAgent``: a policy trained by ``train.py`` (SB3 PPO, or SAC), with its normalisation.
+
+A policy directory (a ``train.py`` run directory, its ``best/``, or a shipped ``policies/ppo_*``)
+holds ``model.zip`` (the SB3 model), ``vecnormalize.pkl`` (the training ``VecNormalize``: its
+observation statistics are applied before the policy; its reward scaling is not needed to act)
+and ``config.json`` (the training settings; ``settings.env_kwargs`` is the env configuration the
+policy was trained in, so an evaluator builds the matching env from ``agent.env_kwargs``).
+
+``BoundedMeanPolicy`` (the shipped policies' class) lives here so that ``PPO.load`` finds it
+wherever ``agents`` is importable.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch import nn
+
+from .base import Agent
+
+MODEL_FILE, VECNORM_FILE, CONFIG_FILE = "model.zip", "vecnormalize.pkl", "config.json"
+
+
+class BoundedMeanPolicy(ActorCriticPolicy):
+    """SB3's ``MlpPolicy`` with the Gaussian's mean bounded to the action range: ``tanh`` after ``action_net``.
+
+    Why: PPO's Gaussian mean is unbounded and the env clips actions to [-1, 1]. A mean far outside
+    the range makes the executed action a constant bound, free of the exploration noise, and in
+    TowSlipOut noise costs reward (the effort term on clamp-action changes; a random active force
+    shakes the tractor). So PPO learns to saturate: a bang-bang policy whose deterministic actions
+    score worse than passive on validation roads (measured: ``policies/README.md``). With the mean
+    inside (-1, 1) the deterministic action stays inside the range and every sample keeps noise.
+    Sampling, log-probabilities and the learned state-independent ``log_std`` are SB3's.
+    """
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)  # orthogonal init and optimizer on the same parameters
+        self.action_net = nn.Sequential(self.action_net, nn.Tanh())
+
+
+def _require(path: Path) -> Path:
+    if not path.is_file():
+        raise FileNotFoundError(f"policy file not found: {path}")
+    return path
+
+
+class PPOAgent(Agent):
+    """A trained SB3 policy behind the agents' ``predict`` protocol.
+
+    :param model: the SB3 model (``PPO`` or ``SAC``).
+    :param obs_rms: the training ``VecNormalize``'s observation statistics (``RunningMeanStd``),
+        or None if observations were not normalised.
+    :param clip_obs: ``VecNormalize.clip_obs``; ``epsilon``: ``VecNormalize.epsilon``.
+    :param config: the run's ``config.json`` contents.
+    :param policy_dir: where it was loaded from (for ``describe``).
+    """
+
+    name = "ppo"
+
+    def __init__(self, model: Any, obs_rms: Any, clip_obs: float, epsilon: float, config: dict[str, Any], policy_dir: Path | str) -> None:
+        super().__init__(config["settings"]["env_kwargs"])
+        self.model, self.obs_rms, self.clip_obs, self.epsilon = model, obs_rms, float(clip_obs), float(epsilon)
+        self.config, self.policy_dir = config, Path(policy_dir)
+        expected = model.observation_space.shape
+        if expected != (self.layout.n_obs,):
+            raise ValueError(f"{self.policy_dir}: model observes {expected}, but its env_kwargs give ({self.layout.n_obs},)")
+        self._deterministic = True
+
+    @classmethod
+    def load(cls, policy_dir: str | Path) -> "PPOAgent":
+        """Load ``model.zip``, ``vecnormalize.pkl`` and ``config.json`` from ``policy_dir``.
+
+        :raises FileNotFoundError: a file is missing (the message names it).
+        :raises ValueError: a file is corrupt or does not belong to this env (the message names it).
+        """
+        from stable_baselines3 import PPO, SAC
+
+        policy_dir = Path(policy_dir)
+        if not policy_dir.is_dir():
+            raise FileNotFoundError(f"policy directory not found: {policy_dir}")
+        config_path = _require(policy_dir / CONFIG_FILE)
+        model_path = _require(policy_dir / MODEL_FILE)
+        vecnorm_path = _require(policy_dir / VECNORM_FILE)
+        try:
+            config = json.loads(config_path.read_text())
+            algo = config["settings"]["algo"]
+            config["settings"]["env_kwargs"]["action_set"]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"corrupt policy config {config_path}: {type(exc).__name__}: {exc}") from None
+        if algo not in ("ppo", "sac"):
+            raise ValueError(f"{config_path}: unknown algo {algo!r}")
+        try:
+            model = (PPO if algo == "ppo" else SAC).load(model_path, device="cpu")
+        except (zipfile.BadZipFile, KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+            raise ValueError(f"corrupt model file {model_path}: {type(exc).__name__}: {exc}") from None
+        try:
+            with open(vecnorm_path, "rb") as f:
+                vecnorm = pickle.load(f)
+            obs_rms = vecnorm.obs_rms if vecnorm.norm_obs else None
+            clip_obs, epsilon = vecnorm.clip_obs, vecnorm.epsilon
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError, ValueError) as exc:
+            raise ValueError(f"corrupt normalisation file {vecnorm_path}: {type(exc).__name__}: {exc}") from None
+        return cls(model, obs_rms, clip_obs, epsilon, config, policy_dir)
+
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        """Observations as the policy saw them in training (``VecNormalize.normalize_obs``)."""
+        if self.obs_rms is None:
+            return obs.astype(np.float32)
+        z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
+        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """SB3's protocol (see ``Agent.predict``); ``deterministic=False`` samples the policy."""
+        self._deterministic = bool(deterministic)
+        return super().predict(observation, state, episode_start, deterministic)
+
+    def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, None]:
+        action, _ = self.model.predict(self.normalize_obs(obs), deterministic=self._deterministic)
+        return np.asarray(action, dtype=np.float64), None
+
+    def describe(self) -> dict[str, Any]:
+        """Where the policy came from and what it observes."""
+        s = self.config["settings"]
+        return {
+            "name": self.name, "policy_dir": str(self.policy_dir), "algo": s["algo"], "action_set": s["action_set"],
+            "timesteps": int(self.model.num_timesteps), "seed": s["seed"], "observation": list(self.layout.names),
+        }

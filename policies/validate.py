@@ -1,0 +1,68 @@
+"""Check a trained policy on VALIDATION roads (model selection; ``evaluate.py`` owns the test roads).
+
+Run from the repository root::
+
+    python policies/validate.py policies/ppo_active            # a shipped policy
+    python policies/validate.py runs/<run>/best --roads 32      # a run's best checkpoint
+
+Drives the policy, ``passive`` (action 0) and the reference agents of its action set
+(``best_fixed`` if its sweep is shipped; ``lqr`` on ``"active"``) through the same validation
+episodes (``road_split="validation"``, road seeds ``10**6 + i``) at each speed, and prints per
+speed the mean return (the objective) and the paired difference against passive and against
+each reference, with 95 % t-intervals, in % of the reference's mean |return|. Positive = better.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.evaluation import interval, rollout  # noqa: E402
+from agents.fixed import BestFixedAgent, PassiveAgent  # noqa: E402
+from agents.ppo import PPOAgent  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("policy_dir", type=Path)
+    ap.add_argument("--roads", type=int, default=24, help="validation roads per speed (default 24)")
+    ap.add_argument("--speeds", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0])
+    args = ap.parse_args(argv)
+    t0 = time.time()
+    ppo = PPOAgent.load(args.policy_dir)
+    action_set = ppo.env_kwargs["action_set"]
+    base = {"action_set": action_set, "road_split": "validation"}
+    agents = {"ppo": ppo, "passive": PassiveAgent(base)}
+    try:
+        agents["best_fixed"] = BestFixedAgent(base)
+    except ValueError as exc:
+        print(f"(no best_fixed: {exc})")
+    if action_set == "active":
+        from agents.lqr import LQRAgent
+
+        agents["lqr"] = LQRAgent(base)
+    seeds = [10**6 + i for i in range(args.roads)]
+    episodes = [("A", v, s) for v in args.speeds for s in seeds]
+    shape = (len(args.speeds), args.roads)
+    returns = {name: rollout(agent, episodes, base)["return"].reshape(shape) for name, agent in agents.items()}
+    print(f"{args.policy_dir} ({action_set}, {ppo.model.num_timesteps} steps): {args.roads} validation roads per speed")
+    refs = [n for n in agents if n != "ppo"]
+    print("speed  " + "  ".join(f"{n:>10}" for n in agents) + "  " + "  ".join(f"{'ppo-' + r + ' %':>24}" for r in refs))
+    for k, v in enumerate(args.speeds):
+        row = f"{v:5g}  " + "  ".join(f"{returns[n][k].mean():10.2f}" for n in agents)
+        for r in refs:
+            m, h = interval(returns["ppo"][k] - returns[r][k])
+            scale = 100.0 / abs(returns[r][k].mean())
+            row += f"  {m * scale:+8.3f} [{(m - h) * scale:+6.3f},{(m + h) * scale:+6.3f}]"
+        print(row)
+    print(f"({time.time() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

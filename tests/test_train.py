@@ -1,0 +1,218 @@
+"""``train.py`` end to end on a tiny budget, its determinism and resume, and ``agents.ppo.PPOAgent``.
+
+The trainings run in-process through ``train.main`` (one torch import for the module); one
+subprocess checks the real command line: a one-line error and exit status 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import train
+from agents.ppo import PPOAgent
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {
+    "policy": "BoundedMeanPolicy",
+    "eval_episodes": 2,
+    "eval_envs": 2,
+    "hyperparams": {
+        "n_steps": 64, "batch_size": 64, "n_epochs": 2, "learning_rate": "lin_3e-4",
+        "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0, "activation_fn": "tanh"},
+    },
+    "env_kwargs": {"preview_points": 3},
+}
+
+
+def _tiny_config(folder: Path, **changes) -> Path:
+    path = folder / "tiny.json"
+    path.write_text(json.dumps({**TINY, **changes}))
+    return path
+
+
+def _train(folder: Path, *extra: str, seed: int = 0, callbacks=()):
+    """A 256-step run (2 envs) in ``folder/runs``; returns (model, run dir)."""
+    cfg = _tiny_config(folder)
+    argv = ["--action-set", "active", "--n-envs", "2", "--total-timesteps", "256", "--seed", str(seed), "--config", str(cfg),
+            "--run-dir", str(folder / "runs"), "--eval-freq", "128", "--checkpoint-freq", "128", *extra]
+    before = set((folder / "runs").glob("*")) if (folder / "runs").is_dir() else set()
+    model = train.main(argv, extra_callbacks=callbacks)
+    (run_dir,) = set((folder / "runs").glob("*")) - before
+    return model, run_dir
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("train")
+    model, run_dir = _train(folder)
+    return model, run_dir, folder
+
+
+def _obs(agent: PPOAgent, n: int = 5) -> np.ndarray:
+    high = agent.model.observation_space.high
+    return np.random.default_rng(1).uniform(-1.0, 1.0, size=(n, high.size)).astype(np.float32) * np.minimum(high, 2.0)
+
+
+def test_end_to_end_writes_a_loadable_policy(run):
+    model, run_dir, _ = run
+    assert model.num_timesteps == 256
+    assert run_dir.name.startswith("TowSlipOut-v0__active__ppo__seed0__")
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "COMMAND.txt", "evaluations.npz", "training_curve.png",
+                 "train_episodes.csv", "best/model.zip", "best/vecnormalize.pkl", "checkpoints/model_128.zip",
+                 "checkpoints/vecnormalize_128.pkl", "checkpoints/model_256.zip"):
+        assert (run_dir / name).is_file(), name
+    assert list((run_dir / "tb").rglob("events.out.tfevents.*"))
+    assert not list(run_dir.rglob("*.tmp"))  # atomic writes leave no temp files
+    record = json.loads((run_dir / "config.json").read_text())
+    assert record["settings"]["env_kwargs"]["preview_points"] == 3
+    assert record["settings"]["env_kwargs"]["w_tractor"] == 0.5  # every env kwarg, defaults included
+    assert record["algo_kwargs"]["n_steps"] == 64 and record["algo_kwargs"]["gae_lambda"] == 0.95
+    assert record["eval_road_split"] == "validation" and record["train_road_split"] == "train"
+    assert {"numpy", "torch", "stable-baselines3", "gymnasium"} <= set(record["versions"])
+    assert "--total-timesteps 256" in record["command"] and (run_dir / "COMMAND.txt").read_text().strip() == record["command"]
+    with np.load(run_dir / "evaluations.npz") as d:
+        assert d["timesteps"].tolist() == [128, 256] and d["results"].shape == (2, 2)
+
+    agent = PPOAgent.load(run_dir)
+    assert agent.env_kwargs["action_set"] == "active" and agent.env_kwargs["preview_points"] == 3
+    obs = _obs(agent)
+    action, state = agent.predict(obs)
+    assert action.shape == (5, 5) and action.dtype == np.float32 and state is None
+    assert type(agent.model.policy).__name__ == "BoundedMeanPolicy"
+    far, _ = agent.predict(obs * 1e3)  # the tanh-bounded mean stays inside the action range
+    assert np.all(np.abs(far) < 1.0)
+    single, _ = agent.predict(obs[0], deterministic=True)
+    np.testing.assert_allclose(single, action[0], rtol=1e-6)
+    # the saved VecNormalize observation statistics are applied before the policy
+    expected, _ = agent.model.predict(agent.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(action, np.clip(expected, -1, 1), rtol=1e-6)
+    assert not np.allclose(agent.normalize_obs(obs), obs)
+    assert PPOAgent.load(run_dir / "best").model.observation_space == agent.model.observation_space
+
+
+def test_same_seed_gives_the_same_first_actions(run, tmp_path):
+    _, first_dir, _ = run
+    _, second_dir = _train(tmp_path, "--no-progress-bar")
+    a, b = PPOAgent.load(first_dir), PPOAgent.load(second_dir)
+    obs = _obs(a)
+    np.testing.assert_array_equal(a.predict(obs)[0], b.predict(obs)[0])
+    for p, q in zip(a.model.policy.parameters(), b.model.policy.parameters()):
+        assert torch.equal(p, q)
+    np.testing.assert_array_equal(a.obs_rms.mean, b.obs_rms.mean)
+
+
+def test_resume_continues_from_the_last_checkpoint(run, tmp_path):
+    _, run_dir, _ = run
+    resumed = tmp_path / run_dir.name
+    shutil.copytree(run_dir, resumed)
+    for name in ("model_256.zip", "vecnormalize_256.pkl"):  # as if the run had stopped after 128 steps
+        (resumed / "checkpoints" / name).unlink()
+
+    seen = {}
+
+    class Spy(train.BaseCallback):
+        def _on_training_start(self) -> None:
+            seen["steps"] = self.model.num_timesteps
+            seen["params"] = [p.detach().clone() for p in self.model.policy.parameters()]
+            seen["obs_count"] = self.model.get_vec_normalize_env().obs_rms.count
+
+        def _on_step(self) -> bool:
+            return True
+
+    model = train.main(["--resume", str(resumed), "--total-timesteps", "384", "--no-progress-bar"], extra_callbacks=[Spy()])
+    ckpt = train.PPO.load(resumed / "checkpoints" / "model_128.zip", device="cpu")
+    assert seen["steps"] == 128
+    for p, q in zip(seen["params"], ckpt.policy.parameters()):
+        assert torch.equal(p, q)
+    with open(resumed / "checkpoints" / "vecnormalize_128.pkl", "rb") as f:
+        vecnorm = pickle.load(f)
+    # the checkpoint's statistics continue (learn's first reset has just added one observation per env)
+    assert seen["obs_count"] == pytest.approx(vecnorm.obs_rms.count + 2)
+    assert vecnorm.obs_rms.count > 100
+    assert model.num_timesteps == 384
+    assert (resumed / "checkpoints" / "model_384.zip").is_file()
+    with np.load(resumed / "evaluations.npz") as d:
+        assert d["timesteps"].tolist() == [128, 256, 384]  # 128 kept from before, then continued
+    record = json.loads((resumed / "config.json").read_text())
+    assert record["resumes"][0]["timesteps"] == 128
+    assert len((resumed / "COMMAND.txt").read_text().splitlines()) == 2
+    rows = (resumed / "train_episodes.csv").read_text().splitlines()
+    assert rows[0] == "timesteps,return,length"
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--config", "{cfg_bad_key}"], "unknown config key 'learning_rat'"),
+        (["--config", "{cfg_bad_nested}"], "unknown config key 'hyperparams.n_step'"),
+        (["--config", "{cfg_bad_env}"], "unknown config key 'env_kwargs.preview'"),
+        (["--config", "{missing}"], "config file not found"),
+        (["--action-set", "turbo"], "action set must be one of"),
+        (["--n-envs", "two"], "argument --n-envs: invalid int value"),
+        (["--resume", "{empty_dir}"], "cannot resume"),
+        (["--resume", "{corrupt_run}"], "corrupt checkpoint"),
+    ],
+)
+def test_bad_input_is_one_line_and_nonzero(argv, message, tmp_path, capsys):
+    (tmp_path / "bad_key.yaml").write_text("learning_rat: 0.1\n")
+    (tmp_path / "bad_nested.yaml").write_text("hyperparams:\n  n_step: 64\n")
+    (tmp_path / "bad_env.json").write_text(json.dumps({"env_kwargs": {"preview": 3}}))
+    (tmp_path / "empty").mkdir()
+    corrupt = tmp_path / "corrupt"
+    (corrupt / "checkpoints").mkdir(parents=True)
+    settings = {**train.DEFAULTS, "hyperparams": {}, "env_kwargs": {"action_set": "clamp"}, "normalize": train.NORMALIZE_DEFAULTS}
+    (corrupt / "config.json").write_text(json.dumps({"settings": settings, "command": "python train.py"}))
+    (corrupt / "checkpoints" / "model_64.zip").write_bytes(b"not a zip")
+    (corrupt / "checkpoints" / "vecnormalize_64.pkl").write_bytes(b"not a pickle")
+    names = {"cfg_bad_key": tmp_path / "bad_key.yaml", "cfg_bad_nested": tmp_path / "bad_nested.yaml",
+             "cfg_bad_env": tmp_path / "bad_env.json", "missing": tmp_path / "nope.yaml", "empty_dir": tmp_path / "empty",
+             "corrupt_run": corrupt}
+    argv = [a.format(**names) for a in argv] + ["--run-dir", str(tmp_path / "runs")]
+    assert train.cli(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: error: ") and message in err, err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_command_line_error_has_no_traceback(tmp_path):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("hyperparams:\n  learning_rate: 3e-4\nbogus_key: 1\n")
+    proc = subprocess.run([sys.executable, "train.py", "--config", str(cfg), "--run-dir", str(tmp_path)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [f"train.py: error: unknown config key 'bogus_key' in {cfg} (allowed: {', '.join(list(train.DEFAULTS) + list(train.SECTIONS))})"]
+    assert "Traceback" not in proc.stderr
+
+
+def test_ppo_agent_load_errors_name_the_file(run, tmp_path):
+    _, run_dir, _ = run
+    with pytest.raises(FileNotFoundError, match="policy directory not found"):
+        PPOAgent.load(tmp_path / "nowhere")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "config.json").write_text((run_dir / "config.json").read_text())
+    (broken / "vecnormalize.pkl").write_bytes((run_dir / "vecnormalize.pkl").read_bytes())
+    with pytest.raises(FileNotFoundError, match=str(broken / "model.zip")):
+        PPOAgent.load(broken)
+    (broken / "model.zip").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match=f"corrupt model file {broken / 'model.zip'}"):
+        PPOAgent.load(broken)
+    (broken / "model.zip").write_bytes((run_dir / "model.zip").read_bytes())
+    (broken / "vecnormalize.pkl").write_bytes(b"\x80\x04garbage")
+    with pytest.raises(ValueError, match="corrupt normalisation file"):
+        PPOAgent.load(broken)
+    (broken / "vecnormalize.pkl").write_bytes((run_dir / "vecnormalize.pkl").read_bytes())
+    (broken / "config.json").write_text("{")
+    with pytest.raises(ValueError, match="corrupt policy config"):
+        PPOAgent.load(broken)
+    with pytest.raises(ValueError, match="observation must have shape"):
+        PPOAgent.load(run_dir).predict(np.zeros((2, 3)))
