@@ -40,7 +40,6 @@ import pickle
 import platform
 import shlex
 import sys
-import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -61,6 +60,7 @@ import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 from agents.ppo import BoundedMeanPolicy
 from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 from tow_env.envs.towing import TowSlipOutEnv
+from tow_env.files import atomic_write
 
 ENV_ID = "TowSlipOut-v0"
 ALGOS = ("ppo", "sac")
@@ -83,8 +83,6 @@ SECTIONS = ("hyperparams", "env_kwargs", "normalize")
 NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
 POLICIES = {"MlpPolicy": "MlpPolicy", "BoundedMeanPolicy": BoundedMeanPolicy}
-UMASK = os.umask(0)
-os.umask(UMASK)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
 
 
@@ -264,23 +262,6 @@ class ReseedOnReset(VecEnvWrapper):
 
 
 # ------------------------------------------------------------------------------- atomic saving
-def atomic_write(path: Path, write) -> None:
-    """``write(file)`` into a temp file beside ``path``, then ``os.replace`` it onto ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~UMASK)  # mkstemp makes 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_json(path: Path, record: dict[str, Any]) -> None:
     """``record`` as indented JSON, written atomically."""
     atomic_write(path, lambda f: f.write((json.dumps(record, indent=2, default=str) + "\n").encode()))

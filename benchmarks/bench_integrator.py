@@ -33,7 +33,6 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -43,6 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tow_env import TowingParams, build_model, simulate  # noqa: E402
 from tow_env import road as roads  # noqa: E402
+from tow_env.files import atomic_write  # noqa: E402
 from tow_env.integrate import integrate_fast, integrate_reference  # noqa: E402
 from tow_env.model import N_DOF, accelerations  # noqa: E402
 from tow_env.simulate import LEAD_IN, fade_window  # noqa: E402
@@ -164,19 +164,8 @@ def print_table(rows: list[dict], args: argparse.Namespace) -> None:
 
 
 def write_json(path: str, payload: dict) -> None:
-    """Write atomically: temp file in the target directory, then os.replace."""
-    target = Path(path).resolve()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=target.name + ".", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(payload, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """``payload`` as indented JSON, written atomically (``tow_env.files.atomic_write``)."""
+    atomic_write(path, json.dumps(payload, indent=2) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,9 +27,7 @@ import argparse
 import csv
 import io
 import json
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +36,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from integrations import ray_setup
+from tow_env.files import atomic_write
 
 METRICS = ("val_return", "val_tractor_rms", "val_nose_rms", "val_terminated", "train_time_s", "env_steps")
 COLUMNS = ("trial_id", "status", "seed", "learning_rate", "n_steps", "gamma", "total_timesteps", "n_envs",
@@ -147,27 +146,14 @@ def row(trial_id: str, config: dict[str, Any], metrics: dict[str, Any] | None, s
     return out
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
 def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     """``rows`` as CSV at ``path`` and as JSON next to it (``.json``), each written atomically."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=COLUMNS)
     writer.writeheader()
     writer.writerows(rows)
-    _atomic_write(path, buf.getvalue())
-    _atomic_write(path.with_suffix(".json"), json.dumps(rows, indent=2) + "\n")
+    atomic_write(path, buf.getvalue())
+    atomic_write(path.with_suffix(".json"), json.dumps(rows, indent=2) + "\n")
 
 
 def _rows_callback(path: Path) -> Any:

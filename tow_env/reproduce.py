@@ -14,9 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Sequence
@@ -24,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.signal
 
+from .files import atomic_write
 from .linear import modal_frequencies
 from .params import TowingParams
 from .simulate import simulate
@@ -252,19 +251,6 @@ def markdown(res: dict[str, Any], command: str) -> str:
     return "\n".join(lines)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder, then rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_outputs(res: dict[str, Any], out_dir: Path, command: str) -> None:
     """Write reproduce.json, reproduce.md and the figures into ``out_dir`` (atomically)."""
     from .plots import reproduction_figures
@@ -272,10 +258,10 @@ def write_outputs(res: dict[str, Any], out_dir: Path, command: str) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     public = {k: v for k, v in res.items() if not k.startswith("_")}
     public["command"] = command
-    _atomic_write(out_dir / "reproduce.json", (json.dumps(public, indent=2) + "\n").encode())
-    _atomic_write(out_dir / "reproduce.md", markdown(res, command).encode())
+    atomic_write(out_dir / "reproduce.json", (json.dumps(public, indent=2) + "\n").encode())
+    atomic_write(out_dir / "reproduce.md", markdown(res, command).encode())
     for name, png in reproduction_figures(res).items():
-        _atomic_write(out_dir / name, png)
+        atomic_write(out_dir / name, png)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
