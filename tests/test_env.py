@@ -274,6 +274,9 @@ def test_numerical_failure_returns_last_finite_observation():
         (np.zeros(3), "shape"),
         (np.zeros((1, 4)), "shape"),
         ("left", "numeric"),
+        (np.zeros(4) + 1j, "real numbers, got dtype complex128"),
+        (["0.5", "1", "-1", "0"], "numeric"),
+        (np.array([b"1", b"0", b"0", b"0"]), "numeric"),
     ],
 )
 def test_bad_actions_raise(action, match):
@@ -304,21 +307,50 @@ def test_bad_actions_raise(action, match):
         ({"actuators": {"preload": {"time_constant": -1.0}}}, "time_constant"),
         ({"actuators": {"valve": {}}}, "actuators"),
         ({"render_mode": "human"}, "render_mode"),
+        ({"road_split": ["train"]}, "road_split"),
+        ({"actuators": 5}, "actuators"),
+        ({"params": {"nose_tyre_stiffness": 1e300}}, "nose_tyre_stiffness"),
+        ({"tyre_stiffness_scale": 1e300}, "tyre_stiffness_scale"),
+        ({"tyre_stiffness_scale": (1.0, 1e-300)}, "tyre_stiffness_scale"),
+        ({"aircraft_cg": 16.0 - 1e-12}, None),  # accepted: strictly inside the wheelbase
     ],
 )
 def test_bad_arguments_raise(kwargs, match):
+    if match is None:
+        tow_env.TowSlipOutEnv(**kwargs).reset(seed=0)
+        return
     with pytest.raises(ValueError, match=match):
         tow_env.TowSlipOutEnv(**kwargs)
 
 
 @pytest.mark.parametrize(
     "options, match",
-    [({"wind": 3}, "unknown reset option"), ({"speed_kmh": 100.0}, "speed_kmh"), ({"road_class": "Q"}, "road_class"), ({"road_seed": -3}, "road_seed")],
+    [
+        ({"wind": 3}, "unknown reset option"), ({"speed_kmh": 100.0}, "speed_kmh"), ({"road_class": "Q"}, "road_class"),
+        ({"road_seed": -3}, "road_seed"), ({"road_split": ["test"]}, "road_split"), ({"tyre_stiffness_scale": 1e300}, "tyre_stiffness_scale"),
+    ],
 )
 def test_bad_reset_options_raise(options, match):
-    env = make().unwrapped
+    """A rejected reset raises and changes nothing: not the episode, not even the generator."""
+    env = make(obs_noise=0.1).unwrapped
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))
+    rng_state, x, episode = env.np_random.bit_generator.state, env.core.x.copy(), env.episode
     with pytest.raises(ValueError, match=match):
-        env.reset(seed=0, options=options)
+        env.reset(seed=123, options=options)
+    assert env.np_random.bit_generator.state == rng_state and env.episode is episode
+    np.testing.assert_array_equal(env.core.x, x)
+
+
+def test_range_arguments_take_zero_dim_arrays():
+    env = tow_env.TowSlipOutEnv(speed_kmh=np.array(20.0), aircraft_mass=np.array(6.5e4))
+    _, info = env.reset(seed=0, options={"speed_kmh": np.array(30.0)})
+    assert info["speed_kmh"] == 30.0 and info["aircraft_mass"] == 6.5e4
+
+
+def test_render_fps_is_the_control_rate():
+    assert tow_env.TowSlipOutEnv(control_hz=100.0).metadata["render_fps"] == 100.0
+    assert tow_env.TowSlipOutEnv().metadata["render_fps"] == 50.0
 
 
 def test_step_before_reset_raises():

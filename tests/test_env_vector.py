@@ -171,6 +171,27 @@ def test_vector_bad_input_raises():
         venv.reset(options={"gust": 1.0})
 
 
+def test_vector_rejected_reset_changes_nothing():
+    """Bad options or seeds are found before any generator is replaced or any env is reset."""
+    import gymnasium
+
+    venv = TowSlipOutVectorEnv(num_envs=3, obs_noise=0.1)
+    venv.reset(seed=0)
+    venv.step(np.zeros((3, 4)))
+    states = [rng.bit_generator.state for rng in venv._rngs]
+    x = venv.core.x.copy()
+    bad = [
+        (ValueError, dict(seed=99, options={"bogus": 1})),
+        (ValueError, dict(seed=99, options={"road_seed": [1, 2, -3]})),
+        (gymnasium.error.Error, dict(seed=[1, 2, -1])),  # gymnasium's own seed check
+    ]
+    for error, kwargs in bad:
+        with pytest.raises(error):
+            venv.reset(**kwargs)
+        assert [rng.bit_generator.state for rng in venv._rngs] == states, kwargs
+        np.testing.assert_array_equal(venv.core.x, x)
+
+
 def test_vector_render():
     venv = TowSlipOutVectorEnv(num_envs=2, render_mode="rgb_array")
     venv.reset(seed=0)

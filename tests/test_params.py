@@ -92,6 +92,23 @@ def test_exponent_below_one_raises() -> None:
     assert TowingParams(nose_tyre_exponent=1.0).nose_tyre_exponent == 1.0
 
 
+@pytest.mark.parametrize("changes", [{"nose_tyre_stiffness": 1e300}, {"nose_tyre_stiffness": 1e-300}, {"nose_tyre_exponent": 1e3}])
+def test_unrepresentable_nose_tyre_law_raises(changes: dict) -> None:
+    """Finite, positive, but so extreme that C of F = C delta^n over- or underflows."""
+    with pytest.raises(ValueError, match="nose_tyre_stiffness=.*nose_tyre_exponent="):
+        TowingParams(**changes)
+
+
+def test_nose_tyre_law_matches_table_1_stiffness() -> None:
+    """The law's local stiffness n C delta^(n-1) at the unclamped static load is Table 1's 2e6 N/m."""
+    p = TowingParams()
+    coef, n, eta = p.nose_tyre_law()
+    w_n = p.aircraft_mass * p.gravity * p.nose_gear_static_fraction + p.nose_wheel_mass * p.gravity
+    delta = (w_n / coef) ** (1.0 / n)
+    assert n * coef * delta ** (n - 1.0) == pytest.approx(2.0e6, rel=1e-12)
+    assert eta == pytest.approx(800.0 / 2.0e6)
+
+
 def test_clamp_must_be_clamp_params() -> None:
     with pytest.raises(ValueError, match="clamp"):
         TowingParams(clamp=(63.0, 64.0, 5000.0, 5000.0))  # type: ignore[arg-type]

@@ -90,17 +90,8 @@ def mass_vector(p: TowingParams) -> np.ndarray:
 
 
 def nose_tyre_law(p: TowingParams) -> tuple[float, float, float]:
-    """Return ``(C, n, eta)`` of the nose tyre's radial law ``F = C delta^n``, damping ``eta * k``.
-
-    C is calibrated so that the local stiffness ``n C delta^(n-1)`` equals Table 1's nose-tyre
-    stiffness at the unclamped static platform load ``W_n = m_a g l_m/(l_n+l_m) + m_n g``; the
-    damping of each nose-tyre contact is its local stiffness times ``eta = c_nt / k_nt`` (Table 1's
-    loss factor), so the platform contact reproduces Table 1 exactly in ``"none"`` mode.
-    """
-    n = p.nose_tyre_exponent
-    w_n = p.aircraft_mass * p.gravity * p.nose_gear_static_fraction + p.nose_wheel_mass * p.gravity
-    delta_ref = n * w_n / p.nose_tyre_stiffness
-    return w_n / delta_ref**n, n, p.nose_tyre_damping / p.nose_tyre_stiffness
+    """Return ``(C, n, eta)`` of the nose tyre's radial law: ``TowingParams.nose_tyre_law``."""
+    return p.nose_tyre_law()
 
 
 @dataclass(frozen=True)

@@ -136,6 +136,30 @@ class TowingParams:
                 raise ValueError(f"{f.name} must be non-negative, got {value}")
         if self.nose_tyre_exponent < 1.0:
             raise ValueError(f"nose_tyre_exponent must be >= 1 (a stiffening tyre), got {self.nose_tyre_exponent}")
+        coef = self.nose_tyre_law()[0]  # extreme values can leave no representable law
+        if not (math.isfinite(coef) and coef > 0.0):
+            raise ValueError(
+                f"nose_tyre_stiffness={self.nose_tyre_stiffness} with nose_tyre_exponent={self.nose_tyre_exponent} and the "
+                f"static nose load gives a nose-tyre law F = C delta^n with C = {coef} (not a finite positive number)"
+            )
+
+    def nose_tyre_law(self) -> tuple[float, float, float]:
+        """Return ``(C, n, eta)`` of the nose tyre's radial law ``F = C delta^n``, damping ``eta * k``.
+
+        C is calibrated so that the local stiffness ``n C delta^(n-1)`` equals Table 1's nose-tyre
+        stiffness at the unclamped static platform load ``W_n = m_a g l_m/(l_n+l_m) + m_n g``; the
+        damping of each nose-tyre contact is its local stiffness times ``eta = c_nt / k_nt`` (Table
+        1's loss factor), so the platform contact reproduces Table 1 exactly in ``"none"`` mode.
+        C is ``inf`` or 0 where floating point cannot represent it (``__post_init__`` rejects that).
+        """
+        n = self.nose_tyre_exponent
+        w_n = self.aircraft_mass * self.gravity * self.nose_gear_static_fraction + self.nose_wheel_mass * self.gravity
+        delta_ref = n * w_n / self.nose_tyre_stiffness
+        try:
+            coef = w_n / delta_ref**n
+        except (ZeroDivisionError, OverflowError):  # delta_ref**n under- or overflows
+            coef = math.inf if delta_ref < 1.0 else 0.0
+        return coef, n, self.nose_tyre_damping / self.nose_tyre_stiffness
 
     @property
     def wheel_offsets(self) -> tuple[float, float, float]:

@@ -72,6 +72,8 @@ def actuator_specs(
     Nominal preloads and angles come from the parameters' clamp setting. ``overrides`` maps a kind
     (``"preload"``, ``"angle"``, ``"active"``) to a full ``ActuatorSpec`` or to a dict of fields.
     """
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ValueError(f"actuators must be None or a dict of kind -> ActuatorSpec or dict, got {type(overrides).__name__}")
     kinds = dict(DEFAULT_ACTUATORS)
     for kind, value in (overrides or {}).items():
         if kind not in kinds:

@@ -54,11 +54,14 @@ class Interface:
 
     # ------------------------------------------------------------------------------------ action
     def check_action(self, action: Any, batch: int | None) -> np.ndarray:
-        """Actions as float64 (B, n_act) clipped to [-1, 1]; ValueError on a wrong shape or NaN/inf."""
+        """Actions as float64 (B, n_act) clipped to [-1, 1]; ValueError on a wrong shape or dtype, or NaN/inf."""
         try:
-            a = np.asarray(action, dtype=np.float64)
+            raw = np.asarray(action)
         except (TypeError, ValueError):
             raise ValueError(f"action must be a numeric array, got {type(action).__name__}") from None
+        if raw.dtype.kind not in "biuf":  # no complex numbers, strings, bytes or objects
+            raise ValueError(f"action must be a numeric array of real numbers, got dtype {raw.dtype}")
+        a = raw.astype(np.float64)
         shape = (self.n_act,) if batch is None else (batch, self.n_act)
         if a.shape != shape:
             raise ValueError(f"action must have shape {shape}, got {a.shape}")

@@ -76,6 +76,8 @@ def _range(name: str, value: Any, low: float | None = None, high: float | None =
     """None, a fixed number (as (v, v)) or a (lo, hi) pair with lo <= hi, all inside [low, high]."""
     if value is None:
         return None
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()  # a 0-d array is a number
     if isinstance(value, (tuple, list, np.ndarray)):
         if len(value) != 2:
             raise ValueError(f"{name} must be a number or a (low, high) pair, got {value!r}")
@@ -95,7 +97,7 @@ def _road_classes(value: Any) -> tuple[str, ...]:
 
 
 def _split(value: Any) -> str:
-    if value not in ROAD_SPLITS:
+    if not isinstance(value, str) or value not in ROAD_SPLITS:
         raise ValueError(f"road_split must be one of {tuple(ROAD_SPLITS)}, got {value!r}")
     return value
 
@@ -131,6 +133,37 @@ def _params(value: Any) -> TowingParams:
         except TypeError as exc:
             raise ValueError(f"params: {exc}") from None
     raise ValueError(f"params must be a TowingParams, a dict of its fields or None, got {type(value).__name__}")
+
+
+def episode_params(p: TowingParams, mass: float | None, cg: float | None, scale: float | None) -> TowingParams:
+    """``p`` with an episode's aircraft mass, CG (m behind the nose wheel) and tyre-stiffness scale."""
+    changes: dict[str, float] = {}
+    if mass is not None:
+        changes["aircraft_mass"] = mass
+    if cg is not None:  # move the CG with the wheelbase (nose wheel to main gear) fixed
+        changes["nose_wheel_to_aircraft_cg"] = cg
+        changes["main_gear_to_aircraft_cg"] = p.nose_wheel_to_aircraft_cg + p.main_gear_to_aircraft_cg - cg
+    if scale is not None:
+        changes.update({f: getattr(p, f) * scale for f in _TYRE_FIELDS})
+    return dataclasses.replace(p, **changes) if changes else p
+
+
+def _check_randomisation(p: TowingParams, *ranges: tuple[float, float] | None) -> None:
+    """Every corner of the (mass, CG, tyre scale) box gives valid parameters, so no draw fails.
+
+    The parameters' checks are monotonic in each of the three (the nose-tyre law's coefficient
+    is a power of the static nose load and of the stiffness), so the corners cover the box.
+    """
+    names = ("aircraft_mass", "aircraft_cg", "tyre_stiffness_scale")
+    ends = [(None,) if r is None else tuple(sorted(set(r))) for r in ranges]
+    for mass in ends[0]:
+        for cg in ends[1]:
+            for scale in ends[2]:
+                try:
+                    episode_params(p, mass, cg, scale)
+                except ValueError as exc:
+                    given = ", ".join(f"{n}={v}" for n, v in zip(names, (mass, cg, scale)) if v is not None)
+                    raise ValueError(f"{given} gives invalid parameters: {exc}") from None
 
 
 class Task:
@@ -193,11 +226,9 @@ class Task:
         self.events = _events(events)
         self.random_events = _int("random_events", random_events, 0)
         self.aircraft_mass = _range("aircraft_mass", aircraft_mass, 0.0, strict=True)
-        wheelbase = self.params.nose_wheel_to_aircraft_cg + self.params.main_gear_to_aircraft_cg
-        self.aircraft_cg = _range("aircraft_cg", aircraft_cg, 0.0, wheelbase, strict=True)
-        if self.aircraft_cg is not None and self.aircraft_cg[1] >= wheelbase:
-            raise ValueError(f"aircraft_cg must lie strictly inside (0, {wheelbase}) m (the wheelbase), got {aircraft_cg!r}")
+        self.aircraft_cg = self._cg_range(aircraft_cg)
         self.tyre_stiffness_scale = _range("tyre_stiffness_scale", tyre_stiffness_scale, 0.0, strict=True)
+        _check_randomisation(self.params, self.aircraft_mass, self.aircraft_cg, self.tyre_stiffness_scale)
         self.fade_distance = _number("fade_distance", fade_distance, 0.0)
         self.road_dx = _number("road_dx", road_dx, 0.0, 0.5 / roads.N_MAX, strict=True)
         road_length = _number("road_length", road_length, 50.0)
@@ -229,6 +260,14 @@ class Task:
             if self.start_position + e.position > self.road_period:
                 raise ValueError(f"events[{k}].position must be <= {self.road_period - self.start_position:.1f} m, got {e.position}")
 
+    def _cg_range(self, value: Any) -> tuple[float, float] | None:
+        """``aircraft_cg`` (m behind the nose wheel): strictly inside the wheelbase."""
+        wheelbase = self.params.nose_wheel_to_aircraft_cg + self.params.main_gear_to_aircraft_cg
+        r = _range("aircraft_cg", value, 0.0, wheelbase, strict=True)
+        if r is not None and r[1] >= wheelbase:
+            raise ValueError(f"aircraft_cg must lie strictly inside (0, {wheelbase}) m (the wheelbase), got {value!r}")
+        return r
+
     def settings(self, options: Mapping[str, Any] | None) -> dict[str, Any]:
         """Episode-level settings with ``reset`` options applied (validated), as a dict."""
         out = {k: getattr(self, k) for k in EPISODE_OPTIONS if k != "road_seed"}
@@ -240,7 +279,6 @@ class Task:
         unknown = sorted(set(options) - set(EPISODE_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(EPISODE_OPTIONS)}")
-        wheelbase = self.params.nose_wheel_to_aircraft_cg + self.params.main_gear_to_aircraft_cg
         checks = {
             "road_class": _road_classes,
             "road_split": _split,
@@ -250,11 +288,13 @@ class Task:
             "events": _events,
             "random_events": lambda v: _int("random_events", v, 0),
             "aircraft_mass": lambda v: _range("aircraft_mass", v, 0.0, strict=True),
-            "aircraft_cg": lambda v: _range("aircraft_cg", v, 0.0, wheelbase - 1e-9, strict=True),
+            "aircraft_cg": self._cg_range,
             "tyre_stiffness_scale": lambda v: _range("tyre_stiffness_scale", v, 0.0, strict=True),
         }
         for key, value in options.items():
             out[key] = checks[key](value)
+        if {"aircraft_mass", "aircraft_cg", "tyre_stiffness_scale"} & set(options):
+            _check_randomisation(self.params, out["aircraft_mass"], out["aircraft_cg"], out["tyre_stiffness_scale"])
         if out["speed_kmh"] is None:
             raise ValueError("speed_kmh must be a number or a (low, high) pair in km/h, got None")
         for k, e in enumerate(out["events"]):
@@ -278,17 +318,7 @@ class Task:
 
         speed = draw(settings["speed_kmh"])
         mass, cg, scale = (draw(settings[k]) for k in ("aircraft_mass", "aircraft_cg", "tyre_stiffness_scale"))
-        p = self.params
-        changes: dict[str, float] = {}
-        if mass is not None:
-            changes["aircraft_mass"] = mass
-        if cg is not None:  # move the CG with the wheelbase (nose wheel to main gear) fixed
-            changes["nose_wheel_to_aircraft_cg"] = cg
-            changes["main_gear_to_aircraft_cg"] = p.nose_wheel_to_aircraft_cg + p.main_gear_to_aircraft_cg - cg
-        if scale is not None:
-            changes.update({f: getattr(p, f) * scale for f in _TYRE_FIELDS})
-        if changes:
-            p = dataclasses.replace(p, **changes)
+        p = episode_params(self.params, mass, cg, scale)
         return Episode(p, road_class, settings["road_split"], road_seed, speed, settings["speed_profile"],
                        tuple(settings["events"]), settings["random_events"])
 

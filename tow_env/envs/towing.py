@@ -204,6 +204,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> None:
         kwargs = {k: v for k, v in locals().items() if k not in ("self", "render_mode", "__class__")}
         self.task = Task(**kwargs)
+        self.metadata = {**type(self).metadata, "render_fps": self.task.control_hz}  # one frame per control step
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
@@ -219,8 +220,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see Starting State); ``options`` as in the class docstring."""
+        settings = self.task.settings(options)  # first: a rejected reset changes nothing, not even the seed
         super().reset(seed=seed)
-        settings = self.task.settings(options)
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(np.array([0]), [self.episode])
         self._prev_action[:] = 0.0

@@ -42,7 +42,9 @@ class TowSlipOutVectorEnv(VectorEnv):
 
     Seeding: ``reset(seed=s)`` seeds env i with ``s + i`` (a list gives one seed per env), as
     ``SyncVectorEnv`` does, and each env draws from its own generator in the single env's order,
-    so env i follows the single env reset with ``seed=s + i``. Infos are dicts of arrays with
+    so env i follows the single env reset with ``seed=s + i``: the same episodes, bit for bit at
+    ``num_envs=1``; with more envs the batched matrix products may round differently (about
+    1e-13 relative in rewards and info values, far below float32 observations). Infos are dicts of arrays with
     boolean ``_key`` masks (gymnasium 1.x). A ``road_seed`` option may be an int (the same road for
     every env, for paired comparisons) or one per env.
     """
@@ -57,6 +59,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.task = Task(**kwargs)
+        self.metadata = {**type(self).metadata, "render_fps": self.task.control_hz}  # one frame per control step
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = render_mode
@@ -104,16 +107,16 @@ class TowSlipOutVectorEnv(VectorEnv):
             road_seeds = list(road_seeds)
             if len(road_seeds) != n:
                 raise ValueError(f"options['road_seed'] must be an int or {n} ints, got {len(road_seeds)}")
-        for i in idx:
-            if seeds[i] is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(seeds[i])
+        # Validate everything before touching any state: a rejected reset changes nothing.
         per_env = isinstance(road_seeds, list)
-        settings = None if per_env else self.task.settings(options)
-        episodes = []
-        for i in idx:
-            if per_env:
-                settings = self.task.settings({**options, "road_seed": road_seeds[i]})
-            episodes.append(self.task.sample_episode(self._rngs[i], settings))
+        if per_env:
+            settings = [self.task.settings({**options, "road_seed": road_seeds[i]}) for i in idx]
+        else:
+            settings = [self.task.settings(options)] * len(idx)
+        fresh = {int(i): seeding.np_random(seeds[i])[0] for i in idx if seeds[i] is not None or self._rngs[i] is None}
+        for i, rng in fresh.items():
+            self._rngs[i] = rng
+        episodes = [self.task.sample_episode(self._rngs[i], s) for i, s in zip(idx, settings)]
         infos: dict[str, Any] = {}
         self._reset_rows(idx, episodes, infos)
         self._autoreset[idx] = False
