@@ -15,9 +15,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from tow_env.envs.actuators import Actuators
-from tow_env.envs.interface import SENSORS, STATE_SCALES, Interface
+from tow_env.envs.interface import SENSORS, Interface
 from tow_env.envs.task import Task
-from tow_env.model import DOF_NAMES, N_DOF
+from tow_env.model import dof_names
 
 _TASK_KEYS = frozenset(inspect.signature(Task.__init__).parameters) - {"self"}
 _ENV_ONLY_KEYS = frozenset({"render_mode", "max_episode_steps", "num_envs"})  # not part of the task
@@ -47,6 +47,8 @@ class ObsLayout:
         self.dt = self.task.dt  # s, control step
         self.actuators = Actuators(self.task.actuators, self.task.physics_dt)
         self.sensor_scale = {name: scale for name, _, scale in SENSORS}
+        self.dof_names = dof_names(self.task.params)  # 6, or 7 with the cradle
+        self.state_scales = self.interface.state_scales  # of the full state [q, q']
 
     def index(self, name: str) -> int:
         """Column of observation ``name``; ValueError if this configuration does not observe it."""
@@ -64,14 +66,14 @@ class ObsLayout:
         return self.task.full_state
 
     def full_state(self, obs: np.ndarray) -> np.ndarray:
-        """The model state ``[q, q']`` (B, 12) in SI units (needs ``full_state=True``)."""
+        """The model state ``[q, q']`` (B, 12; 14 with the cradle) in SI units (needs ``full_state=True``)."""
         first = self.index("state_0")
-        return obs[:, first : first + 2 * N_DOF] * STATE_SCALES
+        return obs[:, first : first + 2 * len(self.dof_names)] * self.state_scales
 
     def state_value(self, obs: np.ndarray, dof: str, rate: bool) -> np.ndarray:
-        """A DOF (``model.DOF_NAMES``) or its rate from the full state, SI units, (B,)."""
-        k = DOF_NAMES.index(dof) + (N_DOF if rate else 0)
-        return obs[:, self.index(f"state_{k}")] * STATE_SCALES[k]
+        """A DOF (``model.dof_names``) or its rate from the full state, SI units, (B,)."""
+        k = self.dof_names.index(dof) + (len(self.dof_names) if rate else 0)
+        return obs[:, self.index(f"state_{k}")] * self.state_scales[k]
 
     def actuator_values(self, obs: np.ndarray) -> np.ndarray:
         """Actuator states (B, n_act) in physical units (N, deg), from their normalised observation."""

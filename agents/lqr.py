@@ -49,7 +49,6 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.linalg
 
-from tow_env.envs.interface import STATE_SCALES
 from tow_env.linear import linearize
 
 from .base import Agent, ObsLayout
@@ -60,10 +59,10 @@ LQR_PATH = DATA_DIR / "lqr_active.json"
 
 @dataclass(frozen=True)
 class LQRDesign:
-    """Discrete plant and cost in scaled coordinates ``z_s = [x / STATE_SCALES, f / f_max]``,
+    """Discrete plant and cost in scaled coordinates ``z_s = [x / state_scales, f / f_max]``,
     ``u_s = f_cmd / f_max``: ``z+ = A z + B u``, step cost ``z'Qz + 2 z'N u + u'R u``; gain K."""
 
-    A: np.ndarray  # (13, 13)
+    A: np.ndarray  # (13, 13); 15 in place of 13 with the cradle
     B: np.ndarray  # (13, 1)
     Q: np.ndarray  # (13, 13)
     N: np.ndarray  # (13, 1)
@@ -136,7 +135,7 @@ def design_lqr(layout: ObsLayout, effort_weight: float | None = None) -> LQRDesi
     q = c_full.T @ w @ c_full + w_f * np.outer(e_full, e_full)
     ad, bd, qd, nd, rd = van_loan(a, b, q, layout.dt)
     qd, nd, rd = qd / layout.dt, nd / layout.dt, rd / layout.dt  # the step's mean, like the reward
-    s = np.concatenate([STATE_SCALES, [f_max]])  # scaled coordinates for conditioning
+    s = np.concatenate([layout.state_scales, [f_max]])  # scaled coordinates for conditioning
     ad, bd = ad * s[None, :] / s[:, None], bd * f_max / s[:, None]
     qd, nd, rd = qd * np.outer(s, s), nd * s[:, None] * f_max, rd * f_max**2
     p = scipy.linalg.solve_discrete_are(ad, bd, qd, rd, s=nd)
@@ -176,7 +175,7 @@ class LQRAgent(Agent):
 
     def _act(self, obs: np.ndarray, state: None) -> tuple[np.ndarray, None]:
         n = obs.shape[0]
-        x_s = self.layout.full_state(obs) / STATE_SCALES
+        x_s = self.layout.full_state(obs) / self.layout.state_scales
         f_s = self.layout.actuator_values(obs)[:, self.force] / self.design.f_max
         u = -(np.concatenate([x_s, f_s[:, None]], axis=1) @ self.design.K.T)[:, 0] * self.design.f_max
         values = np.tile(self.layout.actuators.nominal, (n, 1))

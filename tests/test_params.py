@@ -42,7 +42,7 @@ STIFFNESSES = ["tractor_front_tyre_stiffness", "tractor_rear_tyre_stiffness", "n
 DAMPINGS = ["tractor_front_tyre_damping", "tractor_rear_tyre_damping", "nose_tyre_damping",
             "nose_gear_damping", "main_gear_damping", "main_tyre_damping"]
 POSITIVE = MASSES + LENGTHS + STIFFNESSES + ["gravity", "nose_tyre_exponent"]
-NUMERIC = [f.name for f in dataclasses.fields(TowingParams) if f.name != "clamp"]
+NUMERIC = [f.name for f in dataclasses.fields(TowingParams) if f.name not in ("clamp", "cradle")]
 
 
 def test_numeric_field_lists_cover_the_dataclass() -> None:

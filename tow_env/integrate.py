@@ -27,15 +27,14 @@ import scipy.integrate
 import scipy.linalg
 
 from .linear import linear_matrices
-from .model import N_DOF, Model, accelerations
-
-N_STATE = 2 * N_DOF
+from .model import Model, accelerations
 
 
 @dataclass(frozen=True)
 class Discretization:
     """ETD2RK matrices for step ``dt``: ``phi`` (B,12,12), ``p0``/``p1`` (B,12,6), ``a_low`` (B,6,12),
-    without the batch axis when all members share them.
+    without the batch axis when all members share them (14 and 7 in place of 12 and 6 with the
+    cradle).
 
     Only the velocity rows of ``g`` are non-zero (``x = [q, q']`` and ``q'`` is exact in ``A``), so
     ``p0``/``p1`` keep the columns acting on them.
@@ -63,13 +62,14 @@ def discretize(model: Model, dt: float) -> Discretization:
     shared = bool(np.all(A == A[:1]))
     if shared:
         A = A[:1]
-    n, m = N_STATE, N_DOF
+    m = model.n_dof
+    n = 2 * m
     big = np.zeros((A.shape[0], n + 2 * m, n + 2 * m))
     big[:, :n, :n] = A
-    big[:, N_DOF:n, n : n + m] = np.eye(m)
+    big[:, m:n, n : n + m] = np.eye(m)
     big[:, n : n + m, n + m :] = np.eye(m)
     ex = scipy.linalg.expm(big * dt)
-    mats = (ex[:, :n, :n], ex[:, :n, n : n + m], ex[:, :n, n + m :] / dt, A[:, N_DOF:, :])
+    mats = (ex[:, :n, :n], ex[:, :n, n : n + m], ex[:, :n, n + m :] / dt, A[:, m:, :])
     if shared:
         mats = tuple(np.ascontiguousarray(mat[0]) for mat in mats)
     return Discretization(dt, *mats)
@@ -91,15 +91,16 @@ def etd2_step(
     r_rate: np.ndarray,
     f1: np.ndarray | float = 0.0,
 ) -> np.ndarray:
-    """Advance ``x`` (B,12) by one step and return the new state.
+    """Advance ``x`` (B,12; B,14 with the cradle) by one step and return the new state.
 
     ``acc`` is ``q''`` at the start of the step, evaluated with this step's road rate ``r_rate``
     (the caller has it already: it is also the recorded output). ``r1``/``f1`` are the road
     heights (B,3) and active force (B,) at the end of the step.
     """
+    m = acc.shape[1]
     g0 = acc - _bmv(disc.a_low, x)
     a = _bmv(disc.phi, x) + _bmv(disc.p0, g0)
-    acc_a, _ = accelerations(model, a[:, :N_DOF], a[:, N_DOF:], r1, r_rate, f1)
+    acc_a, _ = accelerations(model, a[:, :m], a[:, m:], r1, r_rate, f1)
     return a + _bmv(disc.p1, acc_a - _bmv(disc.a_low, a) - g0)
 
 
@@ -114,7 +115,7 @@ def integrate_fast(
     f_active: np.ndarray | None = None,
     callback: StepCallback | None = None,
 ) -> np.ndarray:
-    """Integrate a batch over road samples ``road`` (B, n_t, 3) at spacing ``dt``; return x (B,12).
+    """Integrate a batch over road samples ``road`` (B, n_t, 3) at spacing ``dt``; return x (B, 2 n_dof).
 
     ``callback(k, x_k, acc_k, forces_k)`` is called at every sample k = 0..n_t-1 with the
     accelerations and forces at ``t_k`` (right limit: the road rate of the step that follows,
@@ -123,12 +124,13 @@ def integrate_fast(
     """
     batch, n_t, _ = road.shape
     disc = discretize(model, dt)
-    x = np.zeros((batch, N_STATE)) if x0 is None else np.array(x0, dtype=float)
+    m = model.n_dof
+    x = np.zeros((batch, 2 * m)) if x0 is None else np.array(x0, dtype=float)
     fa = np.zeros((batch, n_t)) if f_active is None else np.broadcast_to(f_active, (batch, n_t))
     rate = np.diff(road, axis=1) / dt  # (B, n_t-1, 3): constant over each step
     for k in range(n_t):
         r_rate = rate[:, min(k, n_t - 2)] if n_t > 1 else np.zeros((batch, 3))
-        acc, forces = accelerations(model, x[:, :N_DOF], x[:, N_DOF:], road[:, k], r_rate, fa[:, k])
+        acc, forces = accelerations(model, x[:, :m], x[:, m:], road[:, k], r_rate, fa[:, k])
         if callback is not None:
             callback(k, x, acc, forces)
         if k == n_t - 1:
@@ -149,7 +151,7 @@ def integrate_reference(
     atol: float = 1e-13,
     method: str = "DOP853",
 ) -> np.ndarray:
-    """Accurate reference: scipy ``solve_ivp`` per batch member, states at the samples (B, n_t, 12).
+    """Accurate reference: scipy ``solve_ivp`` per batch member, states at the samples (B, n_t, 2 n_dof).
 
     Uses the same first-order-hold input as ``integrate_fast``. The input's rate jumps at every
     sample, so each interval ``[t_k, t_k+1]`` is solved on its own: the solver then never steps
@@ -158,17 +160,18 @@ def integrate_reference(
     """
     batch, n_t, _ = road.shape
     rate = np.diff(road, axis=1) / dt
-    out = np.empty((batch, n_t, N_STATE))
+    m = model.n_dof
+    out = np.empty((batch, n_t, 2 * m))
     for b in range(batch):
         sub = _select(model, b)
-        x = np.zeros(N_STATE) if x0 is None else np.array(x0, dtype=float)[b]
+        x = np.zeros(2 * m) if x0 is None else np.array(x0, dtype=float)[b]
         out[b, 0] = x
         for k in range(n_t - 1):
             r0, rk = road[b, k], rate[b, k : k + 1]
 
             def rhs(tau: float, y: np.ndarray, r0: np.ndarray = r0, rk: np.ndarray = rk) -> np.ndarray:
-                acc, _ = accelerations(sub, y[None, :N_DOF], y[None, N_DOF:], (r0 + tau * rk[0])[None], rk)
-                return np.concatenate([y[N_DOF:], acc[0]])
+                acc, _ = accelerations(sub, y[None, :m], y[None, m:], (r0 + tau * rk[0])[None], rk)
+                return np.concatenate([y[m:], acc[0]])
 
             sol = scipy.integrate.solve_ivp(rhs, (0.0, dt), x, method=method, rtol=rtol, atol=atol)
             if not sol.success:

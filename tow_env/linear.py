@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import N_DOF, ROD_IDX, Model, build_model, rod_rows
+from .model import ROD_IDX, Model, build_model, rod_rows
 from .params import TowingParams
 
 
@@ -20,7 +20,8 @@ from .params import TowingParams
 class LinearModel:
     """``M q'' + C q' + K q = K_r r + C_r r' + B_a f_active`` per batch member.
 
-    Shapes: ``mass`` (6,), ``K``, ``C`` (B, 6, 6), ``K_r``, ``C_r`` (B, 6, 3), ``B_a`` (6,).
+    Shapes: ``mass`` (n,), ``K``, ``C`` (B, n, n), ``K_r``, ``C_r`` (B, n, 3), ``B_a`` (n,), with n
+    the number of DOF (6, or 7 with the cradle).
     ``K`` is symmetric except in ``"unreacted"``, which breaks action and reaction (``"grounded"``
     rods are springs from the wheel to the ground, so K stays symmetric there).
     """
@@ -35,19 +36,19 @@ class LinearModel:
     def state_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """First-order form ``x' = A x + B_r r + B_rd r' + B_f f`` with ``x = [q, q']``.
 
-        Returns ``(A (B,12,12), B_r (B,12,3), B_rd (B,12,3), B_f (12,))``.
+        Returns ``(A (B,2n,2n), B_r (B,2n,3), B_rd (B,2n,3), B_f (2n,))``.
         """
-        batch = self.K.shape[0]
+        batch, n = self.K.shape[0], self.mass.shape[0]
         m_inv = 1.0 / self.mass
-        A = np.zeros((batch, 2 * N_DOF, 2 * N_DOF))
-        A[:, :N_DOF, N_DOF:] = np.eye(N_DOF)
-        A[:, N_DOF:, :N_DOF] = -m_inv[:, None] * self.K
-        A[:, N_DOF:, N_DOF:] = -m_inv[:, None] * self.C
-        B_r = np.zeros((batch, 2 * N_DOF, 3))
-        B_r[:, N_DOF:] = m_inv[:, None] * self.K_r
-        B_rd = np.zeros((batch, 2 * N_DOF, 3))
-        B_rd[:, N_DOF:] = m_inv[:, None] * self.C_r
-        B_f = np.concatenate([np.zeros(N_DOF), m_inv * self.B_a])
+        A = np.zeros((batch, 2 * n, 2 * n))
+        A[:, :n, n:] = np.eye(n)
+        A[:, n:, :n] = -m_inv[:, None] * self.K
+        A[:, n:, n:] = -m_inv[:, None] * self.C
+        B_r = np.zeros((batch, 2 * n, 3))
+        B_r[:, n:] = m_inv[:, None] * self.K_r
+        B_rd = np.zeros((batch, 2 * n, 3))
+        B_rd[:, n:] = m_inv[:, None] * self.C_r
+        B_f = np.concatenate([np.zeros(n), m_inv * self.B_a])
         return A, B_r, B_rd, B_f
 
 
@@ -97,14 +98,14 @@ ACTION_INPUTS = {
 class StateSpace:
     """``x' = A x + B u + E w``, ``y = C x + D u + F w`` about static equilibrium.
 
-    ``x = [q, q']`` (12, ``model.DOF_NAMES`` then their rates), ``u`` the actuator outputs of an
+    ``x = [q, q']`` (12, ``model.DOF_NAMES`` then their rates; 14 with the cradle, ``z_c`` last), ``u`` the actuator outputs of an
     action set in physical units (``ACTION_INPUTS``: changes of preload in N, of angle in rad,
     active force in N), ``w = [r_1, r_2, r_3, r_1', r_2', r_3']`` the road heights under the three
     road wheels and their rates, ``y = [tractor CG vertical acceleration, nose-gear vertical
     acceleration]`` (m/s^2). The actuators' own lags are not included: they belong to the env.
     """
 
-    A: np.ndarray  # (12, 12)
+    A: np.ndarray  # (12, 12), or (14, 14) with the cradle
     B: np.ndarray  # (12, n_u)
     E: np.ndarray  # (12, 6)
     C: np.ndarray  # (2, 12)
@@ -131,7 +132,7 @@ def linearize(
     that push by ``F_i cos(alpha_i) d alpha_i``. The active-force column is ``M^-1 B_a``.
     In ``"none"`` the clamp columns are zero (no rods).
     """
-    from .model import N_DOF, accelerations, set_clamp  # local: avoid widening the module's imports
+    from .model import accelerations, set_clamp  # local: avoid widening the module's imports
 
     p = TowingParams() if params is None else params
     if action_set not in ACTION_INPUTS:
@@ -141,7 +142,8 @@ def linearize(
     model = build_model(p, angles, loads, constraint)
     A, B_r, B_rd, B_f = linear_matrices(model).state_matrices()
     A, E = A[0], np.concatenate([B_r[0], B_rd[0]], axis=1)
-    zeros_q, zeros_r = np.zeros((1, N_DOF)), np.zeros((1, 3))
+    n_dof = model.n_dof
+    zeros_q, zeros_r = np.zeros((1, n_dof)), np.zeros((1, 3))
 
     def acc(angles_: np.ndarray, loads_: np.ndarray) -> np.ndarray:
         moved = set_clamp(model, angles_[None], loads_[None])
@@ -158,9 +160,9 @@ def linearize(
         da = np.zeros(2)
         da[i] = np.rad2deg(h)
         cols.append((acc(angles + da, loads) - acc(angles - da, loads)) / (2 * h))
-    B = np.zeros((2 * N_DOF, len(ACTION_INPUTS[action_set])))
-    B[N_DOF:, :4] = np.stack(cols, axis=1)
+    B = np.zeros((2 * n_dof, len(ACTION_INPUTS[action_set])))
+    B[n_dof:, :4] = np.stack(cols, axis=1)
     if action_set == "active":
         B[:, 4] = B_f
-    rows = [N_DOF + 0, N_DOF + 2]
+    rows = [n_dof + 0, n_dof + 2]
     return StateSpace(A, B, E, A[rows], B[rows], E[rows], ACTION_INPUTS[action_set])

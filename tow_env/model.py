@@ -18,6 +18,7 @@ integrators, the Gymnasium envs and the scripts alike. Equations and conventions
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,8 @@ ELEMENT_NAMES = (
     "main_tyre",
 )
 ROAD_WHEELS = ("tractor_front_axle", "tractor_rear_axle", "main_gear")
-N_DOF, N_ELEM, N_ROAD = 6, 8, 3
+N_DOF, N_ELEM, N_ROAD = 6, 8, 3  # the paper's model; the optional cradle adds one DOF and one element
+CRADLE_DOF, CRADLE_ELEM = "cradle_z", "cradle_suspension"  # appended last, so every other index stays
 ROD_IDX = (3, 4)
 # Contacts that can open (force clipped at zero); the oleo struts are bilateral.
 ONE_SIDED = np.array([True, True, True, True, True, False, False, True])
@@ -44,12 +46,23 @@ ONE_SIDED = np.array([True, True, True, True, True, False, False, True])
 POWER_LAW = np.array([False, False, True, True, True, False, False, False])
 
 
-def rod_rows(model: "Model") -> np.ndarray:
-    """Compression rows (B, 2, 6) of the two rods per unit ``sin(alpha)``, per batch member.
+def dof_names(p: TowingParams) -> tuple[str, ...]:
+    """Generalised coordinates of the model of ``p``: ``DOF_NAMES``, plus ``"cradle_z"`` with a cradle."""
+    return DOF_NAMES + ((CRADLE_DOF,) if p.cradle is not None else ())
 
-    ``u = z_n - (z_t - c theta_t)`` normally; ``z_n`` alone in ``"grounded"`` mode.
+
+def element_names(p: TowingParams) -> tuple[str, ...]:
+    """Force elements of the model of ``p``: ``ELEMENT_NAMES``, plus the cradle's suspension."""
+    return ELEMENT_NAMES + ((CRADLE_ELEM,) if p.cradle is not None else ())
+
+
+def rod_rows(model: "Model") -> np.ndarray:
+    """Compression rows (B, 2, n_dof) of the two rods per unit ``sin(alpha)``, per batch member.
+
+    ``u = z_n - (z_t - c theta_t)`` normally (``z_n - z_c`` with a cradle); ``z_n`` alone in
+    ``"grounded"`` mode.
     """
-    rows = np.broadcast_to(model.G[list(ROD_IDX)], (model.batch, 2, N_DOF)).copy()
+    rows = np.broadcast_to(model.G[list(ROD_IDX)], (model.batch, 2, model.n_dof)).copy()
     rows[:, :, 0] += model.grounded[:, None]
     rows[:, :, 1] -= model.grounded[:, None] * model.params.tractor_cg_to_clamp
     return rows
@@ -61,7 +74,14 @@ def geometry(p: TowingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Rod rows hold the wheel-above-platform displacement ``u = z_n - (z_t - c theta_t)``; the rod
     compression is ``sin(alpha) * u`` (scaled by ``s`` at run time). ``B_active`` (6,) maps a
     vertical force pushing the wheel up off the platform, reacted down on the tractor at the clamp.
+
+    With a cradle (``p.cradle``), q gains ``z_c`` (last) and the tables a ninth row (9x7, 9x3):
+    platform and rods ride on the cradle (``u = z_n - z_c``), the cradle's suspension is
+    compressed by ``(z_t - c theta_t) - z_c``, and ``B_active`` (7,) pushes the cradle up and the
+    tractor down at the clamp (the actuator sits under the cradle, parallel to its spring).
     """
+    if p.cradle is not None:
+        return _cradle_geometry(p)
     a, b, c = p.tractor_cg_to_front_axle, p.tractor_cg_to_rear_axle, p.tractor_cg_to_clamp
     ln, lm = p.nose_wheel_to_aircraft_cg, p.main_gear_to_aircraft_cg
     u_row = [-1.0, c, 1.0, 0.0, 0.0, 0.0]
@@ -82,11 +102,28 @@ def geometry(p: TowingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return G, H, np.array(u_row)
 
 
+def _cradle_geometry(p: TowingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``geometry`` with the sprung cradle: the six-DOF tables with the clamp moved onto ``z_c``."""
+    G6, H6, _ = geometry(dataclasses.replace(p, cradle=None))
+    c = p.tractor_cg_to_clamp
+    G = np.zeros((N_ELEM + 1, N_DOF + 1))
+    G[:N_ELEM, :N_DOF] = G6
+    G[[2, 3, 4], :2] = 0.0  # platform and rods no longer touch the tractor frame ...
+    G[2, N_DOF] = 1.0  # ... platform: z_c - z_n
+    G[3:5, N_DOF] = -1.0  # ... rods: sin(alpha) (z_n - z_c)
+    G[N_ELEM] = [1.0, -c, 0.0, 0.0, 0.0, 0.0, -1.0]  # cradle suspension: (z_t - c theta_t) - z_c
+    H = np.zeros((N_ELEM + 1, N_ROAD))
+    H[:N_ELEM] = H6
+    b_active = np.array([-1.0, c, 0.0, 0.0, 0.0, 0.0, 1.0])
+    return G, H, b_active
+
+
 def mass_vector(p: TowingParams) -> np.ndarray:
-    """Diagonal of the mass matrix (kg, kg m^2) in DOF order."""
-    return np.array(
-        [p.tractor_mass, p.tractor_pitch_inertia, p.nose_wheel_mass, p.aircraft_mass, p.aircraft_pitch_inertia, p.main_gear_mass]
-    )
+    """Diagonal of the mass matrix (kg, kg m^2) in DOF order (``dof_names(p)``)."""
+    masses = [p.tractor_mass, p.tractor_pitch_inertia, p.nose_wheel_mass, p.aircraft_mass, p.aircraft_pitch_inertia, p.main_gear_mass]
+    if p.cradle is not None:
+        masses.append(p.cradle.mass)
+    return np.array(masses)
 
 
 def nose_tyre_law(p: TowingParams) -> tuple[float, float, float]:
@@ -98,7 +135,8 @@ def nose_tyre_law(p: TowingParams) -> tuple[float, float, float]:
 class Model:
     """Everything the equations of motion need, precomputed for a batch of clamp settings.
 
-    Per-batch arrays have a leading axis of length ``batch``. Built by ``build_model``.
+    Per-batch arrays have a leading axis of length ``batch``. Built by ``build_model``. Shapes
+    below are the paper's six DOF and eight elements; with a cradle they are seven and nine.
     """
 
     params: TowingParams
@@ -126,6 +164,13 @@ class Model:
         object.__setattr__(self, "present", (self.s > 0.0).astype(float))
         object.__setattr__(self, "any_grounded", bool(np.any(self.grounded)))
         object.__setattr__(self, "any_unreacted", bool(np.any(self.react[self.present[:, 3] > 0.0] == 0.0)))
+        n_extra = self.G.shape[0] - N_ELEM  # the cradle's suspension: linear and bilateral
+        object.__setattr__(self, "one_sided", np.concatenate([ONE_SIDED, np.zeros(n_extra, dtype=bool)]))
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalised coordinates (6, or 7 with the cradle)."""
+        return self.mass.shape[0]
 
     @property
     def batch(self) -> int:
@@ -140,6 +185,7 @@ def static_loads(p: TowingParams, angles_deg: np.ndarray, preloads: np.ndarray, 
     Wheel: platform = nose strut + ``m_n g`` + rods' downward push ``sum F_i sin(alpha_i)``.
     Tractor: the two axles carry ``m_t g`` plus the net clamp load ``P`` at ``x = -c`` by moments
     about the CG: ``F_f = (b m_t g + (b - c) P)/(a + b)``, ``F_r = (a m_t g + (a + c) P)/(a + b)``.
+    With a cradle, its suspension (ninth element) carries ``P + m_c g``, which then replaces ``P``.
     """
     g = p.gravity
     a, b, c = p.tractor_cg_to_front_axle, p.tractor_cg_to_rear_axle, p.tractor_cg_to_clamp
@@ -149,13 +195,15 @@ def static_loads(p: TowingParams, angles_deg: np.ndarray, preloads: np.ndarray, 
     f_ms = p.aircraft_mass * g - f_ns
     f_p = f_ns + p.nose_wheel_mass * g + rods_down
     clamp_load = f_p - react * rods_down  # net downward force of the clamp on the tractor
+    if p.cradle is not None:  # the cradle's spring carries the clamp and the cradle, onto the frame
+        clamp_load = clamp_load + p.cradle.mass * g
     f_f = (b * p.tractor_mass * g + (b - c) * clamp_load) / (a + b)
     f_r = (a * p.tractor_mass * g + (a + c) * clamp_load) / (a + b)
     ones = np.ones_like(f_p)
-    return np.stack(
-        [f_f, f_r, f_p, preloads[..., 0], preloads[..., 1], f_ns * ones, f_ms * ones, (f_ms + p.main_gear_mass * g) * ones],
-        axis=-1,
-    )
+    loads = [f_f, f_r, f_p, preloads[..., 0], preloads[..., 1], f_ns * ones, f_ms * ones, (f_ms + p.main_gear_mass * g) * ones]
+    if p.cradle is not None:
+        loads.append(clamp_load)
+    return np.stack(loads, axis=-1)
 
 
 def build_model(
@@ -182,6 +230,8 @@ def build_model(
         raise ValueError(f"constraint must be one mode or one per batch member ({batch}), got {len(modes)}")
     for mode in modes:
         check_constraint(mode)
+    if params.cradle is not None and any(m not in ("none", "both-ends") for m in modes):
+        raise ValueError(f"a cradle (params.cradle) needs constraint 'none' or 'both-ends', got {sorted(set(modes))}")
     rods_on = np.array([m != "none" for m in modes], dtype=float)
     react = np.array([m == "both-ends" for m in modes], dtype=float)
     grounded = np.array([m == "grounded" for m in modes], dtype=float)
@@ -189,32 +239,29 @@ def build_model(
 
     p = params
     G, H, b_active = geometry(p)
+    n_elem = G.shape[0]
+    power_law = np.concatenate([POWER_LAW, np.zeros(n_elem - N_ELEM, dtype=bool)])
     tyre_c, n, eta = nose_tyre_law(p)
     f0 = static_loads(p, angles_deg, preloads, react)
-    s = np.ones((batch, N_ELEM))
+    s = np.ones((batch, n_elem))
     s[:, ROD_IDX] = np.sin(np.deg2rad(angles_deg)) * rods_on[:, None]
 
-    delta0 = np.zeros((batch, N_ELEM))
-    delta0[:, POWER_LAW] = (f0[:, POWER_LAW] / tyre_c) ** (1.0 / n)
-    k = np.broadcast_to(
-        np.array(
-            [p.tractor_front_tyre_stiffness, p.tractor_rear_tyre_stiffness, 0.0, 0.0, 0.0, p.nose_gear_stiffness, p.main_gear_stiffness, p.main_tyre_stiffness]
-        ),
-        (batch, N_ELEM),
-    ).copy()
-    c = np.broadcast_to(
-        np.array(
-            [p.tractor_front_tyre_damping, p.tractor_rear_tyre_damping, 0.0, 0.0, 0.0, p.nose_gear_damping, p.main_gear_damping, p.main_tyre_damping]
-        ),
-        (batch, N_ELEM),
-    ).copy()
+    delta0 = np.zeros((batch, n_elem))
+    delta0[:, power_law] = (f0[:, power_law] / tyre_c) ** (1.0 / n)
+    k_lin = [p.tractor_front_tyre_stiffness, p.tractor_rear_tyre_stiffness, 0.0, 0.0, 0.0, p.nose_gear_stiffness, p.main_gear_stiffness, p.main_tyre_stiffness]
+    c_lin = [p.tractor_front_tyre_damping, p.tractor_rear_tyre_damping, 0.0, 0.0, 0.0, p.nose_gear_damping, p.main_gear_damping, p.main_tyre_damping]
+    if p.cradle is not None:
+        k_lin.append(p.cradle.stiffness)
+        c_lin.append(p.cradle.damping)
+    k = np.broadcast_to(np.array(k_lin), (batch, n_elem)).copy()
+    c = np.broadcast_to(np.array(c_lin), (batch, n_elem)).copy()
     with np.errstate(divide="ignore", invalid="ignore"):
         k_pow = np.where(delta0 > 0.0, n * f0 / np.where(delta0 > 0.0, delta0, 1.0), 0.0)
-    k[:, POWER_LAW] = k_pow[:, POWER_LAW]
-    c[:, POWER_LAW] = eta * k_pow[:, POWER_LAW]
+    k[:, power_law] = k_pow[:, power_law]
+    c[:, power_law] = eta * k_pow[:, power_law]
     g = p.gravity
     mass = mass_vector(p)
-    weight = mass * np.array([g, 0.0, g, g, 0.0, g])
+    weight = mass * np.array([g, 0.0, g, g, 0.0, g, g][: len(mass)])
     return Model(p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n, bool(linear))
 
 

@@ -79,6 +79,31 @@ class ClampParams:
         return (self.front_preload, self.rear_preload)
 
 
+@dataclass(frozen=True)
+class CradleParams:
+    """Optional sprung cradle under the clamp: a seventh DOF that the paper's model does not have.
+
+    The platform and both clamp rods sit on a cradle of mass ``mass`` that rides on a vertical
+    spring-damper (``stiffness``, ``damping``) at the tractor's clamp point; the ``"active"``
+    action set's force then acts between tractor frame and cradle, in parallel with that spring,
+    instead of between platform and wheel. Without it the active force acts across the stiff
+    clamp link and cannot reach the tractor (``benchmarks/control_authority.py``). The cradle
+    adds its mass to the system; as ``stiffness -> inf`` and ``mass -> 0`` the model becomes the
+    six-DOF one (tested). All three values are our choice, not the paper's (``docs/model.md``).
+    """
+
+    mass: float = 300.0  # kg, our choice: a steel cradle carrying the platform and both rods
+    stiffness: float = 1.0e6  # N/m, our choice: ~4 cm static deflection under the nose-wheel load
+    damping: float = 2.0e4  # N s/m, our choice: damping ratio ~0.4 with the wheel on the cradle
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "stiffness"):
+            if check_finite(name, getattr(self, name)) <= 0.0:
+                raise ValueError(f"cradle {name} must be positive, got {getattr(self, name)}")
+        if check_finite("damping", self.damping) < 0.0:
+            raise ValueError(f"cradle damping must be non-negative, got {self.damping}")
+
+
 # Fields that must be strictly positive (masses, inertias, lengths, stiffnesses); every other
 # numeric field (dampings) must be finite and non-negative, so damping can be switched off.
 _POSITIVE_SUFFIXES = ("_mass", "_inertia", "_stiffness", "gravity", "_exponent")
@@ -121,12 +146,17 @@ class TowingParams:
     nose_tyre_exponent: float = 1.5  # -, our choice: radial law F = C*delta^n of the nose tyre
     gravity: float = 9.81  # m/s^2
     clamp: ClampParams = field(default_factory=ClampParams)
+    cradle: CradleParams | None = None  # None: the paper's six DOF; a CradleParams adds the sprung cradle
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             if f.name == "clamp":
                 if not isinstance(self.clamp, ClampParams):
                     raise ValueError(f"clamp must be a ClampParams, got {type(self.clamp).__name__}")
+                continue
+            if f.name == "cradle":
+                if self.cradle is not None and not isinstance(self.cradle, CradleParams):
+                    raise ValueError(f"cradle must be None or a CradleParams, got {type(self.cradle).__name__}")
                 continue
             value = check_finite(f.name, getattr(self, f.name))
             positive = f.name.endswith(_POSITIVE_SUFFIXES) or f.name.startswith(_LENGTH_PREFIXES)

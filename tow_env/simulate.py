@@ -15,7 +15,7 @@ import numpy as np
 
 from . import road as roads
 from .integrate import integrate_fast, integrate_reference
-from .model import ELEMENT_NAMES, N_DOF, ONE_SIDED, accelerations, build_model
+from .model import accelerations, build_model
 from .params import TowingParams, check_constraint, check_finite
 
 RMS_KEYS = {
@@ -39,7 +39,9 @@ class SimulationResult:
     at its centre of gravity); ``acceleration[..., 2]`` is the **nose-gear vertical acceleration**:
     that of the 400 kg nose-gear unsprung mass (nose wheel with the lower strut), which sits in
     the clamp between the platform and the nose-gear strut. DOF order: ``model.DOF_NAMES``;
-    element order: ``model.ELEMENT_NAMES``; road wheels: ``model.ROAD_WHEELS``.
+    element order: ``model.ELEMENT_NAMES``; road wheels: ``model.ROAD_WHEELS``. With a cradle
+    (``params.cradle``) a seventh DOF ``cradle_z`` and a ninth element ``cradle_suspension``
+    come last (``model.dof_names``, ``model.element_names``); shapes below then read 7 and 9.
     """
 
     t: np.ndarray  # (n_t,) s
@@ -200,12 +202,13 @@ def simulate(
     model = build_model(p, angles, preloads, tuple(modes), linear=linear)
     window = t >= settle_time
     n_win = int(window.sum())
-    sq = np.zeros((batch, N_DOF))
-    n_open = np.zeros((batch, len(ELEMENT_NAMES)))
+    n_dof, n_elem = model.n_dof, model.G.shape[0]  # 6 and 8; 7 and 9 with the cradle
+    sq = np.zeros((batch, n_dof))
+    n_open = np.zeros((batch, n_elem))
     if record:
-        xs = np.empty((batch, n_t, 2 * N_DOF))
-        accs = np.empty((batch, n_t, N_DOF))
-        fs = np.empty((batch, n_t, len(ELEMENT_NAMES)))
+        xs = np.empty((batch, n_t, 2 * n_dof))
+        accs = np.empty((batch, n_t, n_dof))
+        fs = np.empty((batch, n_t, n_elem))
 
     bar = None
     if progress:
@@ -229,10 +232,10 @@ def simulate(
         x_ref = integrate_reference(model, heights, dt)
         rate = np.diff(heights, axis=1) / dt
         rate = np.concatenate([rate, rate[:, -1:]], axis=1)
-        acc_all = np.empty((batch, n_t, N_DOF))
-        f_all = np.empty((batch, n_t, len(ELEMENT_NAMES)))
+        acc_all = np.empty((batch, n_t, n_dof))
+        f_all = np.empty((batch, n_t, n_elem))
         for k in range(n_t):
-            acc_all[:, k], f_all[:, k] = accelerations(model, x_ref[:, k, :N_DOF], x_ref[:, k, N_DOF:], heights[:, k], rate[:, k])
+            acc_all[:, k], f_all[:, k] = accelerations(model, x_ref[:, k, :n_dof], x_ref[:, k, n_dof:], heights[:, k], rate[:, k])
         sq = (acc_all[:, window] ** 2).sum(axis=1)
         n_open = (f_all[:, window] <= 0.0).sum(axis=1).astype(float)
         if record:
@@ -241,7 +244,7 @@ def simulate(
     if bar is not None:
         bar.close()
     rms = {name: np.sqrt(sq[:, j] / n_win) for name, j in RMS_KEYS.items()}
-    n_open[:, ~ONE_SIDED] = 0.0
+    n_open[:, ~model.one_sided] = 0.0
     n_open[model.s == 0.0] = 0.0  # an absent rod (constraint "none") is not an open contact
     settings = dict(
         speed_kmh=speeds.tolist(), duration=duration, road_class=road_class, seed=seeds.tolist(),
@@ -256,9 +259,9 @@ def simulate(
     pick = (lambda a: a) if batched else (lambda a: a[0])
     if record:
         contact = fs > 0.0
-        contact[..., ~ONE_SIDED] = True
+        contact[..., ~model.one_sided] = True
         series = dict(
-            road=pick(heights), displacement=pick(xs[..., :N_DOF]), velocity=pick(xs[..., N_DOF:]),
+            road=pick(heights), displacement=pick(xs[..., :n_dof]), velocity=pick(xs[..., n_dof:]),
             acceleration=pick(accs), forces=pick(fs), contact=pick(contact),
         )
     else:

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import road as roads
 from ..integrate import Discretization, discretize, etd2_step
-from ..model import N_DOF, ROD_IDX, Model, accelerations, build_model, set_clamp
+from ..model import ROD_IDX, Model, accelerations, build_model, dof_names, element_names, set_clamp
 from ..params import TowingParams
 from ..simulate import fade_window
 from .actuators import Actuators
@@ -36,7 +36,6 @@ from .task import SPEED_RANGE_KMH, Episode, Task
 
 CHUNK_STEPS = 250  # control steps of road heights computed at once (5 s at 50 Hz)
 FILL_BLOCK = 64  # envs per block when computing road heights
-N_STATE = 2 * N_DOF
 
 
 @dataclass
@@ -80,9 +79,11 @@ class TowingCore:
         d = task.preview_distance
         self.preview_offsets = d * np.arange(1, task.preview_points + 1) / max(task.preview_points, 1)
         B, S = batch, self.S
-        self.x = np.zeros((B, N_STATE))
-        self.acc = np.zeros((B, N_DOF))
-        self.forces = np.zeros((B, 8))
+        self.n_dof = n = len(dof_names(task.params))  # 6, or 7 with the cradle (its z_c last)
+        n_elem = len(element_names(task.params))
+        self.x = np.zeros((B, 2 * n))
+        self.acc = np.zeros((B, n))
+        self.forces = np.zeros((B, n_elem))
         self.state = self.actuators.initial(B)
         self.n_sub = np.zeros(B, dtype=np.int64)
         self.sum_sq = np.zeros((B, 2))  # running sums of tractor and nose-gear acceleration^2
@@ -97,8 +98,8 @@ class TowingCore:
         self.params: list[TowingParams] = [task.params] * B
         self.u_row = build_model(task.params, task.params.clamp.angles_deg, task.params.clamp.preloads, task.constraint).G[ROD_IDX[0]]
         self._buf_acc = np.zeros((S, B, 2))
-        self._buf_f = np.zeros((S, B, 8))
-        self._buf_q = np.zeros((S, B, N_DOF))
+        self._buf_f = np.zeros((S, B, n_elem))
+        self._buf_q = np.zeros((S, B, n))
         self._buf_fa = np.zeros((S, B))
         self._failed = np.zeros(B, dtype=bool)
         self.groups: list[_Group] = []
@@ -239,7 +240,8 @@ class TowingCore:
         fa = self.state[:, 4] if self.active else np.zeros(self.batch)
         groups = self.groups if self._shared is not None else [self.groups[i] for i in idx]
         for g in groups:
-            acc, forces = accelerations(g.model, self.x[g.rows, :N_DOF], self.x[g.rows, N_DOF:], r0[g.rows], rate[g.rows], fa[g.rows])
+            n = self.n_dof
+            acc, forces = accelerations(g.model, self.x[g.rows, :n], self.x[g.rows, n:], r0[g.rows], rate[g.rows], fa[g.rows])
             mine = np.zeros(self.batch, dtype=bool)
             mine[idx] = True
             mine = mine[g.rows]
@@ -263,7 +265,7 @@ class TowingCore:
         """The substeps of one control step for the envs of group ``g``."""
         rows, model, disc = g.rows, g.model, g.disc
         x, acc, state = self.x[rows], self.acc[rows], self.state[rows]
-        p = self.p
+        p, n = self.p, self.n_dof
         road = self.heights[rows, p : p + self.S + 2]  # (b, S+2, 3): this step's samples + 1
         rates = np.diff(road, axis=1) * (1.0 / self.h)  # first-order hold: constant per substep
         fa = 0.0
@@ -281,10 +283,10 @@ class TowingCore:
             if self.rods and np.any(new_state[:, :4] != state[:, :4]):
                 model = set_clamp(model, new_state[:, 2:4], new_state[:, 0:2])
             x, state = x_new, new_state
-            acc, forces = accelerations(model, x[:, :N_DOF], x[:, N_DOF:], r1, rates[:, j + 1], fa)
+            acc, forces = accelerations(model, x[:, :n], x[:, n:], r1, rates[:, j + 1], fa)
             self._buf_acc[j, rows] = acc[:, 0:3:2]  # tractor CG (0) and nose gear (2)
             self._buf_f[j, rows] = forces
-            self._buf_q[j, rows] = x[:, :N_DOF]
+            self._buf_q[j, rows] = x[:, :n]
         self.x[rows], self.acc[rows], self.forces[rows], self.state[rows] = x, acc, forces, state
         g.model = model
 
@@ -320,8 +322,10 @@ class TowingCore:
         return np.sqrt(self.sum_sq / np.maximum(self.n_samples, 1)[:, None])
 
     def wheel_relative(self) -> tuple[np.ndarray, np.ndarray]:
-        """Wheel displacement and velocity relative to the platform, ``u = z_n - (z_t - c theta_t)``."""
-        return self.x[:, :N_DOF] @ self.u_row, self.x[:, N_DOF:] @ self.u_row
+        """Wheel displacement and velocity relative to the platform, ``u = z_n - (z_t - c theta_t)``
+        (``z_n - z_c`` with the cradle, whose platform rides on it)."""
+        n = self.n_dof
+        return self.x[:, :n] @ self.u_row, self.x[:, n:] @ self.u_row
 
     def preview_now(self) -> np.ndarray:
         """Road heights (B, P) at the preview points ahead of the front axle, now."""

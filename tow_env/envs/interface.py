@@ -11,7 +11,7 @@ from typing import Any, Sequence
 import numpy as np
 from gymnasium import spaces
 
-from ..model import N_DOF
+from ..model import dof_names
 from .core import StepSummary, TowingCore
 from .task import SPEED_RANGE_KMH, Episode, Task
 
@@ -25,6 +25,14 @@ SENSORS = (  # name, unit, scale: observation = value / scale (about one passive
 )
 PREVIEW_SCALE = 0.01  # m
 STATE_SCALES = np.array([0.01, 0.003, 0.01, 0.01, 0.001, 0.01, 0.1, 0.05, 0.1, 0.02, 0.003, 0.03])  # m, rad, m/s, rad/s
+CRADLE_STATE_SCALES = (0.01, 0.1)  # m, m/s: the cradle's z_c and its rate, when there is one
+
+
+def state_scales(n_dof: int) -> np.ndarray:
+    """Scales of the full state ``[q, q']`` (observation = state / scale) for 6 or 7 DOF."""
+    if n_dof == 6:
+        return STATE_SCALES
+    return np.concatenate([STATE_SCALES[:6], CRADLE_STATE_SCALES[:1], STATE_SCALES[6:], CRADLE_STATE_SCALES[1:]])
 TERMINATION_REASONS = ("numerical_failure", "wheel_disengaged", "wheel_displacement", "nose_strut_force", "rod_force")
 """Reasons in ``info["termination_reason"]``, in order of precedence ("" while running)."""
 
@@ -38,8 +46,10 @@ class Interface:
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.n_act,), dtype=np.float32)
         names = [s[0] for s in SENSORS] + [a.name for a in task.actuators] + ["speed"]
         names += [f"preview_{i}" for i in range(task.preview_points)]
+        self.n_dof = len(dof_names(task.params))
+        self.state_scales = state_scales(self.n_dof)
         if task.full_state:
-            names += [f"state_{i}" for i in range(2 * N_DOF)]
+            names += [f"state_{i}" for i in range(2 * self.n_dof)]
         self.obs_names = tuple(names)
         n_sens, n_act, n_prev = len(SENSORS), self.n_act, task.preview_points
         high = np.full(len(names), OBS_CLIP, dtype=np.float32)
@@ -74,14 +84,14 @@ class Interface:
         """Noise-free observations (B, n_obs), float64, unclipped: sensors, actuators, speed, preview, state."""
         acc, x = core.acc, core.x
         u, u_dot = core.wheel_relative()
-        parts = [np.stack([acc[:, 0], x[:, N_DOF + 1], acc[:, 2], u, u_dot], axis=1) / self.sensor_scale]
+        parts = [np.stack([acc[:, 0], x[:, self.n_dof + 1], acc[:, 2], u, u_dot], axis=1) / self.sensor_scale]
         parts.append(core.actuators.normalise(core.state))
         mid = 0.5 * (SPEED_RANGE_KMH[0] + SPEED_RANGE_KMH[1])
         parts.append(((core.speed_now() * 3.6 - mid) / (SPEED_RANGE_KMH[1] - mid))[:, None])
         if self.task.preview_points:
             parts.append(core.preview_now() / PREVIEW_SCALE)
         if self.task.full_state:
-            parts.append(x / STATE_SCALES)
+            parts.append(x / self.state_scales)
         return np.concatenate(parts, axis=1)
 
     def finish(self, obs: np.ndarray, rows: Sequence[int] | slice, rngs: Sequence[np.random.Generator]) -> np.ndarray:

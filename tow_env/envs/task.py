@@ -16,7 +16,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .. import road as roads
-from ..params import TowingParams
+from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec, actuator_specs
 
 ACTION_SETS = ("clamp", "active")
@@ -122,6 +122,24 @@ def _events(value: Any) -> tuple[Event, ...]:
     return tuple(value)
 
 
+def _cradle(value: Any, params: TowingParams) -> TowingParams:
+    """``params`` with the ``cradle`` argument applied: None keeps ``params.cradle``."""
+    if value is None:
+        return params
+    if isinstance(value, (bool, np.bool_)):
+        cradle = CradleParams() if value else None
+    elif isinstance(value, CradleParams):
+        cradle = value
+    elif isinstance(value, Mapping):
+        try:
+            cradle = CradleParams(**value)
+        except TypeError as exc:
+            raise ValueError(f"cradle: {exc}") from None
+    else:
+        raise ValueError(f"cradle must be None, a bool, a CradleParams or a dict of its fields, got {type(value).__name__}")
+    return dataclasses.replace(params, cradle=cradle)
+
+
 def _params(value: Any) -> TowingParams:
     if value is None:
         return TowingParams()
@@ -175,6 +193,7 @@ class Task:
         action_set: str = "clamp",
         constraint: str = "both-ends",
         params: TowingParams | Mapping[str, Any] | None = None,
+        cradle: bool | CradleParams | Mapping[str, float] | None = None,
         control_hz: float = 50.0,
         substeps: int = 5,
         road_class: str | Sequence[str] = "A",
@@ -210,7 +229,7 @@ class Task:
         if constraint not in ENV_CONSTRAINTS:
             raise ValueError(f"constraint must be one of {ENV_CONSTRAINTS} (hypothesis modes are not offered), got {constraint!r}")
         self.action_set, self.constraint = action_set, constraint
-        self.params = _params(params)
+        self.params = _cradle(cradle, _params(params))
         self.control_hz = _number("control_hz", control_hz, 0.0, 1000.0, strict=True)
         self.substeps = _int("substeps", substeps, 1)
         self.dt = 1.0 / self.control_hz

@@ -7,7 +7,7 @@ from typing import Any, Mapping, Sequence
 import gymnasium as gym
 import numpy as np
 
-from ..params import TowingParams
+from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec
 from .core import TowingCore
 from .interface import Interface, episode_info
@@ -54,7 +54,9 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     Actuators (our choice, no public TLTV data; see ``tow_env.envs.actuators``): preload lag 0.2 s,
     rate 20 kN/s; angle lag 0.5 s, rate 20 deg/s; active force lag ``1/(2 pi 10 Hz)``, rate
     500 kN/s. The active force acts between platform and nose wheel: positive pushes the wheel up
-    and the tractor down. With ``constraint="none"`` the rods are absent and actions 0-3 do nothing
+    and the tractor down. With ``cradle`` (a seventh DOF, below) it acts between the tractor frame
+    and the sprung cradle that carries platform and rods: positive pushes the cradle up and the
+    tractor down. With ``constraint="none"`` the rods are absent and actions 0-3 do nothing
     (their actuators still move and are observed).
 
     ## Observation Space
@@ -67,12 +69,12 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     | 0       | tractor CG vertical acceleration                              | m/s^2  | 2.0    | +-10   |
     | 1       | tractor pitch rate                                            | rad/s  | 0.05   | +-10   |
     | 2       | nose-gear (unsprung mass) vertical acceleration               | m/s^2  | 3.0    | +-10   |
-    | 3       | wheel displacement above the platform, u = z_n - (z_t - c th_t)| m      | 0.002  | +-10   |
+    | 3       | wheel displacement above the platform, u = z_n - (z_t - c th_t) (z_n - z_c with the cradle) | m | 0.002 | +-10 |
     | 4       | its rate du/dt                                                | m/s    | 0.02   | +-10   |
     | 5..5+n-1| actuator states, normalised as the actions                    | -      | -      | +-1    |
     | 5+n     | towing speed, (v - 25 km/h) / 15 km/h                         | -      | -      | +-1    |
     | next P  | road height at ``preview_points`` points up to ``preview_distance`` ahead of the front axle (if P > 0) | m | 0.01 | +-10 |
-    | next 12 | full state ``[q, q']`` in ``tow_env.model.DOF_NAMES`` order (if ``full_state``) | m, rad, m/s, rad/s | ``interface.STATE_SCALES`` | +-10 |
+    | next 12 | full state ``[q, q']`` in ``tow_env.model.dof_names(params)`` order (if ``full_state``; 14 with the cradle, ``z_c`` after the six) | m, rad, m/s, rad/s | ``interface.state_scales`` | +-10 |
 
     ``n`` is 4 (``"clamp"``) or 5 (``"active"``). Accelerations are those of the last physics
     state of the step. With ``obs_noise`` > 0, Gaussian noise of that standard deviation (in the
@@ -131,6 +133,11 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``constraint``: ``"both-ends"`` (default: rods press on the tread, reacted on the tractor)
       or ``"none"`` (no rods).
     - ``params``: ``TowingParams`` or a dict of its fields (Table 1 defaults).
+    - ``cradle``: None (default: as ``params.cradle``, None in Table 1's model), True (a sprung
+      cradle with ``CradleParams()`` defaults), False (none), a ``CradleParams`` or a dict of its
+      fields. The cradle is a seventh DOF under platform and rods, on its own spring-damper at
+      the clamp point; the active force then acts across it. Without it the active force acts
+      across the stiff clamp link and cannot reach the tractor; see ``docs/model.md``.
     - ``control_hz`` (50), ``substeps`` (5): the physics step is ``1/(control_hz substeps)`` <= 10 ms.
     - ``road_class``: ISO 8608 class ``"A"`` (default) .. ``"H"``, or a sequence drawn from per episode.
     - ``road_split``: ``"train"`` (default), ``"validation"`` (model selection while training) or
@@ -160,7 +167,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release (the ``cradle`` option included).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -172,6 +179,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         action_set: str = "clamp",
         constraint: str = "both-ends",
         params: TowingParams | Mapping[str, Any] | None = None,
+        cradle: bool | CradleParams | Mapping[str, float] | None = None,
         control_hz: float = 50.0,
         substeps: int = 5,
         road_class: str | Sequence[str] = "A",
