@@ -17,7 +17,10 @@ changes are paired against passive 63/64 deg, 5000 N), 20 s episodes of TowSlipO
     gains: the trade-off between tractor and nose-gear RMS;
 (c) ``"active"``: LQR on the linearised model (full state), the shipped design (effort weight
     tuned on training roads, ``agents/data/lqr_active.json``) and the design with the reward's
-    own effort weight (which saturates the +-10 kN actuator).
+    own effort weight (which saturates the +-10 kN actuator);
+(d) ``cradle=True`` (the optional seventh DOF: platform and rods on a sprung cradle, the active
+    force across its spring): the passive cradle, and LQR on the cradle model with the shipped
+    effort weight and with a tenth of it (not retuned: the same numbers as in (c)).
 
 "Objective" is minus the mean return (the env reward: weighted mean squares of both
 accelerations plus effort and contact terms; lower is better). Writes ``authority.json``,
@@ -87,6 +90,35 @@ def describe_setting(agent: FixedAgent) -> str:
     return f"{s['front_preload'] / 1e3:g}/{s['rear_preload'] / 1e3:g} kN, {s['front_angle']:g}/{s['rear_angle']:g} deg"
 
 
+def cradle_travel(speeds: Sequence[float], seeds: Sequence[int], steps: int, effort_weight: float) -> dict[str, list[float]]:
+    """Cradle suspension travel ``(z_t - c theta_t) - z_c`` (mm) and active force (kN) under LQR, per speed.
+
+    RMS and peak over the same training roads as the rest (``road_seed`` per env), 20 s episodes.
+    """
+    from tow_env import TowSlipOutVectorEnv
+    from tow_env.model import dof_names
+
+    out: dict[str, list[float]] = {"travel_rms_mm": [], "travel_max_mm": [], "force_rms_kN": [], "force_max_kN": []}
+    for v in speeds:
+        agent = LQRAgent({"action_set": "active", "cradle": True, "speed_kmh": v}, effort_weight=effort_weight)
+        env = TowSlipOutVectorEnv(num_envs=len(seeds), max_episode_steps=None, **agent.env_kwargs)
+        obs, _ = env.reset(seed=0, options={"road_seed": [int(s) for s in seeds]})
+        p = env.task.params
+        zc, c = dof_names(p).index("cradle_z"), p.tractor_cg_to_clamp
+        travel, force = [], []
+        for _ in range(steps):
+            obs, *_ = env.step(agent.predict(obs)[0])
+            x = env.core.x
+            travel.append((x[:, 0] - c * x[:, 1]) - x[:, zc])
+            force.append(env.core.state[:, agent.force])
+        tr, fo = np.array(travel), np.array(force)
+        out["travel_rms_mm"].append(float(1e3 * np.sqrt((tr**2).mean())))
+        out["travel_max_mm"].append(float(1e3 * np.abs(tr).max()))
+        out["force_rms_kN"].append(float(1e-3 * np.sqrt((fo**2).mean())))
+        out["force_max_kN"].append(float(1e-3 * np.abs(fo).max()))
+    return out
+
+
 def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> dict[str, Any]:
     """All measurements; see the module docstring."""
     from tqdm import tqdm
@@ -94,13 +126,21 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     seeds = list(range(n_roads))
     settings = clamp_settings()
     n_eps = len(speeds) * n_roads
-    total = (len(settings) + len(SKYHOOK_GAINS) + 2) * n_eps * steps
+    total = (len(settings) + len(SKYHOOK_GAINS) + 5) * n_eps * steps
     t0 = time.perf_counter()
     with tqdm(total=total, unit="env-step", unit_scale=True, desc="authority", disable=not progress, mininterval=1.0) as bar:
         fixed = score_fixed(settings, {"action_set": "clamp"}, speeds, seeds, steps=steps, on_step=bar.update)
         sky = score_skyhook(SKYHOOK_GAINS, {"action_set": "active"}, speeds, seeds, steps=steps, on_step=bar.update)
         lqr = score(LQRAgent({"action_set": "active"}), 1, {"action_set": "active"}, speeds, seeds, "A", steps, bar.update)
         lqr_reward = score(LQRAgent({"action_set": "active"}, effort_weight="reward"), 1, {"action_set": "active"}, speeds, seeds, "A", steps, bar.update)
+        cradle = {"action_set": "active", "cradle": True}
+        w_shipped = LQRAgent({"action_set": "active"}).effort_weight
+        cradle_runs = [
+            ("cradle: passive", "63/64°, 5 kN, no active force", FixedAgent(cradle, np.zeros(5))),
+            ("cradle: LQR", f"full state, effort weight {w_shipped:g} (as shipped)", LQRAgent(cradle, effort_weight=w_shipped)),
+            ("cradle: LQR", f"full state, effort weight {w_shipped / 10:g}", LQRAgent(cradle, effort_weight=w_shipped / 10)),
+        ]
+        cradle_res = [(lever, setting, score(agent, 1, cradle, speeds, seeds, "A", steps, bar.update)) for lever, setting, agent in cradle_runs]
     ref = {k: v[0] for k, v in fixed.items()}  # settings[0] is nominal: passive
     names = [describe_setting(FixedAgent({"action_set": "clamp"}, a)) for a in settings]
     rows_fixed = [lever_row("clamp (fixed)", names[i], fixed, i, ref) for i in range(len(settings))]
@@ -117,6 +157,8 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     row_lqr = lever_row("active: LQR (shipped)", f"full state, effort weight {w:g} (tuned on training roads)", lqr, 0, ref)
     w_reward = LQRAgent({"action_set": "active"}, effort_weight="reward").effort_weight
     row_lqr_reward = lever_row("active: LQR, reward's weights", f"full state, effort weight {w_reward:g} (saturates ±10 kN)", lqr_reward, 0, ref)
+    rows_cradle = [lever_row(lever, setting, r, 0, ref) for lever, setting, r in cradle_res]
+    travel = cradle_travel(speeds, seeds, steps, w_shipped)
     best_t = min(min(r["d_tractor"]["mean_pct"]) for r in rows_fixed)
     best_n = min(min(r["d_nose"]["mean_pct"]) for r in rows_fixed)
     verdict = [
@@ -136,11 +178,19 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
         f"Skyhook changes the tractor RMS by {span(rows_sky[-1], 'd_tractor')} at the largest gain only by raising the "
         f"nose-gear RMS far more ({span(rows_sky[-1], 'd_nose')}): every gain worsens the objective."
     )
+    verdict.append(
+        f"With the sprung cradle (a seventh DOF) the active force acts across the cradle's spring instead of the stiff clamp "
+        f"link: the passive cradle alone changes the tractor CG RMS by {span(rows_cradle[0], 'd_tractor')} and the nose-gear RMS "
+        f"by {span(rows_cradle[0], 'd_nose')}; LQR on it, with the shipped effort weight, changes the tractor CG RMS by "
+        f"{span(rows_cradle[1], 'd_tractor')} and the objective by {span(rows_cradle[1], 'd_objective')}, with a cradle travel of "
+        f"{max(travel['travel_rms_mm']):.1f} mm RMS and {max(travel['travel_max_mm']):.1f} mm peak, and an active force of "
+        f"{max(travel['force_rms_kN']):.1f} kN RMS and {max(travel['force_max_kN']):.1f} kN peak (worst speed)."
+    )
     paying = [r for r in rows_fixed + rows_sky + [row_lqr_reward, row_lqr] if np.mean(r["d_objective"]["mean_pct"]) < 0.0]
     if paying:
         top = min(paying, key=lambda r: np.mean(r["d_tractor"]["mean_pct"]))
         verdict.append(
-            f"Of all levers tried that improve the objective, the one that lowers the tractor CG RMS most is {top['lever']} "
+            f"Of the six-DOF levers tried that improve the objective, the one that lowers the tractor CG RMS most is {top['lever']} "
             f"({top['setting']}): {span(top, 'd_tractor')}."
         )
     return {
@@ -149,7 +199,7 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
         "passive": {"tractor_rms": ref["tractor_rms"].mean(axis=1).tolist(), "nose_rms": ref["nose_rms"].mean(axis=1).tolist(),
                     "return": ref["return"].mean(axis=1).tolist()},
         "picks": {k: rows_fixed[i] for k, i in pick.items()},
-        "skyhook": rows_sky, "lqr": row_lqr, "lqr_reward_weights": row_lqr_reward, "fixed": rows_fixed, "verdict": verdict,
+        "skyhook": rows_sky, "lqr": row_lqr, "lqr_reward_weights": row_lqr_reward, "cradle": rows_cradle, "cradle_travel": travel, "fixed": rows_fixed, "verdict": verdict,
         "runtime_s": round(time.perf_counter() - t0, 1),
     }
 
@@ -176,6 +226,7 @@ def markdown(res: dict[str, Any], command: str) -> str:
     ]
     rows = [(f"clamp, {k} of {cfg['fixed_settings']} fixed settings", r) for k, r in res["picks"].items()]
     rows += [(r["lever"], r) for r in res["skyhook"]] + [(res[k]["lever"], res[k]) for k in ("lqr_reward_weights", "lqr")]
+    rows += [(r["lever"], r) for r in res["cradle"]]
     for label, r in rows:
         lines.append(f"| {label} | {r['setting']} | {_cell(r['d_tractor'])} | {_cell(r['d_nose'])} | {_cell(r['d_objective'])} |")
     lines += [""] + [f"**{v}**" if "cannot" in v else v for v in res["verdict"]] + ["", "Figure: `tradeoff.png`.", ""]
@@ -197,6 +248,9 @@ def figure(res: dict[str, Any]) -> bytes:
         ax.plot(res["lqr"]["nose_rms"][s], res["lqr"]["tractor_rms"][s], "*", color="tab:red", ms=13, label="active, LQR (shipped)")
         ax.plot(res["lqr_reward_weights"]["nose_rms"][s], res["lqr_reward_weights"]["tractor_rms"][s], "*", color="tab:orange", ms=11,
                 label="active, LQR (reward's effort weight)")
+        for r, marker, label in zip(res["cradle"], ("s", "P", "P"), ("cradle, passive", "cradle, LQR", None)):
+            ax.plot(r["nose_rms"][s], r["tractor_rms"][s], marker, color="tab:green", ms=9, mfc="none" if "passive" in r["lever"] else "tab:green",
+                    label=label)
         ax.plot(res["passive"]["nose_rms"][s], res["passive"]["tractor_rms"][s], "kX", ms=10, label="passive 63/64°, 5 kN")
         ax.set_title(f"{v:g} km/h")
         ax.set_xlabel("nose-gear RMS (m/s²)")

@@ -90,7 +90,7 @@ def test_active_force_pushes_cradle_up_and_tractor_down() -> None:
 
 def _fd_jacobian(model, h=1e-7):
     n = model.n_dof
-    zq, zr = np.zeros((1, n)), np.zeros((1, 3))
+    zr = np.zeros((1, 3))
     jac = np.zeros((n, 2 * n))
     for i in range(2 * n):
         e = np.zeros(2 * n)
