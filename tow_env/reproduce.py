@@ -51,7 +51,7 @@ class Config:
     duration: float = 65.0  # s simulated; RMS over [settle_time, duration]
     settle_time: float = 5.0  # s
     dt: float = 0.002  # s, tables and PSDs
-    sweep_dt: float = 0.004  # s, sweeps (changes RMS by < 0.2 %, see docs/model.md)
+    sweep_dt: float = 0.004  # s, sweeps (changes RMS by < 0.3 %, see docs/model.md Sec. 7)
     sweep_duration: float = 35.0  # s
     angles_deg: tuple[float, ...] = tuple(np.arange(30.0, 86.0, 5.0))
     preloads: tuple[float, ...] = (4000.0, 4500.0, 5000.0, 5500.0, 6000.0, 6500.0, 7000.0)
