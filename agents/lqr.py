@@ -1,7 +1,7 @@
 """``lqr``: optimal linear state feedback on the linearised model, for the reward's own objective.
 
 Plant: ``tow_env.linearize(action_set="active")`` (``x' = A x + B f + E w``, ``y = C x + D f``,
-x the 12 states about the env's static equilibrium, y the tractor CG and nose-gear
+x the 12 states (14 with the cradle) about the env's static equilibrium, y the tractor CG and nose-gear
 accelerations), augmented with the active-force actuator's first-order lag ``f' = (f_cmd - f)/tau``
 (tau and the force limit read from the env's actuator spec, ``tow_env.envs.actuators``), so the
 control input is the force command and the augmented state ``z = [x, f]``. Continuous cost, the
@@ -34,7 +34,7 @@ mean return on TRAINING roads (``agents.tuning.sweep_lqr``, ``agents/data/lqr_ac
 the tractor and nose-gear weights are always the reward's. ``effort_weight="reward"`` gives the
 unsaturated optimum of the linear model (the Riccati solution is then the reward's cost-to-go).
 
-Needs the env's ``full_state=True`` (the agent's ``env_kwargs`` set it): the 12 states and the
+Needs the env's ``full_state=True`` (the agent's ``env_kwargs`` set it): the 12 states (14 with the cradle) and the
 active force's actuator state from the observation. The reference for how good a linear
 controller can be without road preview; the road is an unmodelled disturbance here.
 """
