@@ -405,6 +405,8 @@ def kernel_args(core):
         raise SystemExit("the kernel covers the shared-parameter fast path only (no domain randomisation)")
     g = core.groups[0]
     m, d, act = g.model, g.disc, core.actuators
+    if core.n_dof != 6:
+        raise SystemExit("the kernel covers the six-DOF model only (no cradle)")
     if set(m.constraint) != {"both-ends"}:
         raise SystemExit("the kernel covers constraint='both-ends' only")
     eta = m.params.nose_tyre_damping / m.params.nose_tyre_stiffness
