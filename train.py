@@ -34,7 +34,9 @@ from __future__ import annotations
 import argparse
 import csv
 import inspect
+import io
 import json
+import math
 import os
 import pickle
 import platform
@@ -195,14 +197,56 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
             raise UsageError(f"config key 'env_kwargs.{key}'{where} is set by train.py ({'use action_set at the top level' if key == 'action_set' else 'train and validation splits are fixed'})")
         if key not in env_defaults:
             raise UsageError(f"unknown config key 'env_kwargs.{key}'{where} (not an argument of TowSlipOutEnv)")
+    check_hyperparam_types(s["algo"], hyper, where)
     normalize = dict(config.get("normalize", {}))
     for key in sorted(normalize):
         if key not in NORMALIZE_KEYS:
             raise UsageError(f"unknown config key 'normalize.{key}'{where} (allowed: {', '.join(NORMALIZE_KEYS)})")
+        value = normalize[key]
+        if key.startswith("norm_") and not isinstance(value, bool):
+            raise UsageError(f"config key 'normalize.{key}'{where} must be true or false, got {value!r}")
+        if not key.startswith("norm_") and not _is_number(value):
+            raise UsageError(f"config key 'normalize.{key}'{where} must be a finite number, got {value!r}")
     s["hyperparams"] = hyper
     s["env_kwargs"] = {"action_set": s["action_set"], **{k: _jsonable(v) for k, v in env_defaults.items()}, **env_kwargs}
     s["normalize"] = {**NORMALIZE_DEFAULTS, "gamma": hyper.get("gamma", 0.99), **normalize}
     return s
+
+
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")  # SB3 takes a number or a schedule ("lin_x")
+AUTO_KEYS = ("ent_coef", "target_entropy")  # SAC: a number or "auto" / "auto_<init>"
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_hyperparam_types(algo: str, hyper: dict[str, Any], where: str) -> None:
+    """Each hyperparameter of the type its SB3 default has, so bad values fail here, in one line.
+
+    An int default wants an int (``n_steps``, ``batch_size``, ...), a float default a finite
+    number (or a ``"lin_<x>"`` schedule for ``SCHEDULE_KEYS``, ``"auto..."`` for ``AUTO_KEYS``),
+    a bool default a bool. Ranges are left to SB3, which checks them when the model is built.
+    """
+    params = inspect.signature((PPO if algo == "ppo" else SAC).__init__).parameters
+    for key, value in hyper.items():
+        default = params[key].default
+        ok = True
+        if key in SCHEDULE_KEYS and isinstance(value, str):
+            ok = value.startswith("lin_")
+        elif key in AUTO_KEYS and isinstance(value, str):
+            ok = value.startswith("auto")
+        elif key == "train_freq" and isinstance(value, (list, tuple)):
+            ok = len(value) == 2 and isinstance(value[0], int) and value[1] in ("step", "episode")
+        elif isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(default, float) or key in SCHEDULE_KEYS:
+            ok = _is_number(value) or (value is None and default is None)
+        if not ok:
+            kind = type(default).__name__ if default is not None and default is not inspect.Parameter.empty else "number"
+            raise UsageError(f"config key 'hyperparams.{key}'{where} must be {'an' if kind[0] in 'aeiou' else 'a'} {kind} like SB3's default {default!r}, got {value!r}")
 
 
 def _jsonable(value: Any) -> Any:
@@ -330,13 +374,14 @@ class EpisodeLog(BaseCallback):
         self.path, self.start_steps = run_dir / "train_episodes.csv", start_steps
 
     def _on_training_start(self) -> None:
-        rows = []
-        if self.path.is_file():  # a resumed run keeps the episodes up to its checkpoint
-            with open(self.path, newline="") as f:
-                rows = [r for r in list(csv.reader(f))[1:] if int(r[0]) <= self.start_steps]
-        self.file = open(self.path, "w", newline="")
+        # A resumed run keeps the episodes up to its checkpoint: that part is rewritten atomically
+        # (a kill cannot lose it), then new episodes are appended. A torn last row is dropped.
+        rows = [r for r in read_episode_rows(self.path) if float(r[0]) <= self.start_steps]
+        buf = io.StringIO()
+        csv.writer(buf).writerows([["timesteps", "return", "length"], *rows])
+        atomic_write(self.path, buf.getvalue())
+        self.file = open(self.path, "a", newline="")
         self.writer = csv.writer(self.file)
-        self.writer.writerows([["timesteps", "return", "length"], *rows])
 
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
@@ -350,6 +395,41 @@ class EpisodeLog(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.file.close()
+
+
+def read_episode_rows(path: Path) -> list[list[str]]:
+    """Rows (timesteps, return, length) of ``train_episodes.csv``, skipping any that do not parse
+    (the torn last line of a killed run); [] if there is no file."""
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))[1:]
+    good = []
+    for r in rows:
+        try:
+            if len(r) == 3 and all(math.isfinite(float(v)) for v in r):
+                good.append(r)
+        except ValueError:
+            continue
+    return good
+
+
+class AtomicEvalCallback(EvalCallback):
+    """SB3's EvalCallback, but ``evaluations.npz`` is written atomically (SB3 writes it in place)."""
+
+    def _on_step(self) -> bool:
+        final = self.log_path
+        if final is None:
+            return super()._on_step()
+        self.log_path = final + ".partial"  # np.savez appends ".npz"
+        try:
+            go_on = super()._on_step()
+        finally:
+            self.log_path = final
+        partial = Path(final + ".partial.npz")
+        if partial.exists():
+            os.replace(partial, final + ".npz")
+        return go_on
 
 
 class SaveBest(BaseCallback):
@@ -370,17 +450,21 @@ class SaveBest(BaseCallback):
 
 def make_eval_callback(run_dir: Path, s: dict[str, Any], val_env: VecEnv, start_steps: int) -> EvalCallback:
     """EvalCallback on the validation env; a resumed run keeps the evaluations up to its checkpoint."""
-    ev = EvalCallback(
+    ev = AtomicEvalCallback(
         val_env, callback_on_new_best=SaveBest(run_dir), n_eval_episodes=s["eval_episodes"],
         eval_freq=max(s["eval_freq"] // s["n_envs"], 1), log_path=str(run_dir), deterministic=True, verbose=0,
     )
     old = run_dir / "evaluations.npz"
     if start_steps and old.is_file():
-        with np.load(old) as d:
-            keep = d["timesteps"] <= start_steps
-            ev.evaluations_timesteps = d["timesteps"][keep].tolist()
-            ev.evaluations_results = d["results"][keep].tolist()
-            ev.evaluations_length = d["ep_lengths"][keep].tolist()
+        try:
+            with np.load(old) as d:
+                keep = d["timesteps"] <= start_steps
+                ev.evaluations_timesteps = d["timesteps"][keep].tolist()
+                ev.evaluations_results = d["results"][keep].tolist()
+                ev.evaluations_length = d["ep_lengths"][keep].tolist()
+        except Exception as exc:  # noqa: BLE001  (truncated or foreign file)
+            raise UsageError(f"cannot resume {run_dir}: corrupt evaluations.npz ({type(exc).__name__}: {exc}); "
+                             "move it away to resume without the earlier validation history") from None
         if ev.evaluations_results:
             ev.best_mean_reward = float(np.max(np.mean(ev.evaluations_results, axis=1)))
     return ev
@@ -421,9 +505,7 @@ def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path:
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, height_ratios=(3, 2))
     record = json.loads((run_dir / "config.json").read_text()) if (run_dir / "config.json").is_file() else {}
     passive = record.get("passive_validation")
-    path = run_dir / "train_episodes.csv"
-    with open(path, newline="") if path.is_file() else open(os.devnull) as f:
-        rows = list(csv.reader(f))[1:]
+    rows = read_episode_rows(run_dir / "train_episodes.csv")
     lines = []
     if rows:
         data = np.array(rows, dtype=float)
@@ -472,8 +554,10 @@ def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path:
     for a in (ax, bx):
         a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    atomic_write(out, buf.getvalue())
     return out
 
 
@@ -550,15 +634,16 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
     algo_cls = PPO if s["algo"] == "ppo" else SAC
     hyper = build_hyperparams(s["hyperparams"])
     train_env, val_env = make_envs(s, seed)
-
-    run_dir.mkdir(parents=True, exist_ok=True)
     tb = str(run_dir / "tb")
     if start_steps:
-        try:
-            norm = VecNormalize.load(str(ckpt_vecnorm), train_env.venv)
-            model = algo_cls.load(ckpt_model, env=norm, device="cpu")
-        except Exception as exc:  # noqa: BLE001  (a truncated or foreign file)
-            raise UsageError(f"cannot resume {run_dir}: corrupt checkpoint {ckpt_model.name} ({type(exc).__name__}: {exc})") from None
+        for path in (ckpt_vecnorm, ckpt_model):
+            try:
+                if path is ckpt_vecnorm:
+                    norm = VecNormalize.load(str(ckpt_vecnorm), train_env.venv)
+                else:
+                    model = algo_cls.load(ckpt_model, env=norm, device="cpu")
+            except Exception as exc:  # noqa: BLE001  (a truncated or foreign file)
+                raise UsageError(f"cannot resume {run_dir}: corrupt checkpoint {path.name} ({type(exc).__name__}: {exc})") from None
         train_env = norm
         model.set_random_seed(seed)
         model.tensorboard_log = tb
@@ -573,15 +658,21 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
             args={k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
             algo_kwargs=resolved_algo_kwargs(algo_cls, s["hyperparams"]),
         )
+    callbacks = [Checkpoint(run_dir, s["checkpoint_freq"], start_steps), EpisodeLog(run_dir, start_steps)]
+    if s["eval_freq"]:
+        callbacks.append(make_eval_callback(run_dir, s, val_env, start_steps))
+    # Everything is checked and built: only now does the run directory appear.
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create run directory {run_dir}: {exc.strerror or exc}") from None
+    if not os.access(run_dir, os.W_OK):
+        raise UsageError(f"run directory {run_dir} is not writable")
     record["settings"] = s
     if s["eval_freq"] and "passive_validation" not in record:
         record["passive_validation"] = passive_validation(s, val_env)
     write_json(run_dir / "config.json", record)
-    (run_dir / "COMMAND.txt").write_text("\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n")
-
-    callbacks = [Checkpoint(run_dir, s["checkpoint_freq"], start_steps), EpisodeLog(run_dir, start_steps)]
-    if s["eval_freq"]:
-        callbacks.append(make_eval_callback(run_dir, s, val_env, start_steps))
+    atomic_write(run_dir / "COMMAND.txt", "\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n")
     callbacks += list(extra_callbacks)
     print(f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {s['total_timesteps']} steps -> {run_dir}", flush=True)
     t0 = time.time()

@@ -159,7 +159,12 @@ def test_resume_continues_from_the_last_checkpoint(run, tmp_path):
         (["--action-set", "turbo"], "action set must be one of"),
         (["--n-envs", "two"], "argument --n-envs: invalid int value"),
         (["--resume", "{empty_dir}"], "cannot resume"),
-        (["--resume", "{corrupt_run}"], "corrupt checkpoint"),
+        (["--resume", "{corrupt_run}"], "corrupt checkpoint vecnormalize_64.pkl"),
+        (["--config", "{cfg_float_batch}"], "'hyperparams.batch_size' in"),
+        (["--config", "{cfg_str_gamma}"], "'hyperparams.gamma' in"),
+        (["--config", "{cfg_yaml_string_lr}"], "'hyperparams.learning_rate' in"),
+        (["--config", "{cfg_str_clip}"], "'normalize.clip_obs' in"),
+        (["--config", "{cfg_neg_steps}"], "bad hyperparams"),
     ],
 )
 def test_bad_input_is_one_line_and_nonzero(argv, message, tmp_path, capsys):
@@ -173,14 +178,56 @@ def test_bad_input_is_one_line_and_nonzero(argv, message, tmp_path, capsys):
     (corrupt / "config.json").write_text(json.dumps({"settings": settings, "command": "python train.py"}))
     (corrupt / "checkpoints" / "model_64.zip").write_bytes(b"not a zip")
     (corrupt / "checkpoints" / "vecnormalize_64.pkl").write_bytes(b"not a pickle")
+    configs = {
+        "cfg_float_batch": "hyperparams:\n  batch_size: 7.5\n", "cfg_str_gamma": "hyperparams:\n  gamma: x\n",
+        "cfg_yaml_string_lr": "hyperparams:\n  learning_rate: 3e-4\n",  # YAML 1.1 reads 3e-4 as a string
+        "cfg_str_clip": "normalize:\n  clip_obs: x\n", "cfg_neg_steps": "hyperparams:\n  n_steps: -5\n",
+    }
+    for key, text in configs.items():
+        (tmp_path / f"{key}.yaml").write_text(text)
     names = {"cfg_bad_key": tmp_path / "bad_key.yaml", "cfg_bad_nested": tmp_path / "bad_nested.yaml",
              "cfg_bad_env": tmp_path / "bad_env.json", "missing": tmp_path / "nope.yaml", "empty_dir": tmp_path / "empty",
-             "corrupt_run": corrupt}
+             "corrupt_run": corrupt, **{key: tmp_path / f"{key}.yaml" for key in configs}}
     argv = [a.format(**names) for a in argv] + ["--run-dir", str(tmp_path / "runs")]
     assert train.cli(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("train.py: error: ") and message in err, err
     assert not (tmp_path / "runs").exists()
+
+
+def test_unusable_run_dir_is_one_line(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    cfg = _tiny_config(tmp_path)
+    argv = ["--n-envs", "2", "--total-timesteps", "64", "--eval-freq", "0", "--config", str(cfg), "--no-progress-bar"]
+    assert train.cli([*argv, "--run-dir", str(tmp_path / "afile")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot create run directory" in err, err
+
+
+def test_resume_names_the_damaged_file(run, tmp_path, capsys):
+    _, run_dir, _ = run
+    for damage, message in (("vecnormalize_256.pkl", "corrupt checkpoint vecnormalize_256.pkl"), ("evaluations.npz", "corrupt evaluations.npz")):
+        copy = tmp_path / damage / run_dir.name
+        shutil.copytree(run_dir, copy)
+        target = copy / "checkpoints" / damage if damage.startswith("vecnorm") else copy / damage
+        target.write_bytes(target.read_bytes()[:100])
+        assert train.cli(["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+
+
+def test_resume_survives_a_torn_episode_log(run, tmp_path):
+    """A run killed mid-write leaves a partial last CSV row: resuming drops it, keeps the rest."""
+    _, run_dir, _ = run
+    copy = tmp_path / run_dir.name
+    shutil.copytree(run_dir, copy)
+    log = copy / "train_episodes.csv"
+    kept = train.read_episode_rows(log)
+    log.write_text(log.read_text() + "4")
+    train.main(["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"])
+    rows = train.read_episode_rows(log)
+    assert rows[: len(kept)] == kept and all(len(r) == 3 for r in rows)
+    assert (copy / "training_curve.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_command_line_error_has_no_traceback(tmp_path):
