@@ -97,6 +97,11 @@ def check_args(args: argparse.Namespace) -> None:
         raise ValueError("--ppo-dir needs exactly one --action-set (a policy is trained for one)")
     if len(set(args.speeds)) != len(args.speeds) or len(set(args.road_classes)) != len(args.road_classes):
         raise ValueError("--speeds and --road-classes must not repeat a value")
+    from tow_env.files import output_dir_problem
+
+    problem = output_dir_problem(args.out)
+    if problem:
+        raise ValueError(f"--out: {problem}")
 
 
 def build_agents(names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None) -> tuple[dict[str, Any], dict[str, str]]:

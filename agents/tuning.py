@@ -178,6 +178,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--roads", type=int, default=8, help="training road seeds 0..N-1 per speed (default 8)")
     parser.add_argument("--out", type=Path, default=None, help="output JSON (default agents/data/...)")
     args = parser.parse_args(argv)
+    if args.roads < 1:
+        parser.error(f"--roads must be at least 1, got {args.roads}")
+    if args.out is not None:
+        from tow_env.files import output_dir_problem
+
+        problem = output_dir_problem(args.out.parent)
+        if problem or args.out.is_dir():
+            parser.error(f"--out: {problem or f'{args.out} is a folder, not a file'}")
     command = "python -m agents.tuning " + " ".join(sys.argv[1:] if argv is None else argv)
     bar = tqdm(unit="env-step", unit_scale=True, desc=args.what, mininterval=2.0)
     try:

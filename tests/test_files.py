@@ -33,3 +33,27 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         atomic_write(target, boom)
     assert target.read_text() == "old"
     assert list(tmp_path.iterdir()) == [target]
+
+
+def test_output_dir_problem_names_the_obstacle_and_creates_nothing(tmp_path):
+    from tow_env.files import output_dir_problem
+
+    assert output_dir_problem(tmp_path) is None
+    assert output_dir_problem(tmp_path / "new" / "deeper") is None
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "afile").write_text("x")
+    assert output_dir_problem(tmp_path / "afile") == f"{tmp_path / 'afile'} is a file, not a folder"
+    assert "a parent of" in output_dir_problem(tmp_path / "afile" / "sub")
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can write to a read-only folder")
+def test_output_dir_problem_unwritable(tmp_path):
+    from tow_env.files import output_dir_problem
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        assert output_dir_problem(locked / "out") == f"{locked} is not writable"
+    finally:
+        locked.chmod(0o700)

@@ -54,3 +54,18 @@ def test_bad_arguments_exit_with_a_message(capsys):
         reproduce.main(["--seeds", "1"])
     assert exc.value.code != 0
     assert "--seeds" in capsys.readouterr().err
+
+
+def test_out_that_is_a_file_fails_before_the_run(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(SystemExit) as exc:
+        reproduce.main(["--quick", "--out", str(tmp_path / "afile"), "--no-progress"])
+    assert exc.value.code == 2
+    assert "--out: " in capsys.readouterr().err
+
+
+def test_sweep_seeds_are_not_capped_by_seeds(monkeypatch, tmp_path):
+    """--sweep-seeds beyond --seeds is honoured (it used to be cut to --seeds silently)."""
+    cfg = reproduce.Config(seeds=2, psd_seeds=2, sweep_seeds=3, duration=11.0, sweep_duration=10.0, angles_deg=(63.0,), preloads=(5000.0,))
+    res = reproduce.run(cfg, progress=False)
+    assert res["angle_sweep"]["seeds"] == [cfg.first_seed + i for i in range(3)]

@@ -35,3 +35,21 @@ def atomic_write(path: str | os.PathLike[str], data: bytes | str | Callable[[Bin
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def output_dir_problem(path: str | os.PathLike[str]) -> str | None:
+    """Why ``path`` cannot be (or become) a writable folder, or None if it can; creates nothing.
+
+    For scripts to check their ``--out`` before a long run instead of failing at the end.
+    """
+    path = Path(path)
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        return f"{probe} is a file, not a folder" if probe == path else f"{probe} (a parent of {path}) is a file, not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"{probe} is not writable"
+    return None

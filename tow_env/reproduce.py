@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.signal
 
-from .files import atomic_write
+from .files import atomic_write, output_dir_problem
 from .linear import modal_frequencies
 from .params import TowingParams
 from .simulate import simulate
@@ -145,7 +145,7 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
 
     # Fig. 8: clamp-angle sweep at 40 km/h on a grid (plus 63/64), default preloads.
     grid = [(a1, a2) for a1 in cfg.angles_deg for a2 in cfg.angles_deg] + [PAPER["fig8_min_angles_deg"]]
-    sweep_seeds = seeds[: cfg.sweep_seeds]
+    sweep_seeds = list(range(cfg.first_seed, cfg.first_seed + cfg.sweep_seeds))  # as many as asked, even beyond --seeds
     a_combos = [(m, g, s) for m in CONSTRAINED for g in grid for s in sweep_seeds]
     ares = simulate(
         p, speed_kmh=40.0, constraint=[c[0] for c in a_combos], clamp_angles_deg=[c[1] for c in a_combos], seed=[c[2] for c in a_combos],
@@ -278,6 +278,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--seeds and --sweep-seeds must be at least 2 (the spread between seeds is reported)")
     if not (np.isfinite(args.duration) and args.duration > Config.settle_time + 5.0):
         parser.error(f"--duration must exceed {Config.settle_time + 5.0:g} s")
+    problem = output_dir_problem(args.out)
+    if problem:
+        parser.error(f"--out: {problem}")
     if args.quick:
         cfg = Config(seeds=2, psd_seeds=2, sweep_seeds=2, duration=12.0, sweep_duration=10.0, angles_deg=(40.0, 63.0, 80.0), preloads=(4000.0, 5000.0, 7000.0))
     else:
