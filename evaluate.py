@@ -16,7 +16,7 @@ Outputs in ``--out`` (default ``out/evaluate``), each written atomically:
 * ``results.json``, keys:
   ``command``, ``version`` (tow_env), ``runtime_s``;
   ``config``: ``agents``, ``action_sets``, ``speeds_kmh``, ``road_classes``, ``roads``, ``seed``,
-  ``steps``, ``road_split`` ("test"), ``road_seeds``, ``dt_s`` (control step, s);
+  ``steps``, ``road_split`` ("test"), ``cradle`` (bool), ``road_seeds``, ``dt_s`` (control step, s);
   ``skipped``: ``{action_set: {agent: reason}}``;
   ``agents``: ``{action_set: {agent: settings}}`` (``describe()``: setpoints, gains, sources);
   ``summary``: ``{action_set: {road_class: {speed: {agent: {metric: {"mean", "ci95"},
@@ -53,6 +53,7 @@ import numpy as np
 DEFAULT_AGENTS = ("passive", "best_fixed", "skyhook", "lqr", "ppo")
 ACTION_SETS = ("clamp", "active")
 ACTIVE_ONLY = ("skyhook", "lqr")  # agents that drive the active force
+SIX_DOF_TUNED = ("best_fixed", "skyhook")  # their sweeps ran on the six-DOF model: skipped with --cradle
 SPEED_RANGE = (10.0, 40.0)
 METRIC_LABEL = {"tractor_rms": "tractor CG RMS (m/s²)", "nose_rms": "nose-gear RMS (m/s²)", "return": "return"}
 
@@ -75,6 +76,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, default=Path("out/evaluate"), help="output folder (default out/evaluate)")
     p.add_argument("--ppo-dir", type=Path, default=None, help="a PPO policy directory instead of policies/ppo_<action_set>/ (one action set only)")
     p.add_argument("--steps", type=int, default=1000, help="control steps per episode (default 1000 = 20 s; fewer only for quick tests)")
+    p.add_argument("--cradle", action="store_true",
+                   help="with the sprung cradle (env cradle=True, a seventh DOF that is not in the paper): passive, lqr and ppo "
+                        "(policies/ppo_<set>_cradle/); best_fixed and skyhook were tuned on the six-DOF model and are skipped")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p.parse_args(argv)
 
@@ -104,7 +108,13 @@ def check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"--out: {problem}")
 
 
-def build_agents(names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None) -> tuple[dict[str, Any], dict[str, str]]:
+def env_config(action_set: str, cradle: bool) -> dict[str, Any]:
+    """The dynamics every agent of one action set is scored in."""
+    return {"action_set": action_set, **({"cradle": True} if cradle else {})}
+
+
+def build_agents(names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None,
+                 cradle: bool = False) -> tuple[dict[str, Any], dict[str, str]]:
     """The agents of one action set and the reasons for those skipped; ValueError for bad input."""
     from agents import AGENTS, POLICY_DIR, make_agent
 
@@ -116,14 +126,17 @@ def build_agents(names: Sequence[str], explicit: bool, action_set: str, ppo_dir:
         if name in ACTIVE_ONLY and action_set != "active":
             skipped[name] = "drives the active force: 'active' action set only"
             continue
+        if cradle and name in SIX_DOF_TUNED:
+            skipped[name] = "tuned on the six-DOF model, not on the cradle"
+            continue
         kw: dict[str, Any] = {}
         if name == "ppo":
-            path = ppo_dir if ppo_dir is not None else POLICY_DIR / f"ppo_{action_set}"
+            path = ppo_dir if ppo_dir is not None else POLICY_DIR / f"ppo_{action_set}{'_cradle' if cradle else ''}"
             if not path.is_dir() and not explicit and ppo_dir is None:
                 skipped[name] = f"no shipped policy in {path}"
                 continue
             kw["policy_dir"] = path
-        agents[name] = make_agent(name, {"action_set": action_set}, **kw)
+        agents[name] = make_agent(name, env_config(action_set, cradle), **kw)
     return agents, skipped
 
 
@@ -161,6 +174,9 @@ def markdown(results: dict[str, Any]) -> str:
         "Cells: mean [95 % t-interval over roads]. Δ: paired change against passive, per road, in % of passive's mean "
         "(for the return, of its magnitude: positive = better), with its 95 % interval.", "",
     ]
+    if cfg.get("cradle"):
+        lines += ["With the sprung cradle (`cradle=True`: a seventh DOF under platform and rods, not in the paper); "
+                  "`passive` is the passive cradle.", ""]
     for aset in results["config"]["action_sets"]:
         if aset not in results["summary"]:
             why = "; ".join(f"`{n}` {w}" for n, w in results["skipped"].get(aset, {}).items())
@@ -268,7 +284,7 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     names = list(args.agents) if args.agents is not None else list(DEFAULT_AGENTS)
     explicit = args.agents is not None
-    built = {aset: build_agents(names, explicit, aset, args.ppo_dir) for aset in args.action_sets}
+    built = {aset: build_agents(names, explicit, aset, args.ppo_dir, args.cradle) for aset in args.action_sets}
     if explicit:
         for name in names:
             if all(name not in agents for agents, _ in built.values()):
@@ -278,7 +294,7 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     results: dict[str, Any] = {
         "command": command, "version": tow_env.__version__,
         "config": {"agents": names, "action_sets": list(args.action_sets), "speeds_kmh": list(args.speeds), "road_classes": list(args.road_classes),
-                   "roads": args.roads, "seed": args.seed, "steps": args.steps, "road_split": "test",
+                   "roads": args.roads, "seed": args.seed, "steps": args.steps, "road_split": "test", "cradle": bool(args.cradle),
                    "road_seeds": held_out_road_seeds(args.roads, args.seed), "dt_s": ObsLayout({"action_set": args.action_sets[0]}).dt},
         "skipped": {aset: skipped for aset, (_, skipped) in built.items()},
         "agents": {}, "summary": {}, "episodes": {},
@@ -288,7 +304,7 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
         for aset, (agents, _) in built.items():
             if not agents:
                 continue  # every agent asked for was skipped on this action set (said in "skipped")
-            res = evaluate(agents, {"action_set": aset}, speeds=args.speeds, road_classes=args.road_classes, n_roads=args.roads,
+            res = evaluate(agents, env_config(aset, args.cradle), speeds=args.speeds, road_classes=args.road_classes, n_roads=args.roads,
                            seed=args.seed, steps=args.steps, record=True, on_step=bar.update)
             results["agents"][aset] = {n: a.describe() for n, a in agents.items()}
             results["summary"][aset] = summarise(res, reference="passive")
