@@ -97,7 +97,7 @@ class PPOAgent(Agent):
             raise ValueError(f"{config_path}: unknown algo {algo!r}")
         try:
             model = (PPO if algo == "ppo" else SAC).load(model_path, device="cpu")
-        except (zipfile.BadZipFile, KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        except (zipfile.BadZipFile, KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError, AssertionError) as exc:  # SB3 asserts on a zip without data
             raise ValueError(f"corrupt model file {model_path}: {type(exc).__name__}: {exc}") from None
         try:
             with open(vecnorm_path, "rb") as f:

@@ -85,6 +85,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--substeps", type=int, default=5, help="physics substeps per control step (default 5, the env's)")
     ap.add_argument("--profile", action="store_true", help="also print a cProfile of the vector env's step")
     args = ap.parse_args(argv)
+    for name in ("num_envs", "single_steps", "vector_steps", "repeats", "substeps"):
+        if getattr(args, name) < 1:  # before any benchmark runs
+            ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     kwargs = dict(action_set=args.action_set, substeps=args.substeps)
 
     print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "

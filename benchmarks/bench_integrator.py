@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -40,10 +41,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tow_env import TowingParams, build_model, simulate  # noqa: E402
+from tow_env import CONSTRAINT_MODES, TowingParams, build_model, simulate  # noqa: E402
 from tow_env import road as roads  # noqa: E402
 from tow_env.files import atomic_write  # noqa: E402
 from tow_env.integrate import integrate_fast, integrate_reference  # noqa: E402
+from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 from tow_env.model import N_DOF, accelerations  # noqa: E402
 from tow_env.simulate import LEAD_IN, fade_window  # noqa: E402
 
@@ -176,8 +178,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fade-in", type=float, default=1.0, help="road fade-in, s (default 1)")
     ap.add_argument("--dt", type=float, default=0.002, help="integration/output step, s (default 0.002)")
     ap.add_argument("--dx", type=float, default=0.02, help="road profile spacing, m (default 0.02)")
-    ap.add_argument("--speeds", type=float, nargs="+", default=[40.0, 10.0], help="km/h (default 40 10)")
-    ap.add_argument("--modes", nargs="+", default=["both-ends", "none"], help="constraint modes (default both-ends none)")
+    ap.add_argument("--speeds", type=float, nargs="+", default=[40.0, 10.0], help="km/h, within 10-40 (default 40 10)")
+    ap.add_argument("--modes", nargs="+", default=["both-ends", "none"], choices=CONSTRAINT_MODES, metavar="MODE",
+                    help=f"constraint modes, of {', '.join(CONSTRAINT_MODES)} (default both-ends none)")
     ap.add_argument("--ref-seeds", type=int, default=1, help="road seeds run through the reference (default 1)")
     ap.add_argument("--batch", type=int, default=16, help="seeds in the batched fast run (default 16)")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each fast timing (default 3)")
@@ -185,6 +188,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not (args.duration > args.settle >= 0 and args.ref_seeds >= 1 and args.batch >= 1 and args.repeats >= 1):
         ap.error("need duration > settle >= 0 and ref-seeds, batch, repeats >= 1")
+    if not (math.isfinite(args.dt) and args.dt > 0 and math.isfinite(args.dx) and args.dx > 0 and math.isfinite(args.fade_in) and args.fade_in >= 0):
+        ap.error(f"need --dt, --dx > 0 and --fade-in >= 0, got {args.dt:g}, {args.dx:g}, {args.fade_in:g}")
+    lo, hi = SPEED_RANGE_KMH
+    for v in args.speeds:
+        if not (math.isfinite(v) and lo <= v <= hi):
+            ap.error(f"--speeds: {v:g} km/h is outside the supported {lo:g}-{hi:g} km/h")
 
     p = TowingParams()
     rows = []

@@ -422,6 +422,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=5, help="timed windows; medians are reported (default 5)")
     ap.add_argument("--action-set", default="clamp", choices=("clamp", "active"), help="action set (default clamp)")
     args = ap.parse_args(argv)
+    for name in ("num_envs", "steps", "repeats"):
+        if getattr(args, name) < 1:  # before any env is built or kernel compiled
+            ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
 
     venv = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=args.num_envs, action_set=args.action_set)
     env = venv.unwrapped

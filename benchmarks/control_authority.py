@@ -274,6 +274,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--roads must be at least 2")
     if args.steps < 1:
         p.error("--steps must be positive")
+    for folder in (args.out, *args.out.parents):  # the nearest existing one must be a folder (checked before the run)
+        if folder.exists():
+            if not folder.is_dir():
+                p.error(f"--out: {folder} exists and is not a folder")
+            break
     command = ("python benchmarks/control_authority.py " + " ".join(sys.argv[1:] if argv is None else argv)).strip()
     try:
         res = run(args.speeds, args.roads, args.steps, not args.no_progress)

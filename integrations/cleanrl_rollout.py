@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -96,14 +97,24 @@ def rollout(envs: gym.vector.VectorEnv, steps: int, seed: int = 0) -> dict[str, 
 def parse_args(argv: Sequence[str] | None = None) -> Args:
     d = Args()
     p = argparse.ArgumentParser(prog="python -m integrations.cleanrl_rollout", description=__doc__.split("\n\n")[0])
-    p.add_argument("--mode", choices=(*MODES, "both"), default="both")
-    p.add_argument("--num-envs", type=int, default=d.num_envs)
-    p.add_argument("--steps", type=int, default=d.steps)
-    p.add_argument("--max-episode-steps", type=int, default=d.max_episode_steps)
-    p.add_argument("--gamma", type=float, default=d.gamma)
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--action-set", choices=("clamp", "active"), default=d.action_set)
-    return Args(**vars(p.parse_args(argv)))
+    p.add_argument("--mode", choices=(*MODES, "both"), default="both",
+                   help="sync: SyncVectorEnv of single envs (CleanRL's); native: the batched vector env; both (default)")
+    p.add_argument("--num-envs", type=int, default=d.num_envs, help=f"envs in the vector env (default {d.num_envs})")
+    p.add_argument("--steps", type=int, default=d.steps, help=f"vector steps of random actions (default {d.steps})")
+    p.add_argument("--max-episode-steps", type=int, default=d.max_episode_steps,
+                   help=f"TimeLimit of an episode, control steps (default {d.max_episode_steps} = 20 s)")
+    p.add_argument("--gamma", type=float, default=d.gamma, help=f"NormalizeReward's discount, in (0, 1] (default {d.gamma})")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"seed of the resets and the random actions (default {d.seed})")
+    p.add_argument("--action-set", choices=("clamp", "active"), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
+    ns = p.parse_args(argv)
+    for name in ("num_envs", "steps", "max_episode_steps"):
+        if getattr(ns, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(ns, name)}")
+    if not (math.isfinite(ns.gamma) and 0.0 < ns.gamma <= 1.0):
+        p.error(f"--gamma must be in (0, 1], got {ns.gamma:g}")
+    if ns.seed < 0:
+        p.error(f"--seed must be >= 0, got {ns.seed}")
+    return Args(**vars(ns))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -30,6 +32,7 @@ from typing import Any, Sequence
 import gymnasium as gym
 
 from integrations import ray_setup
+from tow_env.files import atomic_write
 
 ENV_NAME = "TowSlipOut-v0"  # the name in RLlib's registry (same as gymnasium's id)
 
@@ -117,21 +120,23 @@ def train(args: Args) -> list[dict[str, Any]]:
     """Build PPO on ``args``, run ``args.iterations`` iterations, save; the per-iteration summaries.
 
     Ray must be initialised (``ray_setup.init``); the algorithm's actors are stopped at the end.
+    ValueError if ``args.out`` cannot be a folder.
     """
+    problem = args.out is not None and _dir_problem(args.out)
+    if problem:  # before the (slow) build, and before anything is written
+        raise ValueError(f"out: {problem}")
     algo = build_config(args).build_algo()
     rows: list[dict[str, Any]] = []
     try:
         if args.out is not None:
-            args.out.mkdir(parents=True, exist_ok=True)
-            (args.out / "args.json").write_text(json.dumps(asdict(args), default=str, indent=2) + "\n")
-            (args.out / "metrics.jsonl").write_text("")  # this run's iterations only
+            atomic_write(args.out / "args.json", json.dumps(asdict(args), default=str, indent=2) + "\n")
+            atomic_write(args.out / "metrics.jsonl", "")  # this run's iterations only
         for _ in range(args.iterations):
             row = summary(algo.train())
             rows.append(row)
             print(json.dumps(row), flush=True)
-            if args.out is not None:
-                with open(args.out / "metrics.jsonl", "a") as f:
-                    f.write(json.dumps(row) + "\n")
+            if args.out is not None:  # the whole (small) file, atomically: a reader never sees half a line
+                atomic_write(args.out / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         if args.out is not None:
             algo.save_to_path(str((args.out / "checkpoint").resolve()))
     finally:
@@ -144,24 +149,66 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
     d = Args()
     p = argparse.ArgumentParser(prog="python -m integrations.rllib_ppo", description=__doc__.split("\n\n")[0])
     p.add_argument("--address", default=d.address, help="Ray cluster address (auto, HOST:6379); default: a local instance")
-    p.add_argument("--num-cpus", type=int, default=d.num_cpus, help="CPUs of the local instance")
-    p.add_argument("--iterations", type=int, default=d.iterations)
-    p.add_argument("--num-env-runners", type=int, default=d.num_env_runners)
-    p.add_argument("--num-envs-per-env-runner", type=int, default=d.num_envs_per_env_runner)
-    p.add_argument("--train-batch-size", type=int, default=d.train_batch_size)
-    p.add_argument("--minibatch-size", type=int, default=d.minibatch_size)
-    p.add_argument("--num-epochs", type=int, default=d.num_epochs)
-    p.add_argument("--lr", type=float, default=d.lr)
-    p.add_argument("--gamma", type=float, default=d.gamma)
-    p.add_argument("--lambda", dest="lambda_", type=float, default=d.lambda_)
-    p.add_argument("--hidden", type=int, nargs="+", default=list(d.hidden))
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--env-kwargs", type=json.loads, default=d.env_kwargs, help='JSON, e.g. \'{"action_set": "active"}\'')
-    p.add_argument("--out", type=Path, default=d.out)
+    p.add_argument("--num-cpus", type=int, default=d.num_cpus, help="CPUs of the local instance (default: all)")
+    p.add_argument("--iterations", type=int, default=d.iterations, help=f"PPO iterations, >= 1 (default {d.iterations})")
+    p.add_argument("--num-env-runners", type=int, default=d.num_env_runners, help=f"Ray actors that sample, one CPU each; 0: sample in the driver (default {d.num_env_runners})")
+    p.add_argument("--num-envs-per-env-runner", type=int, default=d.num_envs_per_env_runner, help=f"envs per runner, one native vector env (default {d.num_envs_per_env_runner})")
+    p.add_argument("--train-batch-size", type=int, default=d.train_batch_size, help=f"env steps per iteration (default {d.train_batch_size})")
+    p.add_argument("--minibatch-size", type=int, default=d.minibatch_size, help=f"SGD minibatch, at most the train batch (default {d.minibatch_size})")
+    p.add_argument("--num-epochs", type=int, default=d.num_epochs, help=f"SGD epochs per iteration (default {d.num_epochs})")
+    p.add_argument("--lr", type=float, default=d.lr, help=f"learning rate (default {d.lr:g})")
+    p.add_argument("--gamma", type=float, default=d.gamma, help=f"discount, in (0, 1] (default {d.gamma})")
+    p.add_argument("--lambda", dest="lambda_", type=float, default=d.lambda_, help=f"GAE lambda, in [0, 1] (default {d.lambda_})")
+    p.add_argument("--hidden", type=int, nargs="+", default=list(d.hidden), help="hidden layer sizes of policy and value nets (default 64 64)")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"RLlib's seed (default {d.seed})")
+    p.add_argument("--env-kwargs", type=json.loads, default=d.env_kwargs, help='TowSlipOut-v0 arguments as JSON, e.g. \'{"action_set": "active"}\'')
+    p.add_argument("--out", type=Path, default=d.out, help=f"output folder: args.json, metrics.jsonl, checkpoint/ (default {d.out})")
     ns = p.parse_args(argv)
     if not isinstance(ns.env_kwargs, dict):
         p.error("--env-kwargs must be a JSON object")
+    problem = check_args(ns)
+    if problem:
+        p.error(problem)
     return Args(**{**vars(ns), "hidden": tuple(ns.hidden)})
+
+
+def _dir_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be (or become) a writable folder, or None."""
+    if path.exists() and not path.is_dir():
+        return f"{path} exists and is not a folder"
+    for parent in (path, *path.parents):  # the nearest one that exists must be a writable folder
+        if parent.exists():
+            if not parent.is_dir():
+                return f"{parent} is not a folder"
+            if not os.access(parent, os.W_OK | os.X_OK):
+                return f"{parent} is not writable"
+            return None
+    return None
+
+
+def check_args(ns: argparse.Namespace) -> str | None:
+    """The first bad command-line value as a one-line message, or None; checked before Ray starts."""
+    if ns.num_cpus is not None and ns.num_cpus < 1:
+        return f"--num-cpus must be at least 1, got {ns.num_cpus}"
+    if ns.num_env_runners < 0:
+        return f"--num-env-runners must be >= 0, got {ns.num_env_runners}"
+    for name in ("iterations", "num_envs_per_env_runner", "train_batch_size", "minibatch_size", "num_epochs"):
+        if getattr(ns, name) < 1:
+            return f"--{name.replace('_', '-')} must be at least 1, got {getattr(ns, name)}"
+    if not (math.isfinite(ns.lr) and ns.lr > 0):
+        return f"--lr must be positive and finite, got {ns.lr:g}"
+    if not (math.isfinite(ns.gamma) and 0.0 < ns.gamma <= 1.0):
+        return f"--gamma must be in (0, 1], got {ns.gamma:g}"
+    if not (math.isfinite(ns.lambda_) and 0.0 <= ns.lambda_ <= 1.0):
+        return f"--lambda must be in [0, 1], got {ns.lambda_:g}"
+    if min(ns.hidden) < 1:
+        return f"--hidden sizes must be at least 1, got {' '.join(map(str, ns.hidden))}"
+    if ns.seed < 0:
+        return f"--seed must be >= 0, got {ns.seed}"
+    problem = ns.out is not None and _dir_problem(ns.out)
+    if problem:
+        return f"--out: {problem}"
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

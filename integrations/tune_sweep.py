@@ -27,6 +27,8 @@ import argparse
 import csv
 import io
 import json
+import math
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -204,26 +206,77 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
     d = Args()
     p = argparse.ArgumentParser(prog="python -m integrations.tune_sweep", description=__doc__.split("\n\n")[0])
     p.add_argument("--address", default=d.address, help="Ray cluster address (auto, HOST:6379); default: a local instance")
-    p.add_argument("--num-cpus", type=int, default=d.num_cpus, help="CPUs of the local instance")
-    p.add_argument("--seeds", type=int, nargs="+", default=list(d.seeds))
-    p.add_argument("--learning-rates", type=float, nargs="+", default=list(d.learning_rates))
-    p.add_argument("--n-steps", type=int, nargs="+", default=list(d.n_steps))
-    p.add_argument("--gammas", type=float, nargs="+", default=list(d.gammas))
-    p.add_argument("--total-timesteps", type=int, default=d.total_timesteps)
-    p.add_argument("--n-envs", type=int, default=d.n_envs)
-    p.add_argument("--batch-size", type=int, default=d.batch_size)
-    p.add_argument("--n-epochs", type=int, default=d.n_epochs)
-    p.add_argument("--action-set", choices=("clamp", "active"), default=d.action_set)
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    p.add_argument("--eval-steps", type=int, default=d.eval_steps)
-    p.add_argument("--cpus-per-trial", type=float, default=d.cpus_per_trial)
-    p.add_argument("--out", type=Path, default=d.out)
-    p.add_argument("--storage", default=d.storage)
-    p.add_argument("--name", default=d.name)
-    ns = vars(p.parse_args(argv))
+    p.add_argument("--num-cpus", type=int, default=d.num_cpus, help="CPUs of the local instance (default: all)")
+    p.add_argument("--seeds", type=int, nargs="+", default=list(d.seeds), help="training seeds, >= 0 (swept; default 0 1 2)")
+    p.add_argument("--learning-rates", type=float, nargs="+", default=list(d.learning_rates), help="PPO learning rates (swept; default 3e-4)")
+    p.add_argument("--n-steps", type=int, nargs="+", default=list(d.n_steps), help="PPO rollout length per env (swept; default 512)")
+    p.add_argument("--gammas", type=float, nargs="+", default=list(d.gammas), help="discounts, in (0, 1] (swept; default 0.98)")
+    p.add_argument("--total-timesteps", type=int, default=d.total_timesteps, help=f"env steps per trial (default {d.total_timesteps})")
+    p.add_argument("--n-envs", type=int, default=d.n_envs, help=f"envs in a trial's vector env (default {d.n_envs})")
+    p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"PPO minibatch size, >= 2 (default {d.batch_size}; at most n_steps * n_envs)")
+    p.add_argument("--n-epochs", type=int, default=d.n_epochs, help=f"PPO epochs per rollout (default {d.n_epochs})")
+    p.add_argument("--action-set", choices=("clamp", "active"), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
+    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help=f"validation roads, the same for every trial (default {d.eval_episodes})")
+    p.add_argument("--eval-steps", type=int, default=d.eval_steps, help=f"control steps per validation episode (default {d.eval_steps} = 20 s)")
+    p.add_argument("--cpus-per-trial", type=float, default=d.cpus_per_trial, help=f"CPUs Tune reserves per trial (default {d.cpus_per_trial:g})")
+    p.add_argument("--out", type=Path, default=d.out, help=f"results CSV, with a .json next to it (default {d.out})")
+    p.add_argument("--storage", default=d.storage, help="Tune's storage path or URI (default: tune/ next to --out; a shared path on a cluster)")
+    p.add_argument("--name", default=d.name, help=f"Tune experiment name (default {d.name})")
+    ns = p.parse_args(argv)
+    problem = check_args(ns)
+    if problem:
+        p.error(problem)
+    ns = vars(ns)
     for key in ("seeds", "learning_rates", "n_steps", "gammas"):
         ns[key] = tuple(ns[key])
     return Args(**ns)
+
+
+def _file_problem(path: Path) -> str | None:
+    """Why a file cannot be written at ``path`` (its folders created as needed), or None."""
+    if path.is_dir():
+        return f"{path} is a folder"
+    for parent in path.parents:  # the nearest one that exists must be a writable folder
+        if parent.exists():
+            if not parent.is_dir():
+                return f"{parent} is not a folder"
+            if not os.access(parent, os.W_OK | os.X_OK):
+                return f"{parent} is not writable"
+            return None
+    return None
+
+
+def check_args(ns: argparse.Namespace) -> str | None:
+    """The first bad command-line value as a one-line message, or None; checked before Ray starts."""
+    if ns.num_cpus is not None and ns.num_cpus < 1:
+        return f"--num-cpus must be at least 1, got {ns.num_cpus}"
+    if min(ns.seeds) < 0:
+        return f"--seeds must be >= 0, got {min(ns.seeds)}"
+    if not all(math.isfinite(v) and v > 0 for v in ns.learning_rates):
+        return f"--learning-rates must be positive and finite, got {' '.join(f'{v:g}' for v in ns.learning_rates)}"
+    if not all(math.isfinite(v) and 0.0 < v <= 1.0 for v in ns.gammas):
+        return f"--gammas must be in (0, 1], got {' '.join(f'{v:g}' for v in ns.gammas)}"
+    for name in ("n_steps", "total_timesteps", "n_envs", "n_epochs", "eval_episodes", "eval_steps"):
+        value = min(getattr(ns, name)) if name == "n_steps" else getattr(ns, name)
+        if value < 1:
+            return f"--{name.replace('_', '-')} must be at least 1, got {value}"
+    if ns.batch_size < 2:
+        return f"--batch-size must be at least 2 (SB3 PPO normalises advantages per minibatch), got {ns.batch_size}"
+    if min(ns.n_steps) * ns.n_envs < 2:
+        return f"--n-steps * --n-envs must be at least 2 (the PPO rollout), got {min(ns.n_steps) * ns.n_envs}"
+    if not (math.isfinite(ns.cpus_per_trial) and ns.cpus_per_trial > 0):
+        return f"--cpus-per-trial must be positive, got {ns.cpus_per_trial:g}"
+    problem = _file_problem(ns.out) or _file_problem(ns.out.with_suffix(".json"))
+    if ns.out.suffix == ".json":
+        problem = "must not end in .json (the rows go to it as CSV and next to it as .json)"
+    storage = ns.out.parent / "tune"
+    if not problem and ns.storage is None and storage.exists() and not storage.is_dir():
+        problem = f"{storage} (Tune's default storage) is not a folder"
+    if problem:
+        return f"--out: {problem}"
+    if not ns.name or "/" in ns.name:
+        return f"--name must be a plain name, got {ns.name!r}"
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

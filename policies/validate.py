@@ -10,11 +10,16 @@ Drives the policy, ``passive`` (action 0) and the reference agents of its action
 episodes (``road_split="validation"``, road seeds ``10**6 + i``) at each speed, and prints per
 speed the mean return (the objective) and the paired difference against passive and against
 each reference, with 95 % t-intervals, in % of the reference's mean |return|. Positive = better.
+
+Bad input (a missing directory or file, a corrupt ``model.zip``, ``vecnormalize.pkl`` or
+``config.json``, a speed outside 10-40 km/h, fewer than 2 roads) prints usage and a one-line
+error naming it and exits with status 2, before any episode runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -25,16 +30,28 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.evaluation import interval, rollout  # noqa: E402
 from agents.fixed import BestFixedAgent, PassiveAgent  # noqa: E402
 from agents.ppo import PPOAgent  # noqa: E402
+from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("policy_dir", type=Path)
-    ap.add_argument("--roads", type=int, default=24, help="validation roads per speed (default 24)")
-    ap.add_argument("--speeds", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0])
+    ap.add_argument("policy_dir", type=Path, help="a policy folder (model.zip, vecnormalize.pkl, config.json), e.g. policies/ppo_clamp or runs/<run>/best")
+    ap.add_argument("--roads", type=int, default=24, help="validation roads per speed, at least 2 for the intervals (default 24)")
+    ap.add_argument("--speeds", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0], help="km/h, within 10-40 (default 10 20 30 40)")
     args = ap.parse_args(argv)
+    if args.roads < 2:
+        ap.error(f"--roads must be at least 2 (for the confidence intervals), got {args.roads}")
+    lo, hi = SPEED_RANGE_KMH
+    for v in args.speeds:
+        if not (math.isfinite(v) and lo <= v <= hi):
+            ap.error(f"--speeds: {v:g} km/h is outside the supported {lo:g}-{hi:g} km/h")
     t0 = time.time()
-    ppo = PPOAgent.load(args.policy_dir)
+    try:
+        ppo = PPOAgent.load(args.policy_dir)
+    except (FileNotFoundError, ValueError, OSError) as exc:  # the message names the file
+        ap.error(f"policy_dir: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+    except Exception as exc:  # SB3/zip/pickle errors of a corrupt file have many types (as agents.make_agent)
+        ap.error(f"policy_dir: cannot load the policy in {args.policy_dir} ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})")
     action_set = ppo.env_kwargs["action_set"]
     base = {"action_set": action_set, "road_split": "validation"}
     agents = {"ppo": ppo, "passive": PassiveAgent(base)}
