@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from tow_env.envs.actuators import Actuators
-from tow_env.envs.interface import SENSORS, Interface
+from tow_env.envs.interface import CRADLE_SENSORS, SENSORS, Interface
 from tow_env.envs.task import Task
 from tow_env.model import dof_names
 
@@ -46,7 +46,7 @@ class ObsLayout:
         self.action_set = self.task.action_set
         self.dt = self.task.dt  # s, control step
         self.actuators = Actuators(self.task.actuators, self.task.physics_dt)
-        self.sensor_scale = {name: scale for name, _, scale in SENSORS}
+        self.sensor_scale = {name: scale for name, _, scale in SENSORS + CRADLE_SENSORS}
         self.dof_names = dof_names(self.task.params)  # 6, or 7 with the cradle
         self.state_scales = self.interface.state_scales  # of the full state [q, q']
 

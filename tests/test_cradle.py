@@ -219,7 +219,21 @@ def test_env_with_cradle_passes_both_checkers(action_set) -> None:
         env = gym.make("tow_env:TowSlipOut-v0", action_set=action_set, cradle=True, full_state=True)
         check_env(env.unwrapped)
         sb3_check_env(env)
-    assert env.observation_space.shape == (5 + (4 if action_set == "clamp" else 5) + 1 + 14,)
+    assert env.observation_space.shape == (5 + 2 + (4 if action_set == "clamp" else 5) + 1 + 14,)
+
+
+def test_cradle_travel_sensor_reads_the_stroke() -> None:
+    env = tow_env.TowSlipOutEnv(action_set="active", cradle=True, speed_kmh=40.0)
+    names = env.interface.obs_names
+    assert names[5:7] == ("cradle_travel", "cradle_travel_rate")
+    env.reset(seed=1)
+    for _ in range(300):
+        obs, *_ = env.step(np.array([0, 0, 0, 0, 0.5], np.float32))
+    q, v = env.core.x[0, :7], env.core.x[0, 7:]
+    travel, rate = (q[0] - 2.0 * q[1]) - q[6], (v[0] - 2.0 * v[1]) - v[6]
+    assert abs(travel) > 1e-4  # the road and the 5 kN push move it
+    assert obs[5] == pytest.approx(travel / 0.004, rel=1e-5) and obs[6] == pytest.approx(rate / 0.05, rel=1e-5, abs=1e-6)
+    assert "cradle_travel" not in tow_env.TowSlipOutEnv().interface.obs_names
 
 
 def test_env_cradle_single_equals_vector() -> None:

@@ -96,7 +96,9 @@ class TowingCore:
         self.has_profile = np.zeros(B, dtype=bool)
         self.p = 0  # shared pointer into the chunk (substeps)
         self.params: list[TowingParams] = [task.params] * B
-        self.u_row = build_model(task.params, task.params.clamp.angles_deg, task.params.clamp.preloads, task.constraint).G[ROD_IDX[0]]
+        reference = build_model(task.params, task.params.clamp.angles_deg, task.params.clamp.preloads, task.constraint)
+        self.u_row = reference.G[ROD_IDX[0]]
+        self.travel_row = reference.G[-1] if task.params.cradle is not None else None  # the cradle suspension's row
         self._buf_acc = np.zeros((S, B, 2))
         self._buf_f = np.zeros((S, B, n_elem))
         self._buf_q = np.zeros((S, B, n))
@@ -326,6 +328,12 @@ class TowingCore:
         (``z_n - z_c`` with the cradle, whose platform rides on it)."""
         n = self.n_dof
         return self.x[:, :n] @ self.u_row, self.x[:, n:] @ self.u_row
+
+    def cradle_travel(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cradle suspension's travel ``(z_t - c theta_t) - z_c`` and its rate (needs the cradle)."""
+        row = self.travel_row
+        n = self.n_dof
+        return self.x[:, :n] @ row, self.x[:, n:] @ row
 
     def preview_now(self) -> np.ndarray:
         """Road heights (B, P) at the preview points ahead of the front axle, now."""

@@ -23,6 +23,10 @@ SENSORS = (  # name, unit, scale: observation = value / scale (about one passive
     ("wheel_displacement", "m", 0.002),
     ("wheel_velocity", "m/s", 0.02),
 )
+CRADLE_SENSORS = (  # with the cradle only: the actuator's stroke, as its LVDT would read it
+    ("cradle_travel", "m", 0.004),  # (z_t - c theta_t) - z_c: suspension compression change
+    ("cradle_travel_rate", "m/s", 0.05),
+)
 PREVIEW_SCALE = 0.01  # m
 STATE_SCALES = np.array([0.01, 0.003, 0.01, 0.01, 0.001, 0.01, 0.1, 0.05, 0.1, 0.02, 0.003, 0.03])  # m, rad, m/s, rad/s
 CRADLE_STATE_SCALES = (0.01, 0.1)  # m, m/s: the cradle's z_c and its rate, when there is one
@@ -44,14 +48,15 @@ class Interface:
         self.task = task
         self.n_act = len(task.actuators)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.n_act,), dtype=np.float32)
-        names = [s[0] for s in SENSORS] + [a.name for a in task.actuators] + ["speed"]
-        names += [f"preview_{i}" for i in range(task.preview_points)]
         self.n_dof = len(dof_names(task.params))
+        self.sensors = SENSORS + (CRADLE_SENSORS if task.params.cradle is not None else ())
+        names = [s[0] for s in self.sensors] + [a.name for a in task.actuators] + ["speed"]
+        names += [f"preview_{i}" for i in range(task.preview_points)]
         self.state_scales = state_scales(self.n_dof)
         if task.full_state:
             names += [f"state_{i}" for i in range(2 * self.n_dof)]
         self.obs_names = tuple(names)
-        n_sens, n_act, n_prev = len(SENSORS), self.n_act, task.preview_points
+        n_sens, n_act, n_prev = len(self.sensors), self.n_act, task.preview_points
         high = np.full(len(names), OBS_CLIP, dtype=np.float32)
         high[n_sens : n_sens + n_act + 1] = 1.0  # actuator states and speed lie in [-1, 1]
         self.high = high
@@ -59,7 +64,7 @@ class Interface:
         noisy = np.ones(len(names), dtype=bool)
         noisy[n_sens : n_sens + n_act + 1] = False
         self.noisy = noisy
-        self.sensor_scale = np.array([s[2] for s in SENSORS])
+        self.sensor_scale = np.array([s[2] for s in self.sensors])
         self.prev_slice = slice(n_sens + n_act + 1, n_sens + n_act + 1 + n_prev)
 
     # ------------------------------------------------------------------------------------ action
@@ -84,7 +89,10 @@ class Interface:
         """Noise-free observations (B, n_obs), float64, unclipped: sensors, actuators, speed, preview, state."""
         acc, x = core.acc, core.x
         u, u_dot = core.wheel_relative()
-        parts = [np.stack([acc[:, 0], x[:, self.n_dof + 1], acc[:, 2], u, u_dot], axis=1) / self.sensor_scale]
+        sensors = [acc[:, 0], x[:, self.n_dof + 1], acc[:, 2], u, u_dot]
+        if len(self.sensors) > len(SENSORS):
+            sensors += list(core.cradle_travel())
+        parts = [np.stack(sensors, axis=1) / self.sensor_scale]
         parts.append(core.actuators.normalise(core.state))
         mid = 0.5 * (SPEED_RANGE_KMH[0] + SPEED_RANGE_KMH[1])
         parts.append(((core.speed_now() * 3.6 - mid) / (SPEED_RANGE_KMH[1] - mid))[:, None])

@@ -71,12 +71,14 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     | 2       | nose-gear (unsprung mass) vertical acceleration               | m/s^2  | 3.0    | +-10   |
     | 3       | wheel displacement above the platform, u = z_n - (z_t - c th_t) (z_n - z_c with the cradle) | m | 0.002 | +-10 |
     | 4       | its rate du/dt                                                | m/s    | 0.02   | +-10   |
+    | (+2)    | with ``cradle`` only: cradle travel (z_t - c th_t) - z_c, the actuator's stroke, and its rate | m, m/s | 0.004, 0.05 | +-10 |
     | 5..5+n-1| actuator states, normalised as the actions                    | -      | -      | +-1    |
     | 5+n     | towing speed, (v - 25 km/h) / 15 km/h                         | -      | -      | +-1    |
     | next P  | road height at ``preview_points`` points up to ``preview_distance`` ahead of the front axle (if P > 0) | m | 0.01 | +-10 |
     | next 12 | full state ``[q, q']`` in ``tow_env.model.dof_names(params)`` order (if ``full_state``; 14 with the cradle, ``z_c`` after the six) | m, rad, m/s, rad/s | ``interface.state_scales`` | +-10 |
 
-    ``n`` is 4 (``"clamp"``) or 5 (``"active"``). Accelerations are those of the last physics
+    ``n`` is 4 (``"clamp"``) or 5 (``"active"``); with ``cradle`` the two travel channels follow
+    index 4 and every later index moves up by 2. Accelerations are those of the last physics
     state of the step. With ``obs_noise`` > 0, Gaussian noise of that standard deviation (in the
     scaled units) is added to every channel except actuator states and speed.
 
