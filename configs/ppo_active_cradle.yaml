@@ -1,4 +1,7 @@
 # PPO on the "active" action set with the sprung cradle (env kwarg cradle: true), otherwise as configs/ppo_active.yaml.
+# Not tuned yet: a first run with this file (2026-12-15) peaked at 100k steps at a validation return
+# of -534 (32 validation episodes; the passive cradle: -586, +9 %), then drifted back to -580 by
+# 1M steps, where it was stopped. No cradle policy is shipped; LQR (agents/lqr.py) is the reference.
 action_set: active
 policy: MlpPolicy   # SB3 default; BoundedMeanPolicy plateaued lower here (policies/README.md), the EvalCallback best/ avoids the late saturation
 n_envs: 16
