@@ -2,7 +2,7 @@
 
 Run from the repository root (needs numba, which is *not* a dependency of tow_env)::
 
-    pip install numba && PYTHONPATH=. python benchmarks/compiled_bound.py
+    pip install -e ".[bench]" && PYTHONPATH=. python benchmarks/compiled_bound.py   # the extra is numba
 
 Issue 3 asks for 5 million env-steps/s from the native vector env at 1024 envs on 2 cores;
 the numpy env does about 0.2 million (``benchmarks/bench_env.py``). Issue 2 keeps the physics
@@ -52,7 +52,7 @@ try:
     import numba
     from numba import njit, prange
 except ImportError:  # pragma: no cover - depends on the machine
-    sys.exit("benchmarks/compiled_bound.py needs numba: pip install numba")
+    sys.exit('benchmarks/compiled_bound.py needs numba: pip install -e ".[bench]"')
 
 TARGET = 5.0e6  # env-steps/s (issue 3)
 
