@@ -636,14 +636,14 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
     train_env, val_env = make_envs(s, seed)
     tb = str(run_dir / "tb")
     if start_steps:
-        for path in (ckpt_vecnorm, ckpt_model):
+        def load(path: Path, loader):  # a truncated or foreign file: one line naming it
             try:
-                if path is ckpt_vecnorm:
-                    norm = VecNormalize.load(str(ckpt_vecnorm), train_env.venv)
-                else:
-                    model = algo_cls.load(ckpt_model, env=norm, device="cpu")
-            except Exception as exc:  # noqa: BLE001  (a truncated or foreign file)
+                return loader()
+            except Exception as exc:  # noqa: BLE001
                 raise UsageError(f"cannot resume {run_dir}: corrupt checkpoint {path.name} ({type(exc).__name__}: {exc})") from None
+
+        norm = load(ckpt_vecnorm, lambda: VecNormalize.load(str(ckpt_vecnorm), train_env.venv))
+        model = load(ckpt_model, lambda: algo_cls.load(ckpt_model, env=norm, device="cpu"))
         train_env = norm
         model.set_random_seed(seed)
         model.tensorboard_log = tb

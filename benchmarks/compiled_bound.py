@@ -266,6 +266,17 @@ def _forces_simd(y, r1, rr, lo, n, s_r, d0_r, c_r, f0_r, G, H, W, f0, k, c, delt
 
 
 @njit(inline="always")
+def _sub_matvec(out, mat, y, n):
+    """``out -= mat @ y`` for a block (envs on the last axis), skipping the zeros of ``mat``."""
+    for i in range(mat.shape[0]):
+        for m in range(mat.shape[1]):
+            cm = mat[i, m]
+            if cm != 0.0:
+                for t in range(n):
+                    out[i, t] -= cm * y[m, t]
+
+
+@njit(inline="always")
 def _rods_simd(st, n, s_r, d0_r, k_r, c_r, f0_r, tyre_c, tyre_n, eta):
     """``set_clamp`` for a block: rod coefficients from actuator states st (n_act, n)."""
     for r in range(2):
@@ -326,14 +337,10 @@ def _control_step_simd(X, A, ST, SP, RT, p, S, h, phi, p0, p1, a_low, G, H, W, i
             if active:
                 for t in range(n):
                     fa[t] = new[4, t]
-            for i in range(6):  # predictor
+            for i in range(6):  # predictor: g0 = acc - a_low x
                 for t in range(n):
                     g0[i, t] = ab[i, t]
-                for m in range(12):
-                    cm = a_low[i, m]
-                    if cm != 0.0:
-                        for t in range(n):
-                            g0[i, t] -= cm * x[m, t]
+            _sub_matvec(g0, a_low, x, n)
             for i in range(12):
                 for t in range(n):
                     a[i, t] = 0.0
@@ -347,14 +354,10 @@ def _control_step_simd(X, A, ST, SP, RT, p, S, h, phi, p0, p1, a_low, G, H, W, i
                         a[i, t] += cm * g0[m, t]
             _forces_simd(a, r1, rate, lo, n, s_r, d0_r, c_r, f0_r, G, H, W, f0, k, c, delta0, tyre_c,
                          fa, b_active, weight, inv_mass, d, dr, f, acc_a)
-            for i in range(6):  # corrector
+            for i in range(6):  # corrector: g(a) - g(x_k) = acc_a - a_low a - g0
                 for t in range(n):
                     g0[i, t] = acc_a[i, t] - g0[i, t]
-                for m in range(12):
-                    cm = a_low[i, m]
-                    if cm != 0.0:
-                        for t in range(n):
-                            g0[i, t] -= cm * a[m, t]
+            _sub_matvec(g0, a_low, a, n)
             for i in range(12):
                 for t in range(n):
                     x[i, t] = a[i, t]

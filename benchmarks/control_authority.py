@@ -47,6 +47,7 @@ from agents.fixed import FixedAgent  # noqa: E402
 from agents.lqr import LQRAgent  # noqa: E402
 from agents.report import atomic_write, png, pyplot, to_json  # noqa: E402
 from agents.tuning import score, score_fixed, score_skyhook  # noqa: E402
+from tow_env.files import output_dir_problem  # noqa: E402
 
 SKYHOOK_GAINS = (1e4, 3e4, 5e4, 1e5, 3e5)  # N s/m (5e4: the shipped skyhook default)
 FEW_PERCENT = 5.0  # a lever that cannot move an RMS by more than this (%) "cannot move it"
@@ -274,11 +275,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--roads must be at least 2")
     if args.steps < 1:
         p.error("--steps must be positive")
-    for folder in (args.out, *args.out.parents):  # the nearest existing one must be a folder (checked before the run)
-        if folder.exists():
-            if not folder.is_dir():
-                p.error(f"--out: {folder} exists and is not a folder")
-            break
+    problem = output_dir_problem(args.out)  # checked before the run, not after it
+    if problem:
+        p.error(f"--out: {problem}")
     command = ("python benchmarks/control_authority.py " + " ".join(sys.argv[1:] if argv is None else argv)).strip()
     try:
         res = run(args.speeds, args.roads, args.steps, not args.no_progress)

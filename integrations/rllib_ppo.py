@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -32,7 +31,7 @@ from typing import Any, Sequence
 import gymnasium as gym
 
 from integrations import ray_setup
-from tow_env.files import atomic_write
+from tow_env.files import atomic_write, output_dir_problem
 
 ENV_NAME = "TowSlipOut-v0"  # the name in RLlib's registry (same as gymnasium's id)
 
@@ -122,7 +121,7 @@ def train(args: Args) -> list[dict[str, Any]]:
     Ray must be initialised (``ray_setup.init``); the algorithm's actors are stopped at the end.
     ValueError if ``args.out`` cannot be a folder.
     """
-    problem = args.out is not None and _dir_problem(args.out)
+    problem = args.out is not None and output_dir_problem(args.out)
     if problem:  # before the (slow) build, and before anything is written
         raise ValueError(f"out: {problem}")
     algo = build_config(args).build_algo()
@@ -172,20 +171,6 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
     return Args(**{**vars(ns), "hidden": tuple(ns.hidden)})
 
 
-def _dir_problem(path: Path) -> str | None:
-    """Why ``path`` cannot be (or become) a writable folder, or None."""
-    if path.exists() and not path.is_dir():
-        return f"{path} exists and is not a folder"
-    for parent in (path, *path.parents):  # the nearest one that exists must be a writable folder
-        if parent.exists():
-            if not parent.is_dir():
-                return f"{parent} is not a folder"
-            if not os.access(parent, os.W_OK | os.X_OK):
-                return f"{parent} is not writable"
-            return None
-    return None
-
-
 def check_args(ns: argparse.Namespace) -> str | None:
     """The first bad command-line value as a one-line message, or None; checked before Ray starts."""
     if ns.num_cpus is not None and ns.num_cpus < 1:
@@ -205,7 +190,7 @@ def check_args(ns: argparse.Namespace) -> str | None:
         return f"--hidden sizes must be at least 1, got {' '.join(map(str, ns.hidden))}"
     if ns.seed < 0:
         return f"--seed must be >= 0, got {ns.seed}"
-    problem = ns.out is not None and _dir_problem(ns.out)
+    problem = ns.out is not None and output_dir_problem(ns.out)
     if problem:
         return f"--out: {problem}"
     return None

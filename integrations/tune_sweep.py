@@ -28,7 +28,6 @@ import csv
 import io
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -38,7 +37,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from integrations import ray_setup
-from tow_env.files import atomic_write
+from tow_env.files import atomic_write, output_dir_problem
 
 METRICS = ("val_return", "val_tractor_rms", "val_nose_rms", "val_terminated", "train_time_s", "env_steps")
 COLUMNS = ("trial_id", "status", "seed", "learning_rate", "n_steps", "gamma", "total_timesteps", "n_envs",
@@ -234,16 +233,7 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
 
 def _file_problem(path: Path) -> str | None:
     """Why a file cannot be written at ``path`` (its folders created as needed), or None."""
-    if path.is_dir():
-        return f"{path} is a folder"
-    for parent in path.parents:  # the nearest one that exists must be a writable folder
-        if parent.exists():
-            if not parent.is_dir():
-                return f"{parent} is not a folder"
-            if not os.access(parent, os.W_OK | os.X_OK):
-                return f"{parent} is not writable"
-            return None
-    return None
+    return f"{path} is a folder" if path.is_dir() else output_dir_problem(path.parent)
 
 
 def check_args(ns: argparse.Namespace) -> str | None:

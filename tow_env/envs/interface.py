@@ -76,7 +76,7 @@ class Interface:
             raise ValueError(f"action must be a numeric array, got {type(action).__name__}") from None
         if raw.dtype.kind not in "biuf":  # no complex numbers, strings, bytes or objects
             raise ValueError(f"action must be a numeric array of real numbers, got dtype {raw.dtype}")
-        a = raw.astype(np.float64)
+        a = raw.astype(np.float64, copy=False)
         shape = (self.n_act,) if batch is None else (batch, self.n_act)
         if a.shape != shape:
             raise ValueError(f"action must have shape {shape}, got {a.shape}")
@@ -90,7 +90,7 @@ class Interface:
         acc, x = core.acc, core.x
         u, u_dot = core.wheel_relative()
         sensors = [acc[:, 0], x[:, self.n_dof + 1], acc[:, 2], u, u_dot]
-        if len(self.sensors) > len(SENSORS):
+        if self.task.params.cradle is not None:  # the stroke channels (CRADLE_SENSORS)
             sensors += list(core.cradle_travel())
         parts = [np.stack(sensors, axis=1) / self.sensor_scale]
         parts.append(core.actuators.normalise(core.state))
