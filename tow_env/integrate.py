@@ -1,6 +1,6 @@
 """Time integration: a fast batched exponential integrator and an accurate scipy reference.
 
-Both integrate the same ``model.accelerations`` with the same input convention: the road height
+Both integrate the same compiled ``dynamics.accelerations`` with the same input convention: the road height
 under each wheel (and the active force) is linear in time between samples ``k dt`` (a first-order
 hold), so the road rate is constant over each step.
 
@@ -26,8 +26,10 @@ import numpy as np
 import scipy.integrate
 import scipy.linalg
 
+from . import dynamics
+from ._jit import records
 from .linear import linear_matrices
-from .model import Model, accelerations
+from .model import Model, from_lanes, lane_states, n_blocks, select, system_blocks, to_lanes
 
 
 @dataclass(frozen=True)
@@ -75,36 +77,26 @@ def discretize(model: Model, dt: float) -> Discretization:
     return Discretization(dt, *mats)
 
 
-def _bmv(mat: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Matrix-vector product per batch member: (i, j) or (B, i, j) with (B, j) -> (B, i)."""
-    if mat.ndim == 2:
-        return x @ mat.T
-    return np.einsum("bij,bj->bi", mat, x)
+PROGRESS_SAMPLES = 5000  # samples per compiled call of integrate_fast (progress is reported between calls)
 
 
-def etd2_step(
-    model: Model,
-    disc: Discretization,
-    x: np.ndarray,
-    acc: np.ndarray,
-    r1: np.ndarray,
-    r_rate: np.ndarray,
-    f1: np.ndarray | float = 0.0,
-) -> np.ndarray:
-    """Advance ``x`` (B,12; B,14 with the cradle) by one step and return the new state.
+@dataclass(frozen=True)
+class Trajectory:
+    """Output of ``integrate_fast``: the final state, and with ``record`` the samples.
 
-    ``acc`` is ``q''`` at the start of the step, evaluated with this step's road rate ``r_rate``
-    (the caller has it already: it is also the recorded output). ``r1``/``f1`` are the road
-    heights (B,3) and active force (B,) at the end of the step.
+    ``x`` (B, n_t, 2 n_dof), ``acc`` (B, n_t, n_dof), ``forces`` (B, n_t, n_elem) at each sample
+    (accelerations and forces at the right limit: the road rate of the step that follows, the last
+    sample using the rate of the step before); None without ``record``. ``sum_sq`` (B, n_dof) and
+    ``n_open`` (B, n_elem): sums of squared accelerations and counts of non-positive element forces
+    over the samples of ``window``.
     """
-    m = acc.shape[1]
-    g0 = acc - _bmv(disc.a_low, x)
-    a = _bmv(disc.phi, x) + _bmv(disc.p0, g0)
-    acc_a, _ = accelerations(model, a[:, :m], a[:, m:], r1, r_rate, f1)
-    return a + _bmv(disc.p1, acc_a - _bmv(disc.a_low, a) - g0)
 
-
-StepCallback = Callable[[int, np.ndarray, np.ndarray, np.ndarray], None]
+    final: np.ndarray
+    x: np.ndarray | None
+    acc: np.ndarray | None
+    forces: np.ndarray | None
+    sum_sq: np.ndarray
+    n_open: np.ndarray
 
 
 def integrate_fast(
@@ -113,33 +105,54 @@ def integrate_fast(
     dt: float,
     x0: np.ndarray | None = None,
     f_active: np.ndarray | None = None,
-    callback: StepCallback | None = None,
-) -> np.ndarray:
-    """Integrate a batch over road samples ``road`` (B, n_t, 3) at spacing ``dt``; return x (B, 2 n_dof).
+    record: bool = True,
+    window: np.ndarray | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Trajectory:
+    """Integrate a batch over road samples ``road`` (B, n_t, 3) at spacing ``dt``.
 
-    ``callback(k, x_k, acc_k, forces_k)`` is called at every sample k = 0..n_t-1 with the
-    accelerations and forces at ``t_k`` (right limit: the road rate of the step that follows,
-    the last sample using the rate of the step before). Raises FloatingPointError naming the
-    batch members and time if the state stops being finite.
+    Each batch member is one system of ``model``, integrated by the compiled
+    ``dynamics.integrate_blocks`` (ETD2RK with ``discretize(model, dt)``), blocks of members in
+    parallel. ``f_active`` (B, n_t) is the active force at the samples (first-order hold, like
+    the road); ``window`` (n_t,) bool selects the samples summed into ``Trajectory.sum_sq`` and
+    ``n_open`` (all by default); ``progress(k)`` is called after every ``PROGRESS_SAMPLES``
+    samples with the number done. Raises FloatingPointError naming the batch members and time if
+    the state stops being finite.
     """
+    road = np.asarray(road, dtype=float)
     batch, n_t, _ = road.shape
+    if batch != model.batch:
+        raise ValueError(f"road has {batch} batch members, the model {model.batch}")
     disc = discretize(model, dt)
-    m = model.n_dof
-    x = np.zeros((batch, 2 * m)) if x0 is None else np.array(x0, dtype=float)
-    fa = np.zeros((batch, n_t)) if f_active is None else np.broadcast_to(f_active, (batch, n_t))
-    rate = np.diff(road, axis=1) / dt  # (B, n_t-1, 3): constant over each step
-    for k in range(n_t):
-        r_rate = rate[:, min(k, n_t - 2)] if n_t > 1 else np.zeros((batch, 3))
-        acc, forces = accelerations(model, x[:, :m], x[:, m:], road[:, k], r_rate, fa[:, k])
-        if callback is not None:
-            callback(k, x, acc, forces)
-        if k == n_t - 1:
-            break
-        x = etd2_step(model, disc, x, acc, road[:, k + 1], r_rate, fa[:, k + 1])
-        if not np.isfinite(x).all():
-            bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
-            raise FloatingPointError(f"state became non-finite at t = {(k + 1) * dt:.4f} s in batch members {bad.tolist()}")
-    return x
+    n, n_elem = model.n_dof, model.G.shape[0]
+    nb = n_blocks(batch)
+    states = lane_states(batch)
+    for name in ("s", "f0", "delta0", "k", "c"):
+        states[name][:, :n_elem] = to_lanes(getattr(model, name), nb)
+    if x0 is not None:
+        states["x"][:, : 2 * n] = to_lanes(np.broadcast_to(np.asarray(x0, dtype=float), (batch, 2 * n)), nb)
+    fa = np.zeros((batch, n_t)) if f_active is None else np.broadcast_to(np.asarray(f_active, dtype=float), (batch, n_t))
+    window = np.ones(n_t, dtype=bool) if window is None else np.ascontiguousarray(window, dtype=bool)
+    shape = (nb, n_t) if record else (0, 0)
+    xs, accs, forces = (np.zeros(shape + (k, dynamics.LANES)) for k in (2 * n, n, n_elem))
+    sum_sq, n_open = np.zeros((nb, n, dynamics.LANES)), np.zeros((nb, n_elem, dynamics.LANES))
+    bad = np.full((nb, dynamics.LANES), -1, dtype=np.int64)
+    systems, states_r, work = records(system_blocks(model, disc)), records(states), records(np.zeros(nb, dynamics.WORK))
+    road_l, fa_l = to_lanes(road, nb), to_lanes(fa, nb)
+    for k0 in range(0, n_t, PROGRESS_SAMPLES):
+        k1 = min(k0 + PROGRESS_SAMPLES, n_t)
+        dynamics.integrate_blocks(systems, states_r, road_l, float(dt), fa_l, window, bool(record), xs, accs, forces, sum_sq, n_open, bad, work, k0, k1)
+        if progress is not None:
+            progress(k1)
+    bad = from_lanes(bad, batch)
+    if (bad >= 0).any():
+        members = np.flatnonzero(bad >= 0)
+        raise FloatingPointError(f"state became non-finite at t = {bad[members].min() * dt:.4f} s in batch members {members.tolist()}")
+    final = from_lanes(states["x"][:, : 2 * n], batch)
+    if record:
+        xs, accs, forces = (from_lanes(a, batch) for a in (xs, accs, forces))
+        return Trajectory(final, xs, accs, forces, from_lanes(sum_sq, batch), from_lanes(n_open, batch))
+    return Trajectory(final, None, None, None, from_lanes(sum_sq, batch), from_lanes(n_open, batch))
 
 
 def integrate_reference(
@@ -153,25 +166,33 @@ def integrate_reference(
 ) -> np.ndarray:
     """Accurate reference: scipy ``solve_ivp`` per batch member, states at the samples (B, n_t, 2 n_dof).
 
-    Uses the same first-order-hold input as ``integrate_fast``. The input's rate jumps at every
-    sample, so each interval ``[t_k, t_k+1]`` is solved on its own: the solver then never steps
-    across a kink of the input (which costs an adaptive solver dozens of rejected steps).
-    Slow: for tests and benchmarks.
+    The right-hand side is the compiled ``dynamics.accelerations``, the same function that the
+    fast integrator and the envs step. Uses the same first-order-hold input as ``integrate_fast``.
+    The input's rate jumps at every sample, so each interval ``[t_k, t_k+1]`` is solved on its
+    own: the solver then never steps across a kink of the input (which costs an adaptive solver
+    dozens of rejected steps). Slow: for tests and benchmarks.
     """
     batch, n_t, _ = road.shape
     rate = np.diff(road, axis=1) / dt
     m = model.n_dof
     out = np.empty((batch, n_t, 2 * m))
+    states, work = records(lane_states(1)), records(np.zeros(1, dynamics.WORK))
+    lanes = dynamics.LANES
+    acc, force = np.zeros((1, m, lanes)), np.zeros((1, model.G.shape[0], lanes))
+    q, v = np.zeros((1, m, lanes)), np.zeros((1, m, lanes))
+    r, rr, zero = np.zeros((1, 3, lanes)), np.zeros((1, 3, lanes)), np.zeros((1, lanes))
     for b in range(batch):
-        sub = _select(model, b)
+        system = records(system_blocks(select(model, b)))  # member b alone, in lane 0
         x = np.zeros(2 * m) if x0 is None else np.array(x0, dtype=float)[b]
         out[b, 0] = x
         for k in range(n_t - 1):
-            r0, rk = road[b, k], rate[b, k : k + 1]
+            r0, rk = road[b, k], rate[b, k]
+            rr[0, :, 0] = rk
 
             def rhs(tau: float, y: np.ndarray, r0: np.ndarray = r0, rk: np.ndarray = rk) -> np.ndarray:
-                acc, _ = accelerations(sub, y[None, :m], y[None, m:], (r0 + tau * rk[0])[None], rk)
-                return np.concatenate([y[m:], acc[0]])
+                q[0, :, 0], v[0, :, 0], r[0, :, 0] = y[:m], y[m:], r0 + tau * rk
+                dynamics.evaluate_blocks(system, states, q, v, r, rr, zero, acc, force, work)
+                return np.concatenate([y[m:], acc[0, :, 0]])
 
             sol = scipy.integrate.solve_ivp(rhs, (0.0, dt), x, method=method, rtol=rtol, atol=atol)
             if not sol.success:
@@ -179,12 +200,3 @@ def integrate_reference(
             x = sol.y[:, -1]
             out[b, k + 1] = x
     return out
-
-
-def _select(model: Model, b: int) -> Model:
-    """The single-member model ``b`` of a batch."""
-    fields = {name: getattr(model, name) for name in model.__dataclass_fields__}
-    for name in ("s", "react", "grounded", "f0", "delta0", "k", "c"):
-        fields[name] = fields[name][b : b + 1]
-    fields["constraint"] = (model.constraint[b],)
-    return Model(**fields)

@@ -1,8 +1,9 @@
-"""The six-DOF vertical model of the towing system: elements, contact laws, equations of motion.
+"""The six-DOF vertical model of the towing system: geometry, element tables, static equilibrium.
 
-One copy of the physics, pure numpy over a leading batch axis, used by ``simulate``, the
-integrators, the Gymnasium envs and the scripts alike. Equations and conventions are in
-``docs/model.md``; in short:
+This module builds the tables that the equations of motion read (``build_model``, ``set_clamp``)
+and packs them for the compiled physics (``system_records``); the equations themselves are in
+``dynamics`` (compiled, the one copy; ``accelerations`` and ``element_forces`` here call it on
+numpy arrays). Equations and conventions are in ``docs/model.md``; in short:
 
 * generalised coordinates ``q = [z_t, theta_t, z_n, z_a, theta_a, z_r]`` (see ``DOF_NAMES``),
   deviations from static equilibrium, z up (m), pitch nose-up positive (rad), x forward;
@@ -23,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import dynamics
+from ._jit import records
 from .params import TowingParams, check_constraint
 
 DOF_NAMES = ("tractor_z", "tractor_pitch", "nose_wheel_z", "aircraft_z", "aircraft_pitch", "main_gear_z")
@@ -44,6 +47,7 @@ ROD_IDX = (3, 4)
 ONE_SIDED = np.array([True, True, True, True, True, False, False, True])
 # Contacts with the nose tyre follow its power-law radial law; the rest are linear.
 POWER_LAW = np.array([False, False, True, True, True, False, False, False])
+_RODS = slice(3, 5)  # ROD_IDX as a slice
 
 
 def dof_names(p: TowingParams) -> tuple[str, ...]:
@@ -246,8 +250,6 @@ def build_model(
     s = np.ones((batch, n_elem))
     s[:, ROD_IDX] = np.sin(np.deg2rad(angles_deg)) * rods_on[:, None]
 
-    delta0 = np.zeros((batch, n_elem))
-    delta0[:, power_law] = (f0[:, power_law] / tyre_c) ** (1.0 / n)
     k_lin = [p.tractor_front_tyre_stiffness, p.tractor_rear_tyre_stiffness, 0.0, 0.0, 0.0, p.nose_gear_stiffness, p.main_gear_stiffness, p.main_tyre_stiffness]
     c_lin = [p.tractor_front_tyre_damping, p.tractor_rear_tyre_damping, 0.0, 0.0, 0.0, p.nose_gear_damping, p.main_gear_damping, p.main_tyre_damping]
     if p.cradle is not None:
@@ -255,76 +257,177 @@ def build_model(
         c_lin.append(p.cradle.damping)
     k = np.broadcast_to(np.array(k_lin), (batch, n_elem)).copy()
     c = np.broadcast_to(np.array(c_lin), (batch, n_elem)).copy()
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_pow = np.where(delta0 > 0.0, n * f0 / np.where(delta0 > 0.0, delta0, 1.0), 0.0)
-    k[:, power_law] = k_pow[:, power_law]
-    c[:, power_law] = eta * k_pow[:, power_law]
+    delta0 = np.zeros((batch, n_elem))
+    loaded = power_law[None, :] & (f0 > 0.0)  # an absent rod (no load) has no compression, stiffness or damping
+    if loaded.any():
+        delta0[loaded], k[loaded], c[loaded] = dynamics.power_law_tangent(np.ascontiguousarray(f0[loaded]), tyre_c, n, eta)
+    unloaded = power_law[None, :] & ~loaded
+    k[unloaded] = c[unloaded] = 0.0
     g = p.gravity
     mass = mass_vector(p)
     weight = mass * np.array([g, 0.0, g, g, 0.0, g, g][: len(mass)])
     return Model(p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n, bool(linear))
 
 
-def linear_contact(f0: np.ndarray, k: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
-    """Linear spring-damper about its static force: ``F = f0 + k d + c d'`` (d: compression change)."""
-    return f0 + k * d + c * d_rate
+def _law_codes(model: Model) -> np.ndarray:
+    """Contact law of each element (``dynamics.LAW_*``): every one bilateral in the tangent model."""
+    n_elem = model.G.shape[0]
+    if model.linear:
+        return np.full(n_elem, dynamics.LAW_BILATERAL)
+    power = np.concatenate([POWER_LAW, np.zeros(n_elem - N_ELEM, dtype=bool)])
+    return np.where(power, dynamics.LAW_POWER, np.where(model.one_sided, dynamics.LAW_ONE_SIDED, dynamics.LAW_BILATERAL))
 
 
-def power_contact(coef: float, n: float, delta0: np.ndarray, c: np.ndarray, d: np.ndarray, d_rate: np.ndarray) -> np.ndarray:
-    """Nose-tyre radial law ``F = C (delta0 + d)^n + c d'`` while ``delta0 + d > 0``, else 0."""
-    delta = np.maximum(delta0 + d, 0.0)
-    # n = 1.5 (the default) as delta * sqrt(delta): several times faster than a float power.
-    spring = coef * delta * np.sqrt(delta) if n == 1.5 else coef * delta**n
-    return np.where(delta > 0.0, spring + c * d_rate, 0.0)
+def effective_rows(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """Compression rows ``G_eff`` and generalised-force rows ``W_eff`` (B, n_elem, n_dof).
+
+    ``W_eff = -G`` where action meets reaction. The hypothesis modes break it on the rods: in
+    ``"unreacted"`` their push has no reaction on the tractor (tractor entries of ``W`` dropped),
+    and in ``"grounded"`` their compression follows the wheel's absolute height (``rod_rows``) and
+    nothing reacts on the tractor either. The same tables give ``linear.linear_matrices``.
+    """
+    g_eff = np.broadcast_to(model.G, (model.batch,) + model.G.shape).copy()
+    g_eff[:, list(ROD_IDX)] = rod_rows(model)
+    w_eff = np.broadcast_to(-model.G, (model.batch,) + model.G.shape).copy()
+    for j in ROD_IDX:
+        w_eff[:, j, :2] *= model.react[:, None]
+    return g_eff, w_eff
 
 
-# Column slices of the element layout (ELEMENT_NAMES), used on the hot path instead of masks.
-_POW = slice(2, 5)  # platform and the two rods: POWER_LAW
-_RODS = slice(3, 5)  # ROD_IDX
-_ONE_SIDED_LEADING = slice(0, 5)  # ONE_SIDED is these columns plus the main tyre (7)
+def to_lanes(arr: np.ndarray, n_blocks: int) -> np.ndarray:
+    """Rows (B, ...) as lanes of blocks (n_blocks, ..., LANES); a partial last block's spare lanes
+    repeat row B-1 (they are never computed: ``STATE.lanes``)."""
+    arr = np.asarray(arr, dtype=float)
+    rows = np.minimum(np.arange(n_blocks * dynamics.LANES), arr.shape[0] - 1)
+    out = arr[rows].reshape((n_blocks, dynamics.LANES) + arr.shape[1:])
+    return np.ascontiguousarray(np.moveaxis(out, 1, -1))
+
+
+def from_lanes(arr: np.ndarray, batch: int) -> np.ndarray:
+    """Inverse of ``to_lanes``: lanes of blocks (n_blocks, ..., LANES) back to rows (batch, ...)."""
+    out = np.moveaxis(arr, -1, 1)
+    return out.reshape((-1,) + out.shape[2:])[:batch]
+
+
+def n_blocks(batch: int) -> int:
+    """Blocks of ``dynamics.LANES`` systems that hold ``batch`` of them."""
+    return -(-batch // dynamics.LANES)
+
+
+def lane_states(batch: int) -> np.ndarray:
+    """Zero ``dynamics.STATE`` blocks for ``batch`` systems, each block's ``lanes`` set."""
+    states = np.zeros(n_blocks(batch), dtype=dynamics.STATE)
+    states["lanes"] = np.minimum(dynamics.LANES, batch - dynamics.LANES * np.arange(len(states)))
+    return states
+
+
+def system_blocks(model: Model, disc=None) -> np.ndarray:
+    """The model's batch members as ``dynamics.SYSTEM`` blocks (n_blocks(B),), member b in lane
+    ``b % LANES`` of block ``b // LANES``, for the compiled physics.
+
+    ``disc`` (an ``integrate.Discretization`` of this model or of a reference for it) supplies the
+    ETD2RK matrices; without it they are zero (enough for ``accelerations``).
+    """
+    batch, n_dof, n_elem = model.batch, model.n_dof, model.G.shape[0]
+    nb = n_blocks(batch)
+    out = np.zeros(nb, dtype=dynamics.SYSTEM)
+    out["n_dof"], out["n_elem"] = n_dof, n_elem
+    if disc is not None:
+        n = 2 * n_dof
+        shared = disc.phi.ndim == 2  # one linearisation for every member
+        out["shared"] = shared
+        for name, field, rows, cols in (("phi", "phi_t", n, n), ("p0", "p0_t", n, n_dof), ("p1", "p1_t", n, n_dof)):
+            mat = np.swapaxes(np.broadcast_to(getattr(disc, name), (batch, rows, cols)), 1, 2)  # (B, cols, rows)
+            out[field][:, :cols, :rows] = to_lanes(mat, nb)
+            if shared:
+                out[field[:-2] + "_s"][:, :cols, :rows] = mat[0]
+    g_eff, w_eff = effective_rows(model)
+    pattern = np.argwhere(((g_eff != 0.0) | (w_eff != 0.0)).any(axis=0))  # (e, m), shared by every lane
+    out["n_links"] = len(pattern)
+    out["link_elem"][:, : len(pattern)] = pattern[:, 0]
+    out["link_dof"][:, : len(pattern)] = pattern[:, 1]
+    out["link_g"][:, : len(pattern)] = to_lanes(g_eff[:, pattern[:, 0], pattern[:, 1]], nb)
+    out["link_w"][:, : len(pattern)] = to_lanes(w_eff[:, pattern[:, 0], pattern[:, 1]], nb)
+    road_links = np.argwhere(model.H != 0.0)
+    out["n_road_links"] = len(road_links)
+    out["road_elem"][:, : len(road_links)] = road_links[:, 0]
+    out["road_wheel"][:, : len(road_links)] = road_links[:, 1]
+    out["road_h"][:, : len(road_links)] = model.H[road_links[:, 0], road_links[:, 1]][None, :, None]
+    out["law"][:, :n_elem] = _law_codes(model)
+    for name, value in (("inv_mass", model.inv_mass), ("weight", model.weight), ("b_active", model.b_active)):
+        out[name][:, :n_dof] = value[None, :, None]
+    for name in ("s", "f0", "delta0", "k", "c"):
+        out[name][:, :n_elem] = to_lanes(getattr(model, name), nb)
+    out["lin_k"][:, :n_elem] = to_lanes(model.k * model.s**2, nb)
+    out["lin_c"][:, :n_elem] = to_lanes(model.c * model.s**2, nb)
+    out["tyre_c"] = model.tyre_c
+    out["tyre_n"] = model.tyre_n
+    out["eta"] = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
+    out["u_row"][:, :n_dof] = model.G[ROD_IDX[0]][None, :, None]
+    if model.params.cradle is not None:
+        out["travel_row"][:, :n_dof] = model.G[-1][None, :, None]
+    return out
+
+
+def _evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.ndarray]:
+    """``dynamics.accelerations`` on batched numpy inputs: ``(q'' (B, n_dof), forces (B, n_elem))``."""
+    n_dof, n_elem = model.n_dof, model.G.shape[0]
+    arrays = [np.asarray(a, dtype=float) for a in (q, v, r, r_rate)]
+    batch = max(model.batch, *(a.shape[0] if a.ndim == 2 else 1 for a in arrays), np.size(f_active))
+    if model.batch not in (1, batch):
+        raise ValueError(f"the model has {model.batch} batch members, the inputs {batch}")
+    q, v, r, r_rate = (np.broadcast_to(a, (batch, a.shape[-1])) for a in arrays)
+    if q.shape[1] != n_dof or v.shape[1] != n_dof or r.shape[1] != N_ROAD or r_rate.shape[1] != N_ROAD:
+        raise ValueError(f"q and v must be (B, {n_dof}), r and r_rate (B, {N_ROAD}); got {q.shape}, {v.shape}, {r.shape}, {r_rate.shape}")
+    fa = np.broadcast_to(np.asarray(f_active, dtype=float), (batch,))[:, None]
+    if model.batch != batch:
+        model = _repeat(model, batch)
+    nb = n_blocks(batch)
+    acc, force = np.zeros((nb, n_dof, dynamics.LANES)), np.zeros((nb, n_elem, dynamics.LANES))
+    dynamics.evaluate_blocks(records(system_blocks(model)), records(lane_states(batch)),
+                             to_lanes(q, nb), to_lanes(v, nb), to_lanes(r, nb), to_lanes(r_rate, nb), to_lanes(fa, nb)[:, 0],
+                             acc, force, records(np.zeros(1, dynamics.WORK)))
+    return from_lanes(acc, batch), from_lanes(force, batch)
+
+
+def select(model: Model, b: int) -> Model:
+    """The single-member model ``b`` of a batch."""
+    fields = {name: getattr(model, name) for name in model.__dataclass_fields__}
+    for name in ("s", "react", "grounded", "f0", "delta0", "k", "c"):
+        fields[name] = fields[name][b : b + 1]
+    fields["constraint"] = (model.constraint[b],)
+    return Model(**fields)
+
+
+def _repeat(model: Model, batch: int) -> Model:
+    """A one-member model repeated ``batch`` times (for inputs batched over one model)."""
+    fields = {name: getattr(model, name) for name in model.__dataclass_fields__}
+    for name in ("s", "react", "grounded", "f0", "delta0", "k", "c"):
+        fields[name] = np.repeat(fields[name], batch, axis=0)
+    fields["constraint"] = model.constraint * batch
+    return Model(**fields)
 
 
 def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray) -> np.ndarray:
-    """Element forces (B, 8), compression positive, one-sided contacts clipped at zero.
+    """Element forces (B, n_elem), compression positive, one-sided contacts clipped at zero.
 
     A one-sided contact opens exactly when its force would turn negative (a tyre cannot pull).
+    Computed by the compiled ``dynamics.accelerations``, as everywhere else.
     """
-    d = (q @ model.G.T) * model.s + r @ model.H.T
-    d_rate = (v @ model.G.T) * model.s + r_rate @ model.H.T
-    if model.any_grounded:  # rods follow the wheel's absolute height: add the platform's
-        scale = model.grounded[:, None] * model.s[:, _RODS]
-        d[:, _RODS] += (q[:, 0] - model.params.tractor_cg_to_clamp * q[:, 1])[:, None] * scale
-        d_rate[:, _RODS] += (v[:, 0] - model.params.tractor_cg_to_clamp * v[:, 1])[:, None] * scale
-    f = linear_contact(model.f0, model.k, model.c, d, d_rate)
-    if model.linear:
-        return f * model.present  # absent rods carry nothing
-    f[:, _POW] = power_contact(model.tyre_c, model.tyre_n, model.delta0[:, _POW], model.c[:, _POW], d[:, _POW], d_rate[:, _POW])
-    np.maximum(f[:, _ONE_SIDED_LEADING], 0.0, out=f[:, _ONE_SIDED_LEADING])
-    np.maximum(f[:, 7], 0.0, out=f[:, 7])
-    f[:, _RODS] *= model.present[:, _RODS]  # absent rods carry nothing
-    return f
+    return _evaluate(model, q, v, r, r_rate, 0.0)[1]
 
 
 def accelerations(
     model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray, f_active: np.ndarray | float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(q'', F)``: generalised accelerations (B, 6) and element forces (B, 8).
+    """Return ``(q'', F)``: generalised accelerations (B, n_dof) and element forces (B, n_elem).
 
-    ``M q'' = sum_j s_j F_j W_j - M g + B_active f_active`` with ``W = -G``. In the hypothesis
-    modes ``"unreacted"`` and ``"grounded"`` the rods' force acts on the wheel only (its tractor
-    entries are dropped).
+    ``M q'' = sum_j s_j F_j W_j - M g + B_active f_active`` with ``W = -G``; in the hypothesis
+    modes the rods' reaction on the tractor is dropped (``effective_rows``). A thin wrapper of the
+    compiled ``dynamics.accelerations`` (the one copy of the equations of motion) for numpy
+    inputs: tests, ``linearize``'s clamp columns. Inputs broadcast over the batch.
     """
-    f = element_forces(model, q, v, r, r_rate)
-    sf = f * model.s
-    gen = sf @ model.W
-    if model.any_unreacted:  # rod push without its reaction on the tractor
-        rods = (sf[:, 3] + sf[:, 4]) * (1.0 - model.react)
-        gen[:, :2] -= rods[:, None] * model.W[3, :2]
-    if np.ndim(f_active) or f_active != 0.0:
-        gen += np.asarray(f_active, dtype=float)[..., None] * model.b_active
-    gen -= model.weight
-    gen *= model.inv_mass
-    return gen, f
+    return _evaluate(model, q, v, r, r_rate, f_active)
 
 
 def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Model:
@@ -341,16 +444,16 @@ def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Mod
     angles_deg = np.broadcast_to(np.asarray(angles_deg, dtype=float), (model.batch, 2))
     preloads = np.broadcast_to(np.asarray(preloads, dtype=float), (model.batch, 2))
     present = model.present[:, _RODS]
-    rod_delta0 = (preloads / model.tyre_c) ** (1.0 / model.tyre_n) * present
-    k_rod = model.tyre_n * preloads / np.where(present > 0.0, rod_delta0, 1.0) * present
     eta = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
+    rod_delta0, k_rod, c_rod = dynamics.power_law_tangent(np.ascontiguousarray(preloads), model.tyre_c, model.tyre_n, eta)
+    rod_delta0, k_rod, c_rod = (np.where(present > 0.0, v, 0.0) for v in (rod_delta0, k_rod, c_rod))
     moved = copy.copy(model)  # a shallow copy: no __post_init__, the derived fields stay valid
     for name, value in (
         ("s", np.sin(np.deg2rad(angles_deg)) * present),
         ("delta0", rod_delta0),
         ("f0", preloads * present),
         ("k", k_rod),
-        ("c", eta * k_rod),
+        ("c", c_rod),
     ):
         arr = getattr(model, name).copy()
         arr[:, _RODS] = value

@@ -203,31 +203,19 @@ def simulate(
     window = t >= settle_time
     n_win = int(window.sum())
     n_dof, n_elem = model.n_dof, model.G.shape[0]  # 6 and 8; 7 and 9 with the cradle
-    sq = np.zeros((batch, n_dof))
-    n_open = np.zeros((batch, n_elem))
-    if record:
-        xs = np.empty((batch, n_t, 2 * n_dof))
-        accs = np.empty((batch, n_t, n_dof))
-        fs = np.empty((batch, n_t, n_elem))
-
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm  # imported here: the physics does not need it otherwise
-
-        bar = tqdm(total=n_t, desc=progress if isinstance(progress, str) else "simulate", unit="step", leave=False)
 
     if method == "fast":
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm  # imported here: the physics does not need it otherwise
 
-        def collect(k: int, x: np.ndarray, acc: np.ndarray, forces: np.ndarray) -> None:
-            if bar is not None and (k % 500 == 0 or k == n_t - 1):
-                bar.update(k + 1 - bar.n)
-            if record:
-                xs[:, k], accs[:, k], fs[:, k] = x, acc, forces
-            if window[k]:
-                sq[:] += acc**2
-                n_open[:] += forces <= 0.0
-
-        integrate_fast(model, heights, dt, callback=collect)
+            bar = tqdm(total=n_t, desc=progress if isinstance(progress, str) else "simulate", unit="step", leave=False)
+        traj = integrate_fast(model, heights, dt, record=record, window=window, progress=None if bar is None else lambda k: bar.update(k - bar.n))
+        if bar is not None:
+            bar.close()
+        sq, n_open = traj.sum_sq, traj.n_open
+        if record:
+            xs, accs, fs = traj.x, traj.acc, traj.forces
     else:
         x_ref = integrate_reference(model, heights, dt)
         rate = np.diff(heights, axis=1) / dt
@@ -241,8 +229,6 @@ def simulate(
         if record:
             xs, accs, fs = x_ref, acc_all, f_all
 
-    if bar is not None:
-        bar.close()
     rms = {name: np.sqrt(sq[:, j] / n_win) for name, j in RMS_KEYS.items()}
     n_open[:, ~model.one_sided] = 0.0
     n_open[model.s == 0.0] = 0.0  # an absent rod (constraint "none") is not an open contact

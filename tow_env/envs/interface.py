@@ -1,7 +1,9 @@
-"""The agent's side of TowSlipOut, batched: action scaling, observation, reward, termination, info.
+"""The agent's side of TowSlipOut: spaces, observation names and scales, the action check, ``info``.
 
-Shared by ``TowSlipOutEnv`` (B = 1) and ``TowSlipOutVectorEnv``; the tables in the
-``TowSlipOutEnv`` docstring describe what these functions compute.
+Shared by ``TowSlipOutEnv`` (B = 1) and ``TowSlipOutVectorEnv``. The numbers themselves
+(observation, reward, termination, ``info`` values) are computed by the compiled control step,
+``step.py``; this module names and scales them. The tables in the ``TowSlipOutEnv`` docstring
+describe both.
 """
 
 from __future__ import annotations
@@ -12,8 +14,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ..model import dof_names
-from .core import StepSummary, TowingCore
-from .task import SPEED_RANGE_KMH, Episode, Task
+from .step import INFO_KEYS, OUT_INFO, OUT_REASON, TERMINATION_REASONS
+from .task import Episode, Task
 
 OBS_CLIP = 10.0  # sensor channels are scaled and clipped to +-OBS_CLIP
 SENSORS = (  # name, unit, scale: observation = value / scale (about one passive class-A RMS)
@@ -37,8 +39,6 @@ def state_scales(n_dof: int) -> np.ndarray:
     if n_dof == 6:
         return STATE_SCALES
     return np.concatenate([STATE_SCALES[:6], CRADLE_STATE_SCALES[:1], STATE_SCALES[6:], CRADLE_STATE_SCALES[1:]])
-TERMINATION_REASONS = ("numerical_failure", "wheel_disengaged", "wheel_displacement", "nose_strut_force", "rod_force")
-"""Reasons in ``info["termination_reason"]``, in order of precedence ("" while running)."""
 
 
 class Interface:
@@ -68,95 +68,51 @@ class Interface:
         self.prev_slice = slice(n_sens + n_act + 1, n_sens + n_act + 1 + n_prev)
 
     # ------------------------------------------------------------------------------------ action
-    def check_action(self, action: Any, batch: int | None) -> np.ndarray:
-        """Actions as float64 (B, n_act) clipped to [-1, 1]; ValueError on a wrong shape or dtype, or NaN/inf."""
-        try:
-            raw = np.asarray(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a numeric array, got {type(action).__name__}") from None
+    def check_action(self, action: Any, batch: int | None, out: np.ndarray) -> None:
+        """Copy ``action`` into ``out`` (B, n_act) float64; ValueError on a wrong shape or dtype.
+
+        NaN and inf are found by the kernel before it steps anything (``step.first_bad_action``);
+        clipping to [-1, 1] happens there too.
+        """
+        raw = action if isinstance(action, np.ndarray) else _as_array(action)
         if raw.dtype.kind not in "biuf":  # no complex numbers, strings, bytes or objects
             raise ValueError(f"action must be a numeric array of real numbers, got dtype {raw.dtype}")
-        a = raw.astype(np.float64, copy=False)
         shape = (self.n_act,) if batch is None else (batch, self.n_act)
-        if a.shape != shape:
-            raise ValueError(f"action must have shape {shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got NaN or inf in {a.tolist()}")
-        return np.clip(a.reshape(-1, self.n_act), -1.0, 1.0)
+        if raw.shape != shape:
+            raise ValueError(f"action must have shape {shape}, got {raw.shape}")
+        out.reshape(shape)[...] = raw
 
-    # ------------------------------------------------------------------------------- observation
-    def observe(self, core: TowingCore) -> np.ndarray:
-        """Noise-free observations (B, n_obs), float64, unclipped: sensors, actuators, speed, preview, state."""
-        acc, x = core.acc, core.x
-        u, u_dot = core.wheel_relative()
-        sensors = [acc[:, 0], x[:, self.n_dof + 1], acc[:, 2], u, u_dot]
-        if self.task.params.cradle is not None:  # the stroke channels (CRADLE_SENSORS)
-            sensors += list(core.cradle_travel())
-        parts = [np.stack(sensors, axis=1) / self.sensor_scale]
-        parts.append(core.actuators.normalise(core.state))
-        mid = 0.5 * (SPEED_RANGE_KMH[0] + SPEED_RANGE_KMH[1])
-        parts.append(((core.speed_now() * 3.6 - mid) / (SPEED_RANGE_KMH[1] - mid))[:, None])
-        if self.task.preview_points:
-            parts.append(core.preview_now() / PREVIEW_SCALE)
-        if self.task.full_state:
-            parts.append(x / self.state_scales)
-        return np.concatenate(parts, axis=1)
+    @staticmethod
+    def bad_action(action: Any) -> ValueError:
+        """The error for an action with NaN or inf."""
+        return ValueError(f"action must be finite, got NaN or inf in {np.asarray(action, dtype=np.float64).tolist()}")
 
-    def finish(self, obs: np.ndarray, rows: Sequence[int] | slice, rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        """Rows ``rows`` of ``obs`` with sensor noise (one draw per row from its env's generator,
-        in row order), NaN-free and clipped to the bounds, as float32 (len(rows), n_obs)."""
-        out = obs[rows].copy()
-        if self.task.obs_noise > 0.0 and len(out):
-            n = int(self.noisy.sum())
-            out[:, self.noisy] += self.task.obs_noise * np.stack([rng.normal(size=n) for rng in rngs])
-        if not np.isfinite(out).all():
-            out = np.nan_to_num(out, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
-        return np.minimum(np.maximum(out, -self.high), self.high).astype(np.float32)
+    # ---------------------------------------------------------------------------------- info
+    def info(self, values: list[float]) -> dict[str, Any]:
+        """The single env's ``info`` from its ``out`` row (``step.N_OUT``) as a list: plain Python values."""
+        info = dict(zip(INFO_KEYS, values[OUT_INFO:]))
+        code = int(values[OUT_REASON])
+        info["termination_reason"] = TERMINATION_REASONS[code] if code >= 0 else ""
+        info["numerical_failure"] = code == 0
+        return info
 
-    # ------------------------------------------------------------------------- reward and end
-    def outcome(
-        self, core: TowingCore, s: StepSummary, action: np.ndarray, prev_action: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Rewards (B,), terminated (B,) and info arrays of one step (see the env docstring)."""
-        t = self.task
-        lever = np.mean((action[:, :4] - prev_action[:, :4]) ** 2, axis=1)
-        costs = {
-            "cost_tractor": t.w_tractor * s.tractor_ms / t.a_ref_tractor**2,
-            "cost_nose": t.w_nose * s.nose_ms / t.a_ref_nose**2,
-            "cost_effort": t.w_effort * (lever + s.force_ms),
-            "cost_contact": t.w_contact * s.open_fraction,
-        }
-        with np.errstate(invalid="ignore"):
-            checks = (
-                s.failed,
-                s.disengaged,
-                s.u_max > t.wheel_displacement_limit,
-                s.strut_max > t.nose_strut_force_limit,
-                s.rod_max > t.rod_force_limit,
-            )
-        reason = np.full(core.batch, "", dtype=object)
-        for name, hit in zip(reversed(TERMINATION_REASONS), reversed(checks)):
-            reason[hit] = name
-        terminated = reason != ""
-        costs["cost_termination"] = np.where(terminated, t.termination_penalty, 0.0)
-        bad = s.failed.any()
-        if bad:  # a failed env's other terms are meaningless (maybe NaN): only its penalty counts
-            costs = {k: v if k == "cost_termination" else np.where(s.failed, 0.0, np.nan_to_num(v)) for k, v in costs.items()}
-        reward = -(costs["cost_tractor"] + costs["cost_nose"] + costs["cost_effort"] + costs["cost_contact"] + costs["cost_termination"])
-        rms = core.running_rms()
-        info: dict[str, np.ndarray] = dict(costs)
-        info.update(
-            tractor_acc_ms=s.tractor_ms, nose_gear_acc_ms=s.nose_ms,
-            tractor_acc_rms=rms[:, 0], nose_gear_acc_rms=rms[:, 1],
-            contact_open_fraction=s.open_fraction, wheel_displacement_max=s.u_max,
-            nose_strut_force_max=s.strut_max, rod_force_max=s.rod_max,
-            speed_kmh=core.speed_now() * 3.6, time=core.n_sub * core.h,
-        )
-        if bad:
-            info = {k: np.nan_to_num(np.asarray(v, dtype=np.float64)) for k, v in info.items()}
-        info["termination_reason"] = reason
-        info["numerical_failure"] = s.failed.copy()
-        return reward, terminated, info
+    def batch_info(self, out: np.ndarray) -> dict[str, np.ndarray]:
+        """The vector env's ``info`` arrays from ``out`` (B, N_OUT)."""
+        info = {key: out[:, OUT_INFO + j].copy() for j, key in enumerate(INFO_KEYS)}
+        codes = out[:, OUT_REASON].astype(np.int64)
+        info["termination_reason"] = _REASON_NAMES[codes + 1]
+        info["numerical_failure"] = codes == 0
+        return info
+
+
+_REASON_NAMES = np.array(("",) + TERMINATION_REASONS, dtype=object)
+
+
+def _as_array(action: Any) -> np.ndarray:
+    try:
+        return np.asarray(action)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be a numeric array, got {type(action).__name__}") from None
 
 
 def episode_info(ep: Episode) -> dict[str, Any]:

@@ -63,7 +63,7 @@ def render_frame(core: TowingCore, i: int) -> np.ndarray:
     z_t, th_t, z_n, z_a, th_a, z_r = np.nan_to_num(core.x[i, :6]) * e
     cv = _Canvas()
     # road surface under the scene (same profile, same fade as the wheels feel)
-    front = core.front_position(np.array([i]), np.array([[core.n_sub[i] * core.h]]))[0, 0]
+    front = core.front_position(i)
     dist = front + cv.xs - a
     dx = core.task.road_dx
     prof = core.profile[i]

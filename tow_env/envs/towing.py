@@ -11,12 +11,10 @@ from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec
 from .core import TowingCore
 from .interface import Interface, episode_info
+from .step import OUT_REASON, OUT_REWARD
 from .task import SPEED_RANGE_KMH, Event, Task
 
-
-def single_info(info: Mapping[str, np.ndarray], i: int = 0) -> dict[str, Any]:
-    """Entry ``i`` of batched info arrays as plain Python values."""
-    return {k: v[i].item() if isinstance(v[i], np.generic) else v[i] for k, v in info.items()}
+_ROW = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its engine
 
 
 class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -219,37 +217,32 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         self.interface = Interface(self.task)
-        self.core = TowingCore(self.task, 1)
+        self.core = TowingCore(self.task, self.interface, 1)  # one thread: the single env never spawns any
         self.action_space = self.interface.action_space
         self.observation_space = self.interface.observation_space
         self.dt = self.task.dt  # s, one control step
         self.physics_dt = self.task.physics_dt  # s, one physics substep
         self.episode = None
-        self._prev_action = np.zeros((1, self.interface.n_act))
-        self._obs = np.zeros((1, self.observation_space.shape[0]), dtype=np.float32)
+        self._noise = self.task.obs_noise > 0.0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see Starting State); ``options`` as in the class docstring."""
         settings = self.task.settings(options)  # first: a rejected reset changes nothing, not even the seed
         super().reset(seed=seed)
         self.episode = self.task.sample_episode(self.np_random, settings)
-        self.core.reset(np.array([0]), [self.episode])
-        self._prev_action[:] = 0.0
-        self._obs = self.interface.finish(self.interface.observe(self.core), slice(None), [self.np_random])
-        return self._obs[0].copy(), episode_info(self.episode)
+        self.core.reset(_ROW, [self.episode], (self.np_random,))
+        return self.core.obs[0].copy(), episode_info(self.episode)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One control step: ``substeps`` physics steps toward the action's setpoints."""
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
-        a = self.interface.check_action(action, None)
-        summary = self.core.step(self.core.actuators.setpoint(a))
-        reward, terminated, info = self.interface.outcome(self.core, summary, a, self._prev_action)
-        self._prev_action = a
-        obs = self.interface.finish(self.interface.observe(self.core), slice(None), [self.np_random])
-        obs[summary.failed] = self._obs[summary.failed]  # the last finite observation
-        self._obs = obs
-        return obs[0].copy(), float(reward[0]), bool(terminated[0]), False, single_info(info)
+        core = self.core
+        self.interface.check_action(action, None, core.actions)
+        if core.step((self.np_random,) if self._noise else (), _ROW) >= 0:
+            raise self.interface.bad_action(action)
+        out = core.out[0].tolist()
+        return core.obs[0].copy(), out[OUT_REWARD], out[OUT_REASON] >= 0, False, self.interface.info(out)
 
     def render(self) -> np.ndarray | None:
         """Side view (H, W, 3) uint8 with ``render_mode="rgb_array"``; None otherwise."""

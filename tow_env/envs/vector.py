@@ -9,8 +9,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .core import TowingCore
+from .core import TowingCore, threads
 from .interface import Interface, episode_info
+from .step import OUT_REASON, OUT_REWARD
 from .task import Task
 
 
@@ -51,20 +52,23 @@ class TowSlipOutVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1000, render_mode: str | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = 1000, render_mode: str | None = None, num_threads: int | None = None, **kwargs: Any
+    ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.num_threads = threads(num_threads)
         self.task = Task(**kwargs)
         self.metadata = {**type(self).metadata, "render_fps": self.task.control_hz}  # one frame per control step
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = render_mode
         self.interface = Interface(self.task)
-        self.core = TowingCore(self.task, self.num_envs)
+        self.core = TowingCore(self.task, self.interface, self.num_envs, min(self.num_threads, self.num_envs))
         self.single_action_space = self.interface.action_space
         self.single_observation_space = self.interface.observation_space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -74,8 +78,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._steps = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
-        self._prev_action = np.zeros((n, self.interface.n_act))
-        self._obs = np.zeros((n, self.single_observation_space.shape[0]), dtype=np.float32)
+        self._all = np.arange(n)
         self._started = False
         self.episodes: list[Any] = [None] * n
 
@@ -121,16 +124,14 @@ class TowSlipOutVectorEnv(VectorEnv):
         self._reset_rows(idx, episodes, infos)
         self._autoreset[idx] = False
         self._started = True
-        return self._obs.copy(), infos
+        return self.core.obs.copy(), infos
 
     def _reset_rows(self, idx: np.ndarray, episodes: list[Any], infos: dict[str, Any]) -> None:
-        """New episodes for rows ``idx``: engine, counters, observations, reset infos."""
-        self.core.reset(idx, episodes)
+        """New episodes for rows ``idx``: engine (and so their observations), counters, reset infos."""
+        self.core.reset(idx, episodes, [self._rngs[i] for i in idx])
         for i, ep in zip(idx, episodes):
             self.episodes[i] = ep
         self._steps[idx] = 0
-        self._prev_action[idx] = 0.0
-        self._obs[idx] = self.interface.finish(self.interface.observe(self.core), idx, [self._rngs[i] for i in idx])
         drawn = [episode_info(ep) for ep in episodes]
         _merge(infos, {k: np.array([d[k] for d in drawn], dtype=object if isinstance(drawn[0][k], str) else None) for k in drawn[0]}, idx, self.num_envs)
 
@@ -139,32 +140,36 @@ class TowSlipOutVectorEnv(VectorEnv):
         """Step every env; envs whose episode ended at the last step are reset instead (NEXT_STEP)."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = self.interface.check_action(actions, self.num_envs)
-        resetting = np.flatnonzero(self._autoreset)
-        stepping = np.flatnonzero(~self._autoreset)
-        summary = self.core.step(self.core.actuators.setpoint(a))
-        reward, terminated, info = self.interface.outcome(self.core, summary, a, self._prev_action)
-        self._prev_action = a
+        core = self.core
+        self.interface.check_action(actions, self.num_envs, core.actions)
+        resetting = np.flatnonzero(self._autoreset) if self._autoreset.any() else self._all[:0]
+        stepping = np.flatnonzero(~self._autoreset) if resetting.size else self._all
+        rngs = [self._rngs[i] for i in stepping] if core.noise.shape[1] else ()
+        if core.step(rngs, stepping) >= 0:
+            raise self.interface.bad_action(actions)
+        out = core.out
+        reward = out[:, OUT_REWARD].copy()
+        terminated = out[:, OUT_REASON] >= 0
         self._steps += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
             truncated = self._steps >= self.max_episode_steps
-        rngs = [self._rngs[i] for i in stepping] if self.task.obs_noise > 0.0 else []
-        obs = self.interface.finish(self.interface.observe(self.core), stepping, rngs)
-        failed = summary.failed[stepping]
-        obs[failed] = self._obs[stepping][failed]  # the last finite observation
-        self._obs[stepping] = obs
+        info = self.interface.batch_info(out)
         infos: dict[str, Any] = {}
-        _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
         if resetting.size:
+            _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
             episodes = [self.task.sample_episode(self._rngs[i], self.task.settings(None)) for i in resetting]
             self._reset_rows(resetting, episodes, infos)
             reward[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
+        else:
+            for key, value in info.items():
+                infos[key] = value
+                infos["_" + key] = np.ones(self.num_envs, dtype=bool)
         self._autoreset = terminated | truncated
-        return self._obs.copy(), reward, terminated, truncated, infos
+        return core.obs.copy(), reward, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One side-view frame (H, W, 3) uint8 per env with ``render_mode="rgb_array"``."""
@@ -177,3 +182,8 @@ class TowSlipOutVectorEnv(VectorEnv):
     def road_profile(self, i: int) -> np.ndarray:
         """Env ``i``'s current road (m, spacing ``road_dx``), one period, events included, not faded."""
         return self.core.profile[i, :-1].copy()
+
+    @property
+    def _obs(self) -> np.ndarray:
+        """The current observations (the engine's buffer)."""
+        return self.core.obs

@@ -1,0 +1,107 @@
+"""numba for the one compiled copy of the physics: the decorator, ``prange``, records, thread counts.
+
+Every compiled function of the package is decorated with ``jit`` (``numba.njit(cache=True)``)
+or ``jit_parallel``: compiled once per machine and cached on disk, in the package's
+``__pycache__`` folders, or in numba's user cache when those are read-only (numba's own fallback).
+``NUMBA_DISABLE_JIT=1`` runs the very same source as plain Python (slow, but one copy: a test
+checks that it gives the compiled trajectory).
+
+numba checks a cached function against its own source file only. ``envs/step.py`` compiles
+``dynamics.py``'s functions into its kernels, so an edit to ``dynamics.py`` alone would leave a
+stale ``step.py`` cache behind; ``_drop_stale_caches`` removes the package's caches when any
+compiled source changed since they were written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+try:
+    import numba
+except ImportError as exc:  # pragma: no cover - depends on the platform
+    raise ImportError(
+        "tow_env compiles its physics with numba, which could not be imported on this platform "
+        f"({exc}); install it (pip install numba), or set NUMBA_DISABLE_JIT=1 to run the same code as plain Python (slow)"
+    ) from exc
+
+DISABLE_JIT = bool(numba.config.DISABLE_JIT)
+PACKAGE = Path(__file__).resolve().parent
+COMPILED_SOURCES = ("dynamics.py", "envs/step.py")
+"""Files that hold compiled functions (relative to the package); their hash keys the caches."""
+
+
+def _drop_stale_caches() -> None:
+    """Delete the in-tree numba caches if a compiled source changed since they were written."""
+    digest = hashlib.sha256()
+    for name in COMPILED_SOURCES:
+        try:
+            digest.update((PACKAGE / name).read_bytes())
+        except OSError:
+            return
+    stamp = digest.hexdigest()
+    marker = PACKAGE / "__pycache__" / "compiled-sources.sha256"
+    try:
+        if marker.read_text() == stamp:
+            return
+    except OSError:
+        pass
+    try:
+        for name in COMPILED_SOURCES:
+            folder = (PACKAGE / name).parent / "__pycache__"
+            stem = Path(name).stem
+            for path in folder.glob(f"{stem}.*.nb[ic]"):
+                path.unlink()
+        marker.parent.mkdir(exist_ok=True)
+        marker.write_text(stamp)
+    except OSError:  # a read-only install: its sources cannot have changed either
+        pass
+
+
+if not DISABLE_JIT:
+    _drop_stale_caches()
+
+prange = numba.prange
+
+
+def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``numba.njit(cache=True)``: compiled on first call, cached on disk."""
+    return numba.njit(cache=True)(fn)
+
+
+def jit_parallel(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``numba.njit(cache=True, parallel=True)``: for kernels whose outer loop is a ``prange``."""
+    return numba.njit(cache=True, parallel=True)(fn)
+
+
+def records(array: np.ndarray) -> np.ndarray:
+    """A structured array as compiled code takes it: itself, or a ``recarray`` view without the JIT.
+
+    numba reads ``rec.field`` from plain structured arrays; plain Python needs a ``recarray`` for
+    the same syntax (numba's dispatch of a recarray is 5x slower, hence not always).
+    """
+    return array.view(np.recarray) if DISABLE_JIT else array
+
+
+def default_threads() -> int:
+    """numba's thread count (``NUMBA_NUM_THREADS``, by default one per CPU)."""
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def set_threads(n: int) -> None:
+    """Threads of the next parallel kernel launched from this Python thread (numba's thread-local setting)."""
+    if not DISABLE_JIT:
+        numba.set_num_threads(n)
+
+
+def compile_error(exc: Exception) -> RuntimeError:
+    """A one-line error for a kernel that numba could not compile on this platform."""
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return RuntimeError(
+        f"numba could not compile tow_env's physics kernels on this platform ({first}); "
+        "set NUMBA_DISABLE_JIT=1 to run the same code as plain Python (slow)"
+    )

@@ -1,0 +1,386 @@
+"""The equations of motion, compiled: element forces, accelerations, the ETD2RK step, actuators.
+
+This is the one copy of the physics. Every caller runs these functions: the single env and the
+vector env (``envs/step.py`` compiles them into its control step), ``integrate.integrate_fast``
+(``integrate_blocks`` below) and so ``simulate``, ``reproduce`` and the sweeps, and the scipy
+reference integrator, whose right-hand side is ``accelerations``. ``model.py`` builds the
+element tables they read (``model.build_model``) and packs them (``model.system_block``);
+``docs/model.md`` has every equation.
+
+Data layout. Systems are integrated in blocks of ``LANES`` (8), with the system on the last,
+contiguous axis of every array ("lanes"), so that each operation runs on 8 systems at once in
+the CPU's vector registers. A block's arrays are numpy structured records that compiled code
+reads by field name:
+
+* ``SYSTEM``: the models of a block's 8 systems: element tables, geometry (the nonzeros of the
+  compression rows), masses, and the ETD2RK matrices of the linearisation for the step ``h``.
+* ``STATE_FIELDS``: the 8 states ``x = [q, q']``, the accelerations, element forces and
+  nonlinear remainder at them, and the element tables in use (the rods' entries move with the
+  clamp actuators during an episode, ``set_rods``).
+
+Each lane's arithmetic is the same sequence of IEEE operations whatever the other lanes hold
+(no sums across lanes, no fused multiply-adds, no fast-math), so a system gives the same bits
+in any lane of any block: the single env equals every row of the vector env. Unused lanes of a
+partial block run on copies of a real system and are never read. Arrays are sized for the
+largest model (7 DOF, 9 elements: the sprung cradle); ``n_dof`` and ``n_elem`` say how much of
+them a block uses. Matrices are stored transposed (``phi_t[m, i] = Phi[i, m]``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import jit, jit_parallel, prange
+
+LANES = 64  # systems per block: the vector axis
+MAX_DOF = 7  # six DOF of the paper, plus the optional cradle
+MAX_ELEM = 9  # eight elements, plus the cradle's suspension
+MAX_STATE = 2 * MAX_DOF
+MAX_LINKS = 4 * MAX_ELEM  # nonzeros of the compression rows G (at most 4 per element)
+N_ROAD = 3  # road wheels: tractor front and rear axle, main gear
+LAW_BILATERAL, LAW_ONE_SIDED, LAW_POWER = 0, 1, 2
+"""Contact laws: linear spring-damper (struts; every element of the tangent model), the same
+clipped at zero (tyres on the road), and the nose tyre's power law, clipped at zero."""
+
+L = LANES
+SYSTEM = np.dtype(
+    [
+        ("n_dof", np.int64),
+        ("n_elem", np.int64),
+        # ETD2RK matrices of the linearisation A (integrate.discretize), transposed, per lane,
+        # and once more without the lane axis when every lane has the same (``shared``): a
+        # product with a matrix held once reads a third less memory than one held per lane
+        ("shared", np.int64),
+        ("phi_t", np.float64, (MAX_STATE, MAX_STATE, L)),  # Phi = e^{A h}
+        ("p0_t", np.float64, (MAX_DOF, MAX_STATE, L)),  # the velocity columns of P0
+        ("p1_t", np.float64, (MAX_DOF, MAX_STATE, L)),  # and of P1
+        ("phi_s", np.float64, (MAX_STATE, MAX_STATE)),
+        ("p0_s", np.float64, (MAX_DOF, MAX_STATE)),
+        ("p1_s", np.float64, (MAX_DOF, MAX_STATE)),
+        # geometry: element e is compressed by s_e sum_l g_l q_{dof_l} + sum_w h_w r_w, and
+        # pushes DOF m with s_e F_e w_l (w = -g, except where a hypothesis mode drops a reaction);
+        # the pattern (elem, dof) is shared by the block, the coefficients are per lane
+        ("n_links", np.int64),
+        ("link_elem", np.int64, (MAX_LINKS,)),
+        ("link_dof", np.int64, (MAX_LINKS,)),
+        ("link_g", np.float64, (MAX_LINKS, L)),
+        ("link_w", np.float64, (MAX_LINKS, L)),
+        ("n_road_links", np.int64),
+        ("road_elem", np.int64, (N_ROAD,)),
+        ("road_wheel", np.int64, (N_ROAD,)),
+        ("road_h", np.float64, (N_ROAD, L)),
+        ("law", np.int64, (MAX_ELEM,)),
+        ("inv_mass", np.float64, (MAX_DOF, L)),
+        ("weight", np.float64, (MAX_DOF, L)),  # M g per DOF (0 for pitch)
+        ("b_active", np.float64, (MAX_DOF, L)),  # generalised force of a unit active force
+        # element tables at the system's own clamp setting (model.build_model)
+        ("s", np.float64, (MAX_ELEM, L)),
+        ("f0", np.float64, (MAX_ELEM, L)),
+        ("delta0", np.float64, (MAX_ELEM, L)),
+        ("k", np.float64, (MAX_ELEM, L)),
+        ("c", np.float64, (MAX_ELEM, L)),
+        ("lin_k", np.float64, (MAX_ELEM, L)),  # k s^2 and c s^2 of those tables: the element terms of A
+        ("lin_c", np.float64, (MAX_ELEM, L)),
+        ("tyre_c", np.float64, (L,)),  # nose-tyre law F = C delta^n
+        ("tyre_n", np.float64),  # its exponent (one per block: the kernels branch on n = 1.5)
+        ("eta", np.float64, (L,)),  # nose-tyre damping per unit local stiffness
+        ("u_row", np.float64, (MAX_DOF, L)),  # wheel displacement above the platform, u = u_row . q
+        ("travel_row", np.float64, (MAX_DOF, L)),  # the cradle suspension's compression change (0 without one)
+    ],
+    align=True,
+)
+
+assert L not in (MAX_DOF, MAX_ELEM, MAX_STATE, MAX_LINKS, N_ROAD)  # so that a trailing L marks a lane axis
+SYSTEM_LANE_FIELDS = tuple(name for name in SYSTEM.names if SYSTEM[name].shape[-1:] == (L,))
+"""Fields of ``SYSTEM`` with a lane axis (the others, sizes and the link pattern, are the block's)."""
+
+STATE_FIELDS = [
+    ("lanes", np.int64),  # lanes in use (the first ones): every loop over lanes runs over these only
+    ("x", np.float64, (MAX_STATE, L)),  # [q, q'] from static equilibrium
+    ("acc", np.float64, (MAX_DOF, L)),  # q'' at x (right limit: the road rate of the step ahead)
+    ("g", np.float64, (MAX_DOF, L)),  # q'' - A_low x at x: the nonlinear remainder the next step starts from
+    ("force", np.float64, (MAX_ELEM, L)),  # element forces at x, compression positive (N)
+    ("s", np.float64, (MAX_ELEM, L)),  # element tables in use: the system's, rods moved by set_rods
+    ("f0", np.float64, (MAX_ELEM, L)),
+    ("delta0", np.float64, (MAX_ELEM, L)),
+    ("k", np.float64, (MAX_ELEM, L)),
+    ("c", np.float64, (MAX_ELEM, L)),
+    ("failed", np.int64, (L,)),  # 1: the state stopped being finite (kept at its last finite value)
+]
+"""Fields of the states of a block of systems (``STATE``; the env's record adds its own)."""
+STATE = np.dtype(STATE_FIELDS, align=True)
+
+WORK_FIELDS = [
+    (name, np.float64, (n, L)) for name, n in (
+        ("a", MAX_STATE), ("x_new", MAX_STATE), ("acc_a", MAX_DOF), ("g_a", MAX_DOF),
+        ("force_a", MAX_ELEM), ("gq", MAX_ELEM), ("gv", MAX_ELEM), ("d", MAX_ELEM), ("d_rate", MAX_ELEM),
+    )
+] + [("zero", np.float64, (L,))]  # a lane-sized scratch vector
+"""Scratch of one thread (allocated once per kernel call, not per block or step)."""
+WORK = np.dtype(WORK_FIELDS, align=True)
+
+
+# ------------------------------------------------------------------------------------ tables
+@jit
+def power_law_tangent(force, coef, n, eta):
+    """Static compression, local stiffness and damping of a power-law contact ``F = C delta^n``
+    carrying ``force``: ``delta0 = (F/C)^(1/n)``, ``k = n F / delta0``, ``c = eta k``.
+
+    Scalars or arrays (numba compiles one version of each); ``force`` must be > 0.
+    """
+    delta0 = (force / coef) ** (1.0 / n)
+    k = n * force / delta0
+    return delta0, k, eta * k
+
+
+@jit
+def set_rods(sys, st, t, preloads, angles_deg):
+    """Move the two clamp rods (elements 3, 4) of lane ``t`` to ``preloads[:, t]`` (N) and
+    ``angles_deg[:, t]``.
+
+    A rod's cylinder is locked between adjustments, so a preload is set by moving it: its static
+    compression becomes the one at which the tyre law gives the preload with the wheel at the
+    reference position (``model.set_clamp`` explains the convention).
+    """
+    for r in range(2):
+        e = 3 + r
+        delta0, k, c = power_law_tangent(preloads[r, t], sys.tyre_c[t], sys.tyre_n, sys.eta[t])
+        st.s[e, t] = np.sin(np.deg2rad(angles_deg[r, t]))
+        st.f0[e, t] = preloads[r, t]
+        st.delta0[e, t] = delta0
+        st.k[e, t] = k
+        st.c[e, t] = c
+
+
+@jit
+def load_tables(sys, st, t):
+    """Start lane ``t`` of ``st`` from the system's own element tables (before any rod move)."""
+    for e in range(sys.n_elem):
+        st.s[e, t] = sys.s[e, t]
+        st.f0[e, t] = sys.f0[e, t]
+        st.delta0[e, t] = sys.delta0[e, t]
+        st.k[e, t] = sys.k[e, t]
+        st.c[e, t] = sys.c[e, t]
+
+
+# ------------------------------------------------------------------------------------ forces
+@jit
+def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
+    """Accelerations ``q''`` (into ``acc``), the nonlinear remainder ``q'' - A_low x`` (into ``g``)
+    and the element forces (into ``force``) of every lane at state ``(q, v)`` (each (n_dof, L)).
+
+    ``M q'' = sum_e s_e F_e W_e - M g + B_active f_active``: element e's compression change is
+    ``d_e = s_e G_e q + H_e r`` (its rate likewise) and ``W = -G`` (``model.geometry``; the
+    hypothesis modes drop reactions). Contacts (``LAW_*``): linear ``f0 + k d + c d'``, clipped
+    at zero for a one-sided contact (a tyre cannot pull); the nose tyre's power law
+    ``C (delta0 + d)^n + c d'`` while ``delta0 + d > 0``, else 0, clipped at zero.
+    The remainder subtracts each element's term of the linearisation ``A`` (``lin_k``, ``lin_c``)
+    before the sum over elements, so it costs no dense product. ``r``, ``r_rate``: road heights
+    (m) and rates (m/s) under the three road wheels, (3, L); ``f_active`` (L,).
+
+    Every loop runs over lanes and touches few arrays, so that the compiler vectorises it (a
+    loop over many arrays needs more run-time overlap checks than it will emit).
+    """
+    n_dof, n_elem, nl = sys.n_dof, sys.n_elem, st.lanes
+    gq, gv, d, d_rate = w.gq, w.gv, w.d, w.d_rate
+    for e in range(n_elem):
+        for t in range(nl):
+            gq[e, t] = 0.0
+            gv[e, t] = 0.0
+    for j in range(sys.n_links):
+        e, m = sys.link_elem[j], sys.link_dof[j]
+        for t in range(nl):
+            gq[e, t] += sys.link_g[j, t] * q[m, t]
+            gv[e, t] += sys.link_g[j, t] * v[m, t]
+    for e in range(n_elem):
+        for t in range(nl):
+            d[e, t] = st.s[e, t] * gq[e, t]
+            d_rate[e, t] = st.s[e, t] * gv[e, t]
+    for j in range(sys.n_road_links):
+        e, wh = sys.road_elem[j], sys.road_wheel[j]
+        for t in range(nl):
+            d[e, t] += sys.road_h[j, t] * r[wh, t]
+            d_rate[e, t] += sys.road_h[j, t] * r_rate[wh, t]
+    for e in range(n_elem):
+        law = sys.law[e]
+        if law == LAW_POWER:
+            if sys.tyre_n == 1.5:  # the default, as delta * sqrt(delta): several times faster than a float power
+                for t in range(nl):
+                    delta = max(st.delta0[e, t] + d[e, t], 0.0)
+                    f = max(sys.tyre_c[t] * delta * np.sqrt(delta) + st.c[e, t] * d_rate[e, t], 0.0)
+                    force[e, t] = f if delta > 0.0 else 0.0
+            else:
+                for t in range(nl):
+                    delta = max(st.delta0[e, t] + d[e, t], 0.0)
+                    f = max(sys.tyre_c[t] * delta**sys.tyre_n + st.c[e, t] * d_rate[e, t], 0.0)
+                    force[e, t] = f if delta > 0.0 else 0.0
+        elif law == LAW_ONE_SIDED:
+            for t in range(nl):
+                force[e, t] = max(st.f0[e, t] + st.k[e, t] * d[e, t] + st.c[e, t] * d_rate[e, t], 0.0)
+        else:
+            for t in range(nl):
+                force[e, t] = st.f0[e, t] + st.k[e, t] * d[e, t] + st.c[e, t] * d_rate[e, t]
+    for e in range(n_elem):  # d, d_rate now hold s F and the element's term of A x
+        for t in range(nl):
+            d[e, t] = force[e, t] * st.s[e, t]
+            d_rate[e, t] = sys.lin_k[e, t] * gq[e, t] + sys.lin_c[e, t] * gv[e, t]
+    for m in range(n_dof):
+        for t in range(nl):
+            acc[m, t] = 0.0
+            g[m, t] = 0.0
+    for j in range(sys.n_links):
+        e, m = sys.link_elem[j], sys.link_dof[j]
+        for t in range(nl):
+            acc[m, t] += d[e, t] * sys.link_w[j, t]
+            g[m, t] += (d[e, t] - d_rate[e, t]) * sys.link_w[j, t]
+    for m in range(n_dof):
+        for t in range(nl):
+            base = f_active[t] * sys.b_active[m, t] - sys.weight[m, t]
+            acc[m, t] = (acc[m, t] + base) * sys.inv_mass[m, t]
+            g[m, t] = (g[m, t] + base) * sys.inv_mass[m, t]
+
+
+@jit
+def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
+    """``out[i, t] += sum_m M[i, m] vec[m, t]`` for every lane, with ``M`` transposed per lane
+    (``mat_t[m, i, t]``) or, if ``shared``, once for all (``mat_s[m, i]``).
+
+    Both paths add the same products in the same order, so they give the same bits.
+    """
+    if shared:
+        for i in range(n_out):
+            for m in range(n_in):
+                c = mat_s[m, i]
+                for t in range(nl):
+                    out[i, t] += c * vec[m, t]
+    else:
+        for i in range(n_out):
+            for m in range(n_in):
+                for t in range(nl):
+                    out[i, t] += mat_t[m, i, t] * vec[m, t]
+
+
+@jit
+def etd2_step(sys, st, r1, r_rate, f_active, w):
+    """One ETD2RK step of ``h`` for every lane (``integrate`` explains the scheme) into ``w.x_new``.
+
+    ``st.g`` holds the remainder at the start of the step, evaluated with this step's road rate
+    ``r_rate``; ``r1`` and ``f_active`` are the road heights and active force at its end. The
+    corrector evaluates the forces with ``st``'s element tables, so a rod move decided for this
+    step takes effect at its end (``set_rods`` after this call).
+    """
+    n_dof, nl = sys.n_dof, st.lanes
+    n = 2 * n_dof
+    a, g0 = w.a, st.g
+    for i in range(n):  # predictor: a = Phi x + P0 g0
+        for t in range(nl):
+            a[i, t] = 0.0
+    add_product(a, sys.phi_t, sys.phi_s, sys.shared, st.x, n, n, nl)
+    add_product(a, sys.p0_t, sys.p0_s, sys.shared, g0, n_dof, n, nl)
+    # corrector: x+ = a + P1 (g(a) - g0)
+    accelerations(sys, st, a[:n_dof], a[n_dof:n], r1, r_rate, f_active, w.acc_a, w.g_a, w.force_a, w)
+    x_new, g_a = w.x_new, w.g_a
+    for i in range(n):
+        for t in range(nl):
+            x_new[i, t] = a[i, t]
+    for m in range(n_dof):
+        for t in range(nl):
+            g_a[m, t] -= g0[m, t]
+    add_product(x_new, sys.p1_t, sys.p1_s, sys.shared, g_a, n_dof, n, nl)
+
+
+@jit
+def accept_step(sys, st, w):
+    """Take ``w.x_new`` as each lane's state if it is finite; else keep the lane's last finite
+    state and flag it in ``st.failed`` (the env then terminates with ``numerical_failure``)."""
+    n, nl = 2 * sys.n_dof, st.lanes
+    finite = w.zero  # 1.0 where the lane's new state is finite
+    for t in range(nl):
+        finite[t] = 1.0
+    for i in range(n):
+        for t in range(nl):
+            if not np.isfinite(w.x_new[i, t]):
+                finite[t] = 0.0
+    for i in range(n):
+        for t in range(nl):
+            st.x[i, t] = w.x_new[i, t] if finite[t] != 0.0 else st.x[i, t]
+    for t in range(nl):
+        if finite[t] == 0.0:
+            st.failed[t] = 1
+
+
+@jit
+def actuator_step(state, setpoint, gain, max_step, low, high, n, nl):
+    """Advance ``n`` actuators of every lane ((n, nl) arrays) by one physics step toward
+    ``setpoint``: first-order lag, then the rate limit, then the range:
+    ``y+ = clip(y + clip(gain (y_cmd - y), -R h, R h), low, high)``."""
+    for i in range(n):
+        for t in range(nl):
+            step = min(max(gain[i] * (setpoint[i, t] - state[i, t]), -max_step[i]), max_step[i])
+            state[i, t] = min(max(state[i, t] + step, low[i]), high[i])
+
+
+# --------------------------------------------------------------------- Python-facing batches
+@jit
+def evaluate_blocks(systems, states, q, v, r, r_rate, f_active, acc, force, work):
+    """``accelerations`` of block b at ``q[b]`` etc. (each (n_blocks, n, L)) with the systems'
+    own element tables: ``model.accelerations``, ``model.element_forces``, the reference integrator."""
+    w = work[0]
+    for b in range(systems.shape[0]):
+        sys, st = systems[b], states[b]
+        for t in range(st.lanes):
+            load_tables(sys, st, t)
+        accelerations(sys, st, q[b], v[b], r[b], r_rate[b], f_active[b], acc[b], st.g, force[b], w)
+
+
+@jit_parallel
+def integrate_blocks(systems, states, road, dt, f_active, window, record, xs, accs, forces, sum_sq, n_open, bad_step, work, k0, k1):
+    """ETD2RK over road samples ``road`` (n_blocks, n_t, 3, L) for every block: ``integrate_fast``.
+
+    Covers samples ``k0 <= k < k1`` (so a caller can report progress between calls): at each,
+    the accelerations and forces, then the step to ``k + 1`` unless it is the last sample.
+    The road is linear between samples (first-order hold), so its rate is constant over each
+    step; ``q''`` at sample k uses the rate of the step after it (the last sample, the one
+    before). With ``record``, the state, accelerations and forces at every sample go to ``xs``
+    (n_blocks, n_t, 2 n_dof, L), ``accs`` and ``forces``; over the samples where ``window`` is
+    True their squares are summed into ``sum_sq`` (n_blocks, n_dof, L) and non-positive forces
+    counted in ``n_open`` (n_blocks, n_elem, L). ``bad_step[b, t]`` is the first sample whose
+    state was not finite (-1 if none). ``states`` start at their ``x`` with tables loaded;
+    ``f_active`` is (n_blocks, n_t, L); ``work`` (n_blocks,) is scratch.
+    """
+    n_blocks, n_t = road.shape[0], road.shape[1]
+    for b in prange(n_blocks):
+        sys, st, w = systems[b], states[b], work[b]
+        n_dof, n_elem, nl = sys.n_dof, sys.n_elem, st.lanes
+        rate = np.zeros((N_ROAD, L))
+        for k in range(k0, k1):
+            kr = min(k, n_t - 2)
+            for j in range(N_ROAD):
+                for t in range(nl):
+                    rate[j, t] = (road[b, kr + 1, j, t] - road[b, kr, j, t]) / dt if n_t > 1 else 0.0
+            accelerations(sys, st, st.x[:n_dof], st.x[n_dof : 2 * n_dof], road[b, k], rate, f_active[b, k], st.acc, st.g, st.force, w)
+            if record:
+                for i in range(2 * n_dof):
+                    for t in range(nl):
+                        xs[b, k, i, t] = st.x[i, t]
+                for i in range(n_dof):
+                    for t in range(nl):
+                        accs[b, k, i, t] = st.acc[i, t]
+                for e in range(n_elem):
+                    for t in range(nl):
+                        forces[b, k, e, t] = st.force[e, t]
+            if window[k]:
+                for i in range(n_dof):
+                    for t in range(nl):
+                        sum_sq[b, i, t] += st.acc[i, t] * st.acc[i, t]
+                for e in range(n_elem):
+                    for t in range(nl):
+                        if st.force[e, t] <= 0.0:
+                            n_open[b, e, t] += 1.0
+            if k == n_t - 1:
+                break
+            etd2_step(sys, st, road[b, k + 1], rate, f_active[b, k + 1], w)
+            accept_step(sys, st, w)
+            for t in range(nl):
+                if st.failed[t] and bad_step[b, t] < 0:
+                    bad_step[b, t] = k + 1

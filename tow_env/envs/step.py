@@ -1,0 +1,576 @@
+"""The control step of TowSlipOut, compiled: road under the wheels, physics, reward, end, observation.
+
+``step_serial`` (the single env, one thread) and ``step_parallel`` (the vector env, a ``prange``
+over envs) run the same per-env function, ``control_step``, so every env of a batch follows the
+single env bit for bit, whatever the batch size or thread count (nothing is summed across envs).
+What the step computes is specified in the ``TowSlipOutEnv`` docstring; this module is its code,
+in named parts: ``road_height`` and ``front_position`` (the road), ``control_step`` (actuators
+and ``substeps`` physics steps of ``tow_env.dynamics``, the per-step summary), ``reward``,
+``termination`` and ``observe``.
+
+Records (numpy structured arrays; ``core.TowingCore`` fills them):
+
+* ``TASK`` (one): the task's constants (control and physics steps, road, actuators, reward
+  weights, termination limits, observation scales), from ``task.Task`` and ``interface``.
+* ``ENV`` (one per env): the physics state (``dynamics.STATE_FIELDS``) plus the actuators, the
+  episode's speed and speed profile, the step counter and the running sums of the RMS values.
+* ``SYSTEM`` (``tow_env.dynamics``): the model of the env's parameters, ``ENV.sys`` indexes it.
+
+Outputs per env: the observation row (float32, written in place; kept at its last finite value
+when the state fails) and ``out``: ``[reward, termination code, *INFO_KEYS]`` (float64).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import dynamics
+from .._jit import jit, jit_parallel, prange
+from ..dynamics import LANES as L
+from ..dynamics import MAX_STATE, N_ROAD, accelerations, accept_step, actuator_step, etd2_step, load_tables, set_rods
+
+MAX_ACT = 8  # actuator channels an action set may have
+MAX_SENSORS = 8
+N_CLAMP = 4  # the first four channels are the clamp's (preloads, angles): the lever cost and the rods read them
+SPEED_MIN_KMH, SPEED_MAX_KMH = 10.0, 40.0  # task.SPEED_RANGE_KMH: a speed profile starts and ends at the first
+TRACTOR, NOSE_GEAR = 0, 2  # DOF indices of the tractor CG and the nose-gear unsprung mass
+PLATFORM, FRONT_ROD, REAR_ROD, NOSE_STRUT = 2, 3, 4, 5  # element indices (model.ELEMENT_NAMES)
+
+TERMINATION_REASONS = ("numerical_failure", "wheel_disengaged", "wheel_displacement", "nose_strut_force", "rod_force")
+"""Termination codes 0.. in order of precedence (-1: running)."""
+INFO_KEYS = (
+    "cost_tractor", "cost_nose", "cost_effort", "cost_contact", "cost_termination",
+    "tractor_acc_ms", "nose_gear_acc_ms", "tractor_acc_rms", "nose_gear_acc_rms",
+    "contact_open_fraction", "wheel_displacement_max", "nose_strut_force_max", "rod_force_max",
+    "speed_kmh", "time",
+)
+"""Numeric ``info`` entries, in the order of ``out[2:]``."""
+OUT_REWARD, OUT_REASON, OUT_INFO = 0, 1, 2
+N_OUT = OUT_INFO + len(INFO_KEYS)
+
+TASK = np.dtype(
+    [
+        ("substeps", np.int64),
+        ("h", np.float64),  # physics step (s)
+        ("start", np.float64),  # front axle's start along the road (m): every wheel on the profile
+        ("fade", np.float64),  # fade-in distance of the surface (m)
+        ("road_dx", np.float64),
+        ("period", np.float64),  # road period (m): the profile repeats
+        ("n_points", np.int64),  # profile samples, one period plus its first again
+        ("offsets", np.float64, (N_ROAD,)),  # road wheels behind the front axle (m)
+        ("n_act", np.int64),
+        ("rods", np.bool_),  # rods present (constraint "both-ends"): the clamp channels move them
+        ("active_index", np.int64),  # channel of the active force (-1: none)
+        ("act_low", np.float64, (MAX_ACT,)),
+        ("act_high", np.float64, (MAX_ACT,)),
+        ("act_nominal", np.float64, (MAX_ACT,)),
+        ("act_up", np.float64, (MAX_ACT,)),  # span of actions in (0, 1]: high - nominal
+        ("act_down", np.float64, (MAX_ACT,)),  # span of actions in [-1, 0): nominal - low
+        ("act_gain", np.float64, (MAX_ACT,)),  # 1 - exp(-h / tau) per physics step
+        ("act_max_step", np.float64, (MAX_ACT,)),  # rate limit times h
+        ("w_tractor", np.float64),
+        ("w_nose", np.float64),
+        ("a_ref_tractor", np.float64),
+        ("a_ref_nose", np.float64),
+        ("w_effort", np.float64),
+        ("w_contact", np.float64),
+        ("termination_penalty", np.float64),
+        ("wheel_displacement_limit", np.float64),
+        ("nose_strut_force_limit", np.float64),
+        ("rod_force_limit", np.float64),
+        ("n_sensors", np.int64),  # 5, or 7 with the cradle's stroke
+        ("sensor_scale", np.float64, (MAX_SENSORS,)),
+        ("preview_points", np.int64),
+        ("preview_distance", np.float64),
+        ("preview_scale", np.float64),
+        ("full_state", np.bool_),
+        ("state_scale", np.float64, (MAX_STATE,)),
+        ("obs_clip", np.float64),  # bound of the sensor, preview and state channels (actuators and speed: 1)
+        ("obs_noise", np.float64),
+    ],
+    align=True,
+)
+
+ENV = np.dtype(
+    dynamics.STATE_FIELDS
+    + [
+        ("act", np.float64, (MAX_ACT, L)),  # actuator outputs, physical units
+        ("prev_action", np.float64, (MAX_ACT, L)),  # last step's clipped action (the lever cost)
+        ("sys", np.int64),  # the block's SYSTEM record
+        ("n_sub", np.int64, (L,)),  # physics steps since the episode began: the road is a function of it
+        ("speed", np.float64, (L,)),  # cruise speed (m/s)
+        ("knots", np.float64, (4, L)),  # speed-profile knot times (s): start, cruise from, cruise to, back at 10 km/h
+        ("has_profile", np.int64, (L,)),
+        ("sum_sq", np.float64, (2, L)),  # running sums of tractor and nose-gear acceleration^2 (samples)
+        ("n_samples", np.int64, (L,)),
+        ("road_now", np.float64, (N_ROAD, L)),  # road under the wheels after n_sub physics steps (m)
+        ("road_next", np.float64, (N_ROAD, L)),  # and after n_sub + 1: carried from step to step
+    ],
+    align=True,
+)
+"""A block of ``LANES`` envs: env i is lane ``i % LANES`` of block ``i // LANES``."""
+
+STEP_WORK = np.dtype(
+    dynamics.WORK_FIELDS
+    + [(name, np.float64, (n, L)) for name, n in (("action", MAX_ACT), ("setpoint", MAX_ACT), ("r_prev", N_ROAD), ("r_now", N_ROAD),
+                                                  ("r_next", N_ROAD), ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8))]
+    + [(name, np.float64, (L,)) for name in ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")],
+    align=True,
+)
+"""Scratch of one thread: the physics's (``dynamics.WORK_FIELDS``) plus the step's own."""
+# the per-step summary in STEP_WORK.summary: what reward, termination and info read
+S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN, S_DISENGAGED, S_U_MAX, S_STRUT_MAX, S_ROD_MAX = range(8)
+
+
+# ------------------------------------------------------------------------------------- road
+@jit
+def front_position(task, env, t, time):
+    """Distance of lane ``t``'s front axle along the road (m) at episode time ``time`` (s).
+
+    Constant speed: ``start + v time``. With a speed profile, the integral of the piecewise-linear
+    speed 10 km/h -> v (accelerate) -> v (cruise) -> 10 km/h (decelerate) -> 10 km/h (hold).
+    """
+    v = env.speed[t]
+    if not env.has_profile[t]:
+        return task.start + v * time
+    vs = SPEED_MIN_KMH / 3.6
+    dist = vs * max(time - env.knots[3, t], 0.0)
+    for seg in range(3):
+        v0 = vs if seg == 0 else v
+        v1 = vs if seg == 2 else v
+        k0 = env.knots[seg, t]
+        length = env.knots[seg + 1, t] - k0
+        tau = min(max(time - k0, 0.0), length)
+        slope = (v1 - v0) / length if length > 0.0 else 0.0
+        dist = dist + v0 * tau + 0.5 * slope * tau**2
+    return task.start + dist
+
+
+@jit
+def speed_now(task, env, t):
+    """Towing speed (m/s) of lane ``t`` at its current time."""
+    if not env.has_profile[t]:
+        return env.speed[t]
+    time = env.n_sub[t] * task.h
+    vs, k = SPEED_MIN_KMH / 3.6, env.knots
+    up = min(max(time / k[1, t], 0.0), 1.0) if k[1, t] > 0.0 else 1.0
+    if k[3, t] > k[2, t]:
+        down = min(max((time - k[2, t]) / (k[3, t] - k[2, t]), 0.0), 1.0)
+    else:
+        down = 1.0 if time >= k[2, t] else 0.0
+    return vs + (env.speed[t] - vs) * (up - down)
+
+
+@jit
+def fade_weight(d, fade):
+    """Raised-cosine ramp from 0 to 1 over ``fade`` metres of distance ``d`` (``simulate.fade_window``)."""
+    if d >= fade:
+        return 1.0
+    return 0.5 * (1.0 - np.cos(np.pi * min(max(d / fade, 0.0), 1.0)))
+
+
+@jit
+def road_height(task, profile, pos):
+    """Road height (m) at distance ``pos`` along the periodic profile, faded in near the start.
+
+    Linear between profile samples. The surface, not the wheel input, is faded, so the preview
+    sees what the wheels will feel; every episode starts at rest on a flat road.
+    """
+    weight = 1.0
+    if task.fade > 0.0 and pos < task.start + task.fade:
+        weight = fade_weight(pos - task.start, task.fade)
+    if pos >= task.period:
+        pos = pos % task.period
+    u = pos / task.road_dx
+    i0 = min(max(int(np.floor(u)), 0), task.n_points - 2)
+    frac = min(max(u - i0, 0.0), 1.0)
+    lo = profile[i0]
+    return (lo + frac * (profile[i0 + 1] - lo)) * weight
+
+
+@jit
+def wheel_heights(task, env, t, profile, n, out):
+    """Road heights (m) under the three road wheels of lane ``t`` after ``n`` physics steps, into ``out[:, t]``."""
+    front = front_position(task, env, t, n * task.h)
+    for w in range(N_ROAD):
+        out[w, t] = road_height(task, profile, front - task.offsets[w])
+
+
+# ------------------------------------------------------------------------------ observation
+@jit
+def observe(task, sys, env, base, profiles, noise, obs, w, only):
+    """Observation rows (float32) of the block's lanes, or of lane ``only`` alone (if >= 0):
+    sensors, actuators, speed, preview, full state (the spec's table).
+
+    Sensor noise ``obs_noise * noise`` on every channel but actuators and speed; NaN-free and
+    clipped to the bounds (the sensor, preview and state channels at ``obs_clip``, the rest at 1).
+    A lane whose state failed this step keeps its last observation.
+    """
+    n_dof = sys.n_dof
+    lo, hi = (only, only + 1) if only >= 0 else (0, env.lanes)
+    u, u_rate, travel, travel_rate = w.u, w.u_rate, w.travel, w.travel_rate
+    for t in range(lo, hi):
+        u[t] = 0.0
+        u_rate[t] = 0.0
+        travel[t] = 0.0
+        travel_rate[t] = 0.0
+    for m in range(n_dof):
+        for t in range(lo, hi):
+            u[t] += sys.u_row[m, t] * env.x[m, t]
+            u_rate[t] += sys.u_row[m, t] * env.x[n_dof + m, t]
+            travel[t] += sys.travel_row[m, t] * env.x[m, t]
+            travel_rate[t] += sys.travel_row[m, t] * env.x[n_dof + m, t]
+    col = 0
+    k_noise = 0
+    clip, noise_std = task.obs_clip, task.obs_noise
+    for i in range(task.n_sensors):
+        scale = task.sensor_scale[i]
+        for t in range(lo, hi):
+            if i == 0:
+                value = env.acc[TRACTOR, t]
+            elif i == 1:
+                value = env.x[n_dof + 1, t]  # tractor pitch rate
+            elif i == 2:
+                value = env.acc[NOSE_GEAR, t]
+            elif i == 3:
+                value = u[t]
+            elif i == 4:
+                value = u_rate[t]
+            elif i == 5:
+                value = travel[t]
+            else:
+                value = travel_rate[t]
+            _put(obs, base + t, col, value / scale, noise_std, noise, k_noise, clip, env.failed[t])
+        col += 1
+        k_noise += 1
+    for i in range(task.n_act):
+        for t in range(lo, hi):
+            d = env.act[i, t] - task.act_nominal[i]
+            _put(obs, base + t, col, d / (task.act_up[i] if d >= 0.0 else task.act_down[i]), 0.0, noise, 0, 1.0, env.failed[t])
+        col += 1
+    mid = 0.5 * (SPEED_MIN_KMH + SPEED_MAX_KMH)
+    for t in range(lo, hi):
+        _put(obs, base + t, col, (speed_now(task, env, t) * 3.6 - mid) / (SPEED_MAX_KMH - mid), 0.0, noise, 0, 1.0, env.failed[t])
+    col += 1
+    if task.preview_points > 0:
+        for t in range(lo, hi):
+            w.front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
+        for i in range(task.preview_points):
+            ahead = task.preview_distance * (i + 1) / task.preview_points
+            for t in range(lo, hi):
+                value = road_height(task, profiles[base + t], w.front[t] + ahead) / task.preview_scale
+                _put(obs, base + t, col, value, noise_std, noise, k_noise, clip, env.failed[t])
+            col += 1
+            k_noise += 1
+    if task.full_state:
+        for i in range(2 * n_dof):
+            scale = task.state_scale[i]
+            for t in range(lo, hi):
+                _put(obs, base + t, col, env.x[i, t] / scale, noise_std, noise, k_noise, clip, env.failed[t])
+            col += 1
+            k_noise += 1
+
+
+@jit
+def _put(obs, row, col, value, noise_std, noise, k, bound, failed):
+    """One observation channel: plus its noise draw, NaN to 0, clipped to +-``bound``, as float32;
+    nothing is written for a failed lane (it keeps its last finite observation)."""
+    if failed:
+        return
+    if noise_std > 0.0:
+        value += noise_std * noise[row, k]
+    if np.isnan(value):
+        value = 0.0
+    obs[row, col] = np.float32(min(max(value, -bound), bound))
+
+
+@jit
+def reward(task, summary, t, action, prev_action, code, failed, costs):
+    """Lane ``t``'s reward and its five cost terms (into ``costs``), per the spec's formula.
+
+    ``r = -(w_tractor <a_t^2>/a_ref_t^2 + w_nose <a_n^2>/a_ref_n^2 + w_effort (lever + force)
+    + w_contact open + termination_penalty terminated)``; ``lever`` is the mean squared change of
+    the clamp actions. A failed state's terms are meaningless, so only its penalty counts.
+    """
+    lever = 0.0
+    for i in range(N_CLAMP):
+        da = action[i, t] - prev_action[i, t]
+        lever += da * da
+    lever /= N_CLAMP
+    costs[0] = task.w_tractor * summary[S_TRACTOR_MS, t] / task.a_ref_tractor**2
+    costs[1] = task.w_nose * summary[S_NOSE_MS, t] / task.a_ref_nose**2
+    costs[2] = task.w_effort * (lever + summary[S_FORCE_MS, t])
+    costs[3] = task.w_contact * summary[S_OPEN, t]
+    costs[4] = task.termination_penalty if code >= 0 else 0.0
+    if failed:
+        for i in range(4):
+            costs[i] = 0.0
+    return -(costs[0] + costs[1] + costs[2] + costs[3] + costs[4])
+
+
+@jit
+def termination(task, summary, t, failed):
+    """Index into ``TERMINATION_REASONS`` of the first check lane ``t`` fails this step, or -1."""
+    if failed:
+        return 0
+    if summary[S_DISENGAGED, t] > 0.0:
+        return 1
+    if summary[S_U_MAX, t] > task.wheel_displacement_limit:
+        return 2
+    if summary[S_STRUT_MAX, t] > task.nose_strut_force_limit:
+        return 3
+    if summary[S_ROD_MAX, t] > task.rod_force_limit:
+        return 4
+    return -1
+
+
+# ------------------------------------------------------------------------------------- step
+@jit
+def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
+    """One control step of the block of envs ``base .. base + env.lanes - 1`` toward their actions.
+
+    Each of the ``substeps`` physics steps moves the actuators, takes an ETD2RK step
+    (``dynamics.etd2_step``), moves the rods whose actuators moved, and evaluates the
+    accelerations and forces at the new state; the step's summary (mean squares over its physics
+    steps, open contacts, maxima) then gives reward, termination, ``info`` (``out``) and the
+    observation.
+    """
+    n_dof, n_act, h, nl = sys.n_dof, task.n_act, task.h, env.lanes
+    inv_h = 1.0 / h
+    for i in range(n_act):
+        for t in range(nl):
+            a = min(max(actions[base + t, i], -1.0), 1.0)
+            w.action[i, t] = a
+            w.setpoint[i, t] = task.act_nominal[i] + a * (task.act_up[i] if a >= 0.0 else task.act_down[i])
+    s = w.summary
+    for i in range(8):
+        for t in range(nl):
+            s[i, t] = 0.0
+    for t in range(nl):
+        env.failed[t] = 0
+        s[S_STRUT_MAX, t] = -np.inf
+        s[S_ROD_MAX, t] = -np.inf
+        w.f_active[t] = 0.0
+    for k in range(N_ROAD):
+        for t in range(nl):
+            w.r_prev[k, t] = env.road_now[k, t]
+            w.r_now[k, t] = env.road_next[k, t]
+    force_limit = task.act_high[task.active_index] if task.active_index >= 0 else 1.0
+    rods = task.rods
+    u = w.u
+    for j in range(task.substeps):
+        for t in range(nl):
+            wheel_heights(task, env, t, profiles[base + t], env.n_sub[t] + j + 2, w.r_next)
+        for k in range(N_ROAD):  # first-order hold: the rate is constant over each physics step
+            for t in range(nl):
+                w.rate[k, t] = (w.r_now[k, t] - w.r_prev[k, t]) * inv_h
+                w.rate_next[k, t] = (w.r_next[k, t] - w.r_now[k, t]) * inv_h
+        if rods:
+            for t in range(nl):
+                w.moved[t] = 0.0
+            for i in range(N_CLAMP):
+                for t in range(nl):
+                    if env.act[i, t] != w.setpoint[i, t]:
+                        w.moved[t] = 1.0  # the actuator can move this step: update the rods after it
+        actuator_step(env.act, w.setpoint, task.act_gain, task.act_max_step, task.act_low, task.act_high, n_act, nl)
+        if task.active_index >= 0:
+            for t in range(nl):
+                w.f_active[t] = env.act[task.active_index, t]
+        etd2_step(sys, env, w.r_now, w.rate, w.f_active, w)
+        accept_step(sys, env, w)  # a non-finite state is not taken: the env terminates this step
+        if rods:
+            for t in range(nl):
+                if w.moved[t] != 0.0:
+                    set_rods(sys, env, t, env.act[0:2], env.act[2:4])
+        accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], w.r_now, w.rate_next, w.f_active, env.acc, env.g, env.force, w)
+        # the summary of the step: what reward, termination and info read
+        f = env.force
+        for t in range(nl):
+            s[S_TRACTOR_MS, t] += env.acc[TRACTOR, t] * env.acc[TRACTOR, t]
+            s[S_NOSE_MS, t] += env.acc[NOSE_GEAR, t] * env.acc[NOSE_GEAR, t]
+            s[S_FORCE_MS, t] += (w.f_active[t] / force_limit) ** 2
+            s[S_STRUT_MAX, t] = max(s[S_STRUT_MAX, t], f[NOSE_STRUT, t])
+            s[S_ROD_MAX, t] = max(s[S_ROD_MAX, t], max(f[FRONT_ROD, t], f[REAR_ROD, t]))
+        if rods:
+            for t in range(nl):
+                plat, front, rear = f[PLATFORM, t] <= 0.0, f[FRONT_ROD, t] <= 0.0, f[REAR_ROD, t] <= 0.0
+                s[S_OPEN, t] += 1.0 if (plat or front or rear) else 0.0
+                s[S_DISENGAGED, t] = 1.0 if (plat and front and rear) else s[S_DISENGAGED, t]
+        else:
+            for t in range(nl):
+                plat = f[PLATFORM, t] <= 0.0
+                s[S_OPEN, t] += 1.0 if plat else 0.0
+                s[S_DISENGAGED, t] = 1.0 if plat else s[S_DISENGAGED, t]
+        for t in range(nl):
+            u[t] = 0.0
+        for m in range(n_dof):
+            for t in range(nl):
+                u[t] += sys.u_row[m, t] * env.x[m, t]
+        for t in range(nl):
+            s[S_U_MAX, t] = max(s[S_U_MAX, t], abs(u[t]))
+        for k in range(N_ROAD):
+            for t in range(nl):
+                w.r_prev[k, t] = w.r_now[k, t]
+                w.r_now[k, t] = w.r_next[k, t]
+    n_sub = task.substeps
+    for k in range(N_ROAD):
+        for t in range(nl):
+            env.road_now[k, t] = w.r_prev[k, t]
+            env.road_next[k, t] = w.r_now[k, t]
+    for t in range(nl):
+        env.n_sub[t] += n_sub
+        for i in (S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN):
+            s[i, t] /= n_sub
+        failed = env.failed[t] != 0
+        if failed:
+            s[S_TRACTOR_MS, t] = 0.0
+            s[S_NOSE_MS, t] = 0.0
+        env.sum_sq[0, t] += s[S_TRACTOR_MS, t] * n_sub
+        env.sum_sq[1, t] += s[S_NOSE_MS, t] * n_sub
+        env.n_samples[t] += n_sub
+        row = out[base + t]
+        code = termination(task, s, t, failed)
+        row[OUT_REWARD] = reward(task, s, t, w.action, env.prev_action, code, failed, row[OUT_INFO : OUT_INFO + 5])
+        row[OUT_REASON] = code
+        info = row[OUT_INFO + 5 :]
+        info[0] = s[S_TRACTOR_MS, t]
+        info[1] = s[S_NOSE_MS, t]
+        samples = max(env.n_samples[t], 1)
+        info[2] = np.sqrt(env.sum_sq[0, t] / samples)
+        info[3] = np.sqrt(env.sum_sq[1, t] / samples)
+        info[4] = s[S_OPEN, t]
+        info[5] = s[S_U_MAX, t]
+        info[6] = s[S_STRUT_MAX, t]
+        info[7] = s[S_ROD_MAX, t]
+        info[8] = speed_now(task, env, t) * 3.6
+        info[9] = env.n_sub[t] * h
+        if failed:  # no NaN or inf leaves a failed env
+            for i in range(OUT_INFO, N_OUT):
+                row[i] = _finite(row[i])
+        for i in range(n_act):
+            env.prev_action[i, t] = w.action[i, t]
+    observe(task, sys, env, base, profiles, noise, obs, w, -1)
+
+
+@jit
+def _finite(value):
+    """``numpy.nan_to_num`` of one value: NaN to 0, +-inf to the largest finite float."""
+    if np.isnan(value):
+        return 0.0
+    if np.isinf(value):
+        return 1.7976931348623157e308 if value > 0.0 else -1.7976931348623157e308
+    return value
+
+
+@jit
+def first_bad_action(actions):
+    """Row of the first action with a NaN or inf (-1 if none): checked before any env is touched."""
+    for b in range(actions.shape[0]):
+        for i in range(actions.shape[1]):
+            if not np.isfinite(actions[b, i]):
+                return b
+    return -1
+
+
+@jit
+def step_serial(tasks, systems, envs, profiles, actions, noise, obs, out, work):
+    """``control_step`` for every block, in order, on this thread; returns ``first_bad_action``.
+
+    A batch with a non-finite action is rejected whole: nothing changes.
+    """
+    bad = first_bad_action(actions)
+    if bad >= 0:
+        return bad
+    task, w = tasks[0], work[0]
+    for b in range(envs.shape[0]):
+        env = envs[b]
+        control_step(task, systems[env.sys], env, b * L, profiles, actions, noise, obs, out, w)
+    return -1
+
+
+@jit_parallel
+def step_parallel(tasks, systems, envs, profiles, actions, noise, obs, out, work):
+    """``step_serial`` with the blocks split into ``len(work)`` contiguous chunks, one per thread."""
+    bad = first_bad_action(actions)
+    if bad >= 0:
+        return bad
+    n_blocks, n_chunks = envs.shape[0], work.shape[0]
+    for c in prange(n_chunks):
+        task, w = tasks[0], work[c]  # records are taken inside the parallel loop (numba passes no record into it)
+        for b in range(c * n_blocks // n_chunks, (c + 1) * n_blocks // n_chunks):
+            env = envs[b]
+            control_step(task, systems[env.sys], env, b * L, profiles, actions, noise, obs, out, w)
+    return -1
+
+
+@jit
+def init_blocks(tasks, systems, envs):
+    """Every env of every block at rest with valid tables and nominal actuators (before any reset)."""
+    task = tasks[0]
+    for b in range(envs.shape[0]):
+        env = envs[b]
+        sys = systems[env.sys]
+        for t in range(env.lanes):
+            for i in range(dynamics.MAX_STATE):
+                env.x[i, t] = 0.0
+            load_tables(sys, env, t)
+            for i in range(MAX_ACT):
+                env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
+            if task.rods:
+                set_rods(sys, env, t, env.act[0:2], env.act[2:4])
+
+
+@jit
+def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
+    """Start the episodes of envs ``rows`` at static equilibrium, actuators nominal; observe them.
+
+    The caller has set each env's ``sys`` block, speed, speed profile and road profile. The
+    accelerations at the start use the road rate of the first physics step. Other lanes of the
+    same blocks are left exactly as they were.
+    """
+    task, w = tasks[0], work[0]
+    for r in range(rows.shape[0]):
+        row = rows[r]
+        env = envs[row // L]
+        t = row % L
+        sys = systems[env.sys]
+        for i in range(dynamics.MAX_STATE):
+            env.x[i, t] = 0.0
+        load_tables(sys, env, t)
+        for i in range(MAX_ACT):
+            env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
+            env.prev_action[i, t] = 0.0
+        if task.rods:
+            set_rods(sys, env, t, env.act[0:2], env.act[2:4])
+        env.n_sub[t] = 0
+        env.sum_sq[0, t] = 0.0
+        env.sum_sq[1, t] = 0.0
+        env.n_samples[t] = 0
+        env.failed[t] = 0
+        for k in range(N_ROAD):
+            for u in range(env.lanes):
+                w.r_now[k, u] = 0.0
+                w.rate[k, u] = 0.0
+        wheel_heights(task, env, t, profiles[row], 0, env.road_now)
+        wheel_heights(task, env, t, profiles[row], 1, env.road_next)
+        for k in range(N_ROAD):
+            w.r_now[k, t] = env.road_now[k, t]
+            w.rate[k, t] = (env.road_next[k, t] - env.road_now[k, t]) * (1.0 / task.h)
+        for u in range(env.lanes):
+            w.f_active[u] = env.act[task.active_index, u] if task.active_index >= 0 else 0.0
+        n_dof = sys.n_dof
+        # the whole block is evaluated into scratch; only lane t is taken
+        accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], w.r_now, w.rate, w.f_active, w.acc_a, w.g_a, w.force_a, w)
+        for m in range(n_dof):
+            env.acc[m, t] = w.acc_a[m, t]
+            env.g[m, t] = w.g_a[m, t]
+        for e in range(sys.n_elem):
+            env.force[e, t] = w.force_a[e, t]
+        observe(task, sys, env, row - t, profiles, noise, obs, w, t)
+
+
+@jit
+def front_position_of(tasks, envs, row):
+    """``front_position`` of env ``row`` now (for rendering)."""
+    env, t = envs[row // L], row % L
+    return front_position(tasks[0], env, t, env.n_sub[t] * tasks[0].h)
