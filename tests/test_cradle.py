@@ -180,13 +180,7 @@ X0 = np.array([1e-3, 5e-4, 1.5e-3, -1e-3, 1e-4, 5e-4, 2e-3] + [0.0] * 7)
 
 def _decay(p: TowingParams, duration: float = 4.0, dt: float = 0.002) -> np.ndarray:
     n_t = int(round(duration / dt)) + 1
-    xs = np.empty((n_t, 14))
-
-    def grab(k, x, acc, f):
-        xs[k] = x[0]
-
-    integrate_fast(model7(p=p), np.zeros((1, n_t, 3)), dt, x0=X0[None], callback=grab)
-    return xs
+    return integrate_fast(model7(p=p), np.zeros((1, n_t, 3)), dt, x0=X0[None]).x[0]
 
 
 def test_energy_conserved_without_damping() -> None:

@@ -460,12 +460,8 @@ X0 = np.array([2e-3, 1e-3, 3e-3, -2e-3, 2e-4, 1e-3, 0, 0, 0, 0, 0, 0])  # m / ra
 def _free_decay_fast(p: TowingParams, mode: str, x0: np.ndarray, duration: float, dt: float):
     model = model_for(mode, params=p)
     n_t = int(round(duration / dt)) + 1
-    xs, fs = np.empty((n_t, 12)), np.empty((n_t, 8))
-
-    def grab(k, x, acc, f):
-        xs[k], fs[k] = x[0], f[0]
-
-    integrate_fast(model, np.zeros((1, n_t, 3)), dt, x0=x0[None], callback=grab)
+    traj = integrate_fast(model, np.zeros((1, n_t, 3)), dt, x0=x0[None])
+    xs, fs = traj.x[0], traj.forces[0]
     present = ONE_SIDED if mode != "none" else [FRONT, REAR, PLATFORM, MTYRE]
     assert (fs[:, present] > 0).all(), "a contact opened: not a closed-contact free decay"
     return xs
