@@ -28,11 +28,13 @@ them a block uses. Matrices are stored transposed (``phi_t[m, i] = Phi[i, m]``).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ._jit import jit, jit_parallel, prange
 
-LANES = 64  # systems per block: the vector axis
+LANES = 64  # systems per block of a batch: the vector axis (a single system runs in a block of 1)
 MAX_DOF = 7  # six DOF of the paper, plus the optional cradle
 MAX_ELEM = 9  # eight elements, plus the cradle's suspension
 MAX_STATE = 2 * MAX_DOF
@@ -42,9 +44,10 @@ LAW_BILATERAL, LAW_ONE_SIDED, LAW_POWER = 0, 1, 2
 """Contact laws: linear spring-damper (struts; every element of the tangent model), the same
 clipped at zero (tyres on the road), and the nose tyre's power law, clipped at zero."""
 
-L = LANES
-SYSTEM = np.dtype(
-    [
+
+def _system_fields(lanes: int) -> list:
+    L = lanes
+    return [
         ("n_dof", np.int64),
         ("n_elem", np.int64),
         # ETD2RK matrices of the linearisation A (integrate.discretize), transposed, per lane,
@@ -86,41 +89,74 @@ SYSTEM = np.dtype(
         ("eta", np.float64, (L,)),  # nose-tyre damping per unit local stiffness
         ("u_row", np.float64, (MAX_DOF, L)),  # wheel displacement above the platform, u = u_row . q
         ("travel_row", np.float64, (MAX_DOF, L)),  # the cradle suspension's compression change (0 without one)
-    ],
-    align=True,
-)
+    ]
 
-assert L not in (MAX_DOF, MAX_ELEM, MAX_STATE, MAX_LINKS, N_ROAD)  # so that a trailing L marks a lane axis
-SYSTEM_LANE_FIELDS = tuple(name for name in SYSTEM.names if SYSTEM[name].shape[-1:] == (L,))
-"""Fields of ``SYSTEM`` with a lane axis (the others, sizes and the link pattern, are the block's)."""
 
-STATE_FIELDS = [
-    ("lanes", np.int64),  # lanes in use (the first ones): every loop over lanes runs over these only
-    ("x", np.float64, (MAX_STATE, L)),  # [q, q'] from static equilibrium
-    ("acc", np.float64, (MAX_DOF, L)),  # q'' at x (right limit: the road rate of the step ahead)
-    ("g", np.float64, (MAX_DOF, L)),  # q'' - A_low x at x: the nonlinear remainder the next step starts from
-    ("force", np.float64, (MAX_ELEM, L)),  # element forces at x, compression positive (N)
-    ("s", np.float64, (MAX_ELEM, L)),  # element tables in use: the system's, rods moved by set_rods
-    ("f0", np.float64, (MAX_ELEM, L)),
-    ("delta0", np.float64, (MAX_ELEM, L)),
-    ("k", np.float64, (MAX_ELEM, L)),
-    ("c", np.float64, (MAX_ELEM, L)),
-    ("failed", np.int64, (L,)),  # 1: the state stopped being finite (kept at its last finite value)
-]
-"""Fields of the states of a block of systems (``STATE``; the env's record adds its own)."""
-STATE = np.dtype(STATE_FIELDS, align=True)
+def state_fields(lanes: int) -> list:
+    """Fields of the states of a block of ``lanes`` systems (the env's record adds its own)."""
+    L = lanes
+    return [
+        ("lanes", np.int64),  # lanes in use (the first ones): every loop over lanes runs over these only
+        ("x", np.float64, (MAX_STATE, L)),  # [q, q'] from static equilibrium
+        ("acc", np.float64, (MAX_DOF, L)),  # q'' at x (right limit: the road rate of the step ahead)
+        ("g", np.float64, (MAX_DOF, L)),  # q'' - A_low x at x: the nonlinear remainder the next step starts from
+        ("force", np.float64, (MAX_ELEM, L)),  # element forces at x, compression positive (N)
+        ("s", np.float64, (MAX_ELEM, L)),  # element tables in use: the system's, rods moved by set_rods
+        ("f0", np.float64, (MAX_ELEM, L)),
+        ("delta0", np.float64, (MAX_ELEM, L)),
+        ("k", np.float64, (MAX_ELEM, L)),
+        ("c", np.float64, (MAX_ELEM, L)),
+        ("failed", np.int64, (L,)),  # 1: the state stopped being finite (kept at its last finite value)
+    ]
 
-WORK_FIELDS = [
-    (name, np.float64, (n, L)) for name, n in (
-        ("a", MAX_STATE), ("x_new", MAX_STATE), ("acc_a", MAX_DOF), ("g_a", MAX_DOF),
-        ("force_a", MAX_ELEM), ("gq", MAX_ELEM), ("gv", MAX_ELEM), ("d", MAX_ELEM), ("d_rate", MAX_ELEM),
-    )
-] + [("zero", np.float64, (L,))]  # a lane-sized scratch vector
-"""Scratch of one thread (allocated once per kernel call, not per block or step)."""
-WORK = np.dtype(WORK_FIELDS, align=True)
+
+def work_fields(lanes: int) -> list:
+    """Scratch of one thread (allocated once per kernel call, not per block or step)."""
+    L = lanes
+    names = (("a", MAX_STATE), ("x_new", MAX_STATE), ("acc_a", MAX_DOF), ("g_a", MAX_DOF),
+             ("force_a", MAX_ELEM), ("gq", MAX_ELEM), ("gv", MAX_ELEM), ("d", MAX_ELEM), ("d_rate", MAX_ELEM))
+    return [(name, np.float64, (n, L)) for name, n in names] + [("zero", np.float64, (L,))]  # zero: a lane-sized scratch vector
+
+
+@functools.lru_cache(maxsize=None)
+def system_dtype(lanes: int = LANES) -> np.dtype:
+    """``SYSTEM`` for blocks of ``lanes`` systems."""
+    return np.dtype(_system_fields(lanes), align=True)
+
+
+@functools.lru_cache(maxsize=None)
+def state_dtype(lanes: int = LANES) -> np.dtype:
+    """``STATE`` for blocks of ``lanes`` systems."""
+    return np.dtype(state_fields(lanes), align=True)
+
+
+@functools.lru_cache(maxsize=None)
+def work_dtype(lanes: int = LANES) -> np.dtype:
+    """``WORK`` for blocks of ``lanes`` systems."""
+    return np.dtype(work_fields(lanes), align=True)
+
+
+def lane_fields(dtype: np.dtype) -> tuple[str, ...]:
+    """Fields of a ``SYSTEM`` dtype with a lane axis (the others, sizes and the link pattern, are the block's)."""
+    lanes = dtype["tyre_c"].shape[0]
+    return tuple(name for name in dtype.names if dtype[name].shape[-1:] == (lanes,) and name not in ("road_elem", "road_wheel"))
+
+
+assert LANES not in (MAX_DOF, MAX_ELEM, MAX_STATE, MAX_LINKS, N_ROAD)  # so that a trailing LANES marks a lane axis
 
 
 # ------------------------------------------------------------------------------------ tables
+@jit
+def lanes_in_use(st):
+    """The lanes of block ``st`` to compute: ``st.lanes``, or the constant 1 for a one-lane block.
+
+    The constant lets the compiler drop every loop over lanes of a single system (a one-trip loop
+    still costs its set-up), while a batch block's count stays a run-time value (a loop of unknown
+    length is one the compiler vectorises).
+    """
+    return 1 if st.x.shape[1] == 1 else st.lanes
+
+
 @jit
 def power_law_tangent(force, coef, n, eta):
     """Static compression, local stiffness and damping of a power-law contact ``F = C delta^n``
@@ -181,7 +217,7 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
     Every loop runs over lanes and touches few arrays, so that the compiler vectorises it (a
     loop over many arrays needs more run-time overlap checks than it will emit).
     """
-    n_dof, n_elem, nl = sys.n_dof, sys.n_elem, st.lanes
+    n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
     gq, gv, d, d_rate = w.gq, w.gv, w.d, w.d_rate
     for e in range(n_elem):
         for t in range(nl):
@@ -269,7 +305,7 @@ def etd2_step(sys, st, r1, r_rate, f_active, w):
     corrector evaluates the forces with ``st``'s element tables, so a rod move decided for this
     step takes effect at its end (``set_rods`` after this call).
     """
-    n_dof, nl = sys.n_dof, st.lanes
+    n_dof, nl = sys.n_dof, lanes_in_use(st)
     n = 2 * n_dof
     a, g0 = w.a, st.g
     for i in range(n):  # predictor: a = Phi x + P0 g0
@@ -293,7 +329,7 @@ def etd2_step(sys, st, r1, r_rate, f_active, w):
 def accept_step(sys, st, w):
     """Take ``w.x_new`` as each lane's state if it is finite; else keep the lane's last finite
     state and flag it in ``st.failed`` (the env then terminates with ``numerical_failure``)."""
-    n, nl = 2 * sys.n_dof, st.lanes
+    n, nl = 2 * sys.n_dof, lanes_in_use(st)
     finite = w.zero  # 1.0 where the lane's new state is finite
     for t in range(nl):
         finite[t] = 1.0
@@ -351,8 +387,8 @@ def integrate_blocks(systems, states, road, dt, f_active, window, record, xs, ac
     n_blocks, n_t = road.shape[0], road.shape[1]
     for b in prange(n_blocks):
         sys, st, w = systems[b], states[b], work[b]
-        n_dof, n_elem, nl = sys.n_dof, sys.n_elem, st.lanes
-        rate = np.zeros((N_ROAD, L))
+        n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
+        rate = np.zeros((N_ROAD, st.x.shape[1]))
         for k in range(k0, k1):
             kr = min(k, n_t - 2)
             for j in range(N_ROAD):

@@ -137,7 +137,7 @@ def integrate_fast(
     xs, accs, forces = (np.zeros(shape + (k, dynamics.LANES)) for k in (2 * n, n, n_elem))
     sum_sq, n_open = np.zeros((nb, n, dynamics.LANES)), np.zeros((nb, n_elem, dynamics.LANES))
     bad = np.full((nb, dynamics.LANES), -1, dtype=np.int64)
-    systems, states_r, work = records(system_blocks(model, disc)), records(states), records(np.zeros(nb, dynamics.WORK))
+    systems, states_r, work = records(system_blocks(model, disc)), records(states), records(np.zeros(nb, dynamics.work_dtype()))
     road_l, fa_l = to_lanes(road, nb), to_lanes(fa, nb)
     for k0 in range(0, n_t, PROGRESS_SAMPLES):
         k1 = min(k0 + PROGRESS_SAMPLES, n_t)
@@ -176,13 +176,13 @@ def integrate_reference(
     rate = np.diff(road, axis=1) / dt
     m = model.n_dof
     out = np.empty((batch, n_t, 2 * m))
-    states, work = records(lane_states(1)), records(np.zeros(1, dynamics.WORK))
-    lanes = dynamics.LANES
+    lanes = 1  # one system at a time
+    states, work = records(lane_states(1, lanes)), records(np.zeros(1, dynamics.work_dtype(lanes)))
     acc, force = np.zeros((1, m, lanes)), np.zeros((1, model.G.shape[0], lanes))
     q, v = np.zeros((1, m, lanes)), np.zeros((1, m, lanes))
     r, rr, zero = np.zeros((1, 3, lanes)), np.zeros((1, 3, lanes)), np.zeros((1, lanes))
     for b in range(batch):
-        system = records(system_blocks(select(model, b)))  # member b alone, in lane 0
+        system = records(system_blocks(select(model, b), lanes=lanes))  # member b alone
         x = np.zeros(2 * m) if x0 is None else np.array(x0, dtype=float)[b]
         out[b, 0] = x
         for k in range(n_t - 1):

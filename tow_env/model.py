@@ -294,12 +294,12 @@ def effective_rows(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return g_eff, w_eff
 
 
-def to_lanes(arr: np.ndarray, n_blocks: int) -> np.ndarray:
-    """Rows (B, ...) as lanes of blocks (n_blocks, ..., LANES); a partial last block's spare lanes
+def to_lanes(arr: np.ndarray, n_blocks: int, lanes: int = dynamics.LANES) -> np.ndarray:
+    """Rows (B, ...) as lanes of blocks (n_blocks, ..., lanes); a partial last block's spare lanes
     repeat row B-1 (they are never computed: ``STATE.lanes``)."""
     arr = np.asarray(arr, dtype=float)
-    rows = np.minimum(np.arange(n_blocks * dynamics.LANES), arr.shape[0] - 1)
-    out = arr[rows].reshape((n_blocks, dynamics.LANES) + arr.shape[1:])
+    rows = np.minimum(np.arange(n_blocks * lanes), arr.shape[0] - 1)
+    out = arr[rows].reshape((n_blocks, lanes) + arr.shape[1:])
     return np.ascontiguousarray(np.moveaxis(out, 1, -1))
 
 
@@ -309,28 +309,28 @@ def from_lanes(arr: np.ndarray, batch: int) -> np.ndarray:
     return out.reshape((-1,) + out.shape[2:])[:batch]
 
 
-def n_blocks(batch: int) -> int:
-    """Blocks of ``dynamics.LANES`` systems that hold ``batch`` of them."""
-    return -(-batch // dynamics.LANES)
+def n_blocks(batch: int, lanes: int = dynamics.LANES) -> int:
+    """Blocks of ``lanes`` systems that hold ``batch`` of them."""
+    return -(-batch // lanes)
 
 
-def lane_states(batch: int) -> np.ndarray:
-    """Zero ``dynamics.STATE`` blocks for ``batch`` systems, each block's ``lanes`` set."""
-    states = np.zeros(n_blocks(batch), dtype=dynamics.STATE)
-    states["lanes"] = np.minimum(dynamics.LANES, batch - dynamics.LANES * np.arange(len(states)))
+def lane_states(batch: int, lanes: int = dynamics.LANES) -> np.ndarray:
+    """Zero ``dynamics.state_dtype(lanes)`` blocks for ``batch`` systems, each block's ``lanes`` set."""
+    states = np.zeros(n_blocks(batch, lanes), dtype=dynamics.state_dtype(lanes))
+    states["lanes"] = np.minimum(lanes, batch - lanes * np.arange(len(states)))
     return states
 
 
-def system_blocks(model: Model, disc=None) -> np.ndarray:
-    """The model's batch members as ``dynamics.SYSTEM`` blocks (n_blocks(B),), member b in lane
-    ``b % LANES`` of block ``b // LANES``, for the compiled physics.
+def system_blocks(model: Model, disc=None, lanes: int = dynamics.LANES) -> np.ndarray:
+    """The model's batch members as ``dynamics.system_dtype(lanes)`` blocks (n_blocks(B),),
+    member b in lane ``b % lanes`` of block ``b // lanes``, for the compiled physics.
 
     ``disc`` (an ``integrate.Discretization`` of this model or of a reference for it) supplies the
     ETD2RK matrices; without it they are zero (enough for ``accelerations``).
     """
     batch, n_dof, n_elem = model.batch, model.n_dof, model.G.shape[0]
-    nb = n_blocks(batch)
-    out = np.zeros(nb, dtype=dynamics.SYSTEM)
+    nb = n_blocks(batch, lanes)
+    out = np.zeros(nb, dtype=dynamics.system_dtype(lanes))
     out["n_dof"], out["n_elem"] = n_dof, n_elem
     if disc is not None:
         n = 2 * n_dof
@@ -338,7 +338,7 @@ def system_blocks(model: Model, disc=None) -> np.ndarray:
         out["shared"] = shared
         for name, field, rows, cols in (("phi", "phi_t", n, n), ("p0", "p0_t", n, n_dof), ("p1", "p1_t", n, n_dof)):
             mat = np.swapaxes(np.broadcast_to(getattr(disc, name), (batch, rows, cols)), 1, 2)  # (B, cols, rows)
-            out[field][:, :cols, :rows] = to_lanes(mat, nb)
+            out[field][:, :cols, :rows] = to_lanes(mat, nb, lanes)
             if shared:
                 out[field[:-2] + "_s"][:, :cols, :rows] = mat[0]
     g_eff, w_eff = effective_rows(model)
@@ -346,8 +346,8 @@ def system_blocks(model: Model, disc=None) -> np.ndarray:
     out["n_links"] = len(pattern)
     out["link_elem"][:, : len(pattern)] = pattern[:, 0]
     out["link_dof"][:, : len(pattern)] = pattern[:, 1]
-    out["link_g"][:, : len(pattern)] = to_lanes(g_eff[:, pattern[:, 0], pattern[:, 1]], nb)
-    out["link_w"][:, : len(pattern)] = to_lanes(w_eff[:, pattern[:, 0], pattern[:, 1]], nb)
+    out["link_g"][:, : len(pattern)] = to_lanes(g_eff[:, pattern[:, 0], pattern[:, 1]], nb, lanes)
+    out["link_w"][:, : len(pattern)] = to_lanes(w_eff[:, pattern[:, 0], pattern[:, 1]], nb, lanes)
     road_links = np.argwhere(model.H != 0.0)
     out["n_road_links"] = len(road_links)
     out["road_elem"][:, : len(road_links)] = road_links[:, 0]
@@ -357,9 +357,9 @@ def system_blocks(model: Model, disc=None) -> np.ndarray:
     for name, value in (("inv_mass", model.inv_mass), ("weight", model.weight), ("b_active", model.b_active)):
         out[name][:, :n_dof] = value[None, :, None]
     for name in ("s", "f0", "delta0", "k", "c"):
-        out[name][:, :n_elem] = to_lanes(getattr(model, name), nb)
-    out["lin_k"][:, :n_elem] = to_lanes(model.k * model.s**2, nb)
-    out["lin_c"][:, :n_elem] = to_lanes(model.c * model.s**2, nb)
+        out[name][:, :n_elem] = to_lanes(getattr(model, name), nb, lanes)
+    out["lin_k"][:, :n_elem] = to_lanes(model.k * model.s**2, nb, lanes)
+    out["lin_c"][:, :n_elem] = to_lanes(model.c * model.s**2, nb, lanes)
     out["tyre_c"] = model.tyre_c
     out["tyre_n"] = model.tyre_n
     out["eta"] = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
@@ -386,7 +386,7 @@ def _evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.n
     acc, force = np.zeros((nb, n_dof, dynamics.LANES)), np.zeros((nb, n_elem, dynamics.LANES))
     dynamics.evaluate_blocks(records(system_blocks(model)), records(lane_states(batch)),
                              to_lanes(q, nb), to_lanes(v, nb), to_lanes(r, nb), to_lanes(r_rate, nb), to_lanes(fa, nb)[:, 0],
-                             acc, force, records(np.zeros(1, dynamics.WORK)))
+                             acc, force, records(np.zeros(1, dynamics.work_dtype())))
     return from_lanes(acc, batch), from_lanes(force, batch)
 
 

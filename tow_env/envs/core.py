@@ -76,12 +76,15 @@ class TowingCore:
         self.rods = task.constraint != "none"
         self.x0 = task.start_position
         self.num_threads = int(num_threads)
-        self.n_blocks = n_blocks(batch)
+        # A single env is a block of one lane (its numbers contiguous); a batch runs in blocks of
+        # LANES. The arithmetic of a lane does not depend on the block it is in.
+        self.lanes = lanes = 1 if batch == 1 else dynamics.LANES
+        self.n_blocks = n_blocks(batch, lanes)
         self.tasks = records(task_record(task, interface))
-        self._blocks = np.zeros(self.n_blocks, dtype=kernels.ENV)
-        self._blocks["lanes"] = np.minimum(dynamics.LANES, batch - dynamics.LANES * np.arange(self.n_blocks))
+        self._blocks = np.zeros(self.n_blocks, dtype=kernels.env_dtype(lanes, task.substeps))
+        self._blocks["lanes"] = np.minimum(lanes, batch - lanes * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
-        self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.STEP_WORK))
+        self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
         self.profile = np.zeros((batch, task.road_points + 1))  # one period + its first point again
         self.obs = np.zeros((batch, len(interface.obs_names)), dtype=np.float32)
         self.out = np.zeros((batch, kernels.N_OUT))
@@ -90,7 +93,7 @@ class TowingCore:
         self.params: list[TowingParams] = [task.params] * batch
         # System block 0: the task's parameters in every lane, shared by every block whose envs
         # all have them; block b + 1: env block b's own (domain randomisation, or a reset option).
-        self._systems = np.zeros(self.n_blocks + 1, dtype=dynamics.SYSTEM)
+        self._systems = np.zeros(self.n_blocks + 1, dtype=dynamics.system_dtype(lanes))
         self._systems[0] = self._system(task.params)
         self.systems = records(self._systems)
         self._call(kernels.init_blocks, self.tasks, self.systems, self.envs)
@@ -99,11 +102,11 @@ class TowingCore:
     def _system(self, p: TowingParams) -> np.ndarray:
         """A ``SYSTEM`` block with parameters ``p`` (at their nominal clamp, discretised for ``h``) in every lane."""
         model = build_model(p, p.clamp.angles_deg, p.clamp.preloads, self.task.constraint)
-        return system_blocks(model, discretize(model, self.h))[0]
+        return system_blocks(model, discretize(model, self.h), self.lanes)[0]
 
     def _set_params(self, i: int, p: TowingParams) -> None:
         """Give env ``i`` the system of parameters ``p`` (its block gets a system of its own if need be)."""
-        block, lane = divmod(i, dynamics.LANES)
+        block, lane = divmod(i, self.lanes)
         env = self._blocks[block]
         shared = p is self.task.params or p == self.task.params
         if shared and env["sys"] == 0:
@@ -113,7 +116,7 @@ class TowingCore:
             env["sys"] = block + 1
         own = self._systems[block + 1]
         source = self._systems[0] if shared else self._system(p)
-        for name in dynamics.SYSTEM_LANE_FIELDS:
+        for name in dynamics.lane_fields(self._systems.dtype):
             own[name][..., lane] = source[name][..., 0]
         own["shared"] = 0  # its lanes may now differ: the products read the per-lane matrices
 
@@ -128,7 +131,7 @@ class TowingCore:
             prof = self.task.road_profile(ep)
             self.profile[i, :-1] = prof
             self.profile[i, -1] = prof[0]
-            block, lane = divmod(int(i), dynamics.LANES)
+            block, lane = divmod(int(i), self.lanes)
             env = self._blocks[block]
             env["speed"][lane] = ep.speed_kmh / 3.6
             env["has_profile"][lane] = ep.speed_profile is not None
@@ -181,7 +184,7 @@ class TowingCore:
     @x.setter
     def x(self, value: np.ndarray) -> None:
         n = 2 * self.n_dof
-        self._blocks["x"][:, :n] = to_lanes(np.broadcast_to(value, (self.batch, n)), self.n_blocks)
+        self._blocks["x"][:, :n] = to_lanes(np.broadcast_to(value, (self.batch, n)), self.n_blocks, self.lanes)
 
     @property
     def acc(self) -> np.ndarray:

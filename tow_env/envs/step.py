@@ -12,9 +12,10 @@ Records (numpy structured arrays; ``core.TowingCore`` fills them):
 
 * ``TASK`` (one): the task's constants (control and physics steps, road, actuators, reward
   weights, termination limits, observation scales), from ``task.Task`` and ``interface``.
-* ``ENV`` (one per env): the physics state (``dynamics.STATE_FIELDS``) plus the actuators, the
-  episode's speed and speed profile, the step counter and the running sums of the RMS values.
-* ``SYSTEM`` (``tow_env.dynamics``): the model of the env's parameters, ``ENV.sys`` indexes it.
+* ``env_dtype(lanes)`` (a block of envs): the physics states (``dynamics.state_fields``) plus the
+  actuators, each episode's speed and speed profile, the step counter, the running sums of the
+  RMS values and the road heights carried to the next step.
+* ``dynamics.system_dtype(lanes)``: the models of the envs' parameters; ``sys`` indexes it.
 
 Outputs per env: the observation row (float32, written in place; kept at its last finite value
 when the state fails) and ``out``: ``[reward, termination code, *INFO_KEYS]`` (float64).
@@ -22,12 +23,14 @@ when the state fails) and ``out``: ``[reward, termination code, *INFO_KEYS]`` (f
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .. import dynamics
 from .._jit import jit, jit_parallel, prange
-from ..dynamics import LANES as L
-from ..dynamics import MAX_STATE, N_ROAD, accelerations, accept_step, actuator_step, etd2_step, load_tables, set_rods
+from ..dynamics import LANES
+from ..dynamics import MAX_STATE, N_ROAD, accelerations, lanes_in_use, accept_step, actuator_step, etd2_step, load_tables, set_rods
 
 MAX_ACT = 8  # actuator channels an action set may have
 MAX_SENSORS = 8
@@ -91,33 +94,50 @@ TASK = np.dtype(
     align=True,
 )
 
-ENV = np.dtype(
-    dynamics.STATE_FIELDS
-    + [
-        ("act", np.float64, (MAX_ACT, L)),  # actuator outputs, physical units
-        ("prev_action", np.float64, (MAX_ACT, L)),  # last step's clipped action (the lever cost)
-        ("sys", np.int64),  # the block's SYSTEM record
-        ("n_sub", np.int64, (L,)),  # physics steps since the episode began: the road is a function of it
-        ("speed", np.float64, (L,)),  # cruise speed (m/s)
-        ("knots", np.float64, (4, L)),  # speed-profile knot times (s): start, cruise from, cruise to, back at 10 km/h
-        ("has_profile", np.int64, (L,)),
-        ("sum_sq", np.float64, (2, L)),  # running sums of tractor and nose-gear acceleration^2 (samples)
-        ("n_samples", np.int64, (L,)),
-        ("road_now", np.float64, (N_ROAD, L)),  # road under the wheels after n_sub physics steps (m)
-        ("road_next", np.float64, (N_ROAD, L)),  # and after n_sub + 1: carried from step to step
-    ],
-    align=True,
-)
-"""A block of ``LANES`` envs: env i is lane ``i % LANES`` of block ``i // LANES``."""
+CHUNK_STEPS = 20  # control steps of road heights computed at once
 
-STEP_WORK = np.dtype(
-    dynamics.WORK_FIELDS
-    + [(name, np.float64, (n, L)) for name, n in (("action", MAX_ACT), ("setpoint", MAX_ACT), ("r_prev", N_ROAD), ("r_now", N_ROAD),
-                                                  ("r_next", N_ROAD), ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8))]
-    + [(name, np.float64, (L,)) for name in ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")],
-    align=True,
-)
-"""Scratch of one thread: the physics's (``dynamics.WORK_FIELDS``) plus the step's own."""
+
+@functools.lru_cache(maxsize=None)
+def env_dtype(lanes: int = LANES, substeps: int = 5) -> np.dtype:
+    """``ENV`` for blocks of ``lanes`` envs: env i is lane ``i % lanes`` of block ``i // lanes``.
+
+    The road under the wheels is computed ``CHUNK_STEPS`` control steps ahead at a time
+    (``fill_heights``): each env then reads its profile in order, not a scattered sample per
+    physics step, which costs a cache miss each across a large batch.
+    """
+    L = lanes
+    return np.dtype(
+        dynamics.state_fields(L)
+        + [
+            ("act", np.float64, (MAX_ACT, L)),  # actuator outputs, physical units
+            ("prev_action", np.float64, (MAX_ACT, L)),  # last step's clipped action (the lever cost)
+            ("sys", np.int64),  # the block's SYSTEM record
+            ("n_sub", np.int64, (L,)),  # physics steps since the episode began: the road is a function of it
+            ("speed", np.float64, (L,)),  # cruise speed (m/s)
+            ("knots", np.float64, (4, L)),  # speed-profile knot times (s): start, cruise from, cruise to, back at 10 km/h
+            ("has_profile", np.int64, (L,)),
+            ("sum_sq", np.float64, (2, L)),  # running sums of tractor and nose-gear acceleration^2 (samples)
+            ("n_samples", np.int64, (L,)),
+            ("hp", np.int64),  # row of ``heights`` that holds the road after n_sub physics steps (every lane's)
+            ("heights", np.float64, (CHUNK_STEPS * substeps + 2, N_ROAD, L)),  # road under the wheels (m)
+        ],
+        align=True,
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def step_work_dtype(lanes: int = LANES) -> np.dtype:
+    """Scratch of one thread: the physics's (``dynamics.work_fields``) plus the step's own."""
+    L = lanes
+    own = (("action", MAX_ACT), ("setpoint", MAX_ACT), ("r_prev", N_ROAD), ("r_now", N_ROAD), ("r_next", N_ROAD),
+           ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8))
+    vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")
+    return np.dtype(
+        dynamics.work_fields(L) + [(name, np.float64, (n, L)) for name, n in own] + [(name, np.float64, (L,)) for name in vectors],
+        align=True,
+    )
+
+
 # the per-step summary in STEP_WORK.summary: what reward, termination and info read
 S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN, S_DISENGAGED, S_U_MAX, S_STRUT_MAX, S_ROD_MAX = range(8)
 
@@ -207,7 +227,7 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
     A lane whose state failed this step keeps its last observation.
     """
     n_dof = sys.n_dof
-    lo, hi = (only, only + 1) if only >= 0 else (0, env.lanes)
+    lo, hi = (only, only + 1) if only >= 0 else (0, lanes_in_use(env))
     u, u_rate, travel, travel_rate = w.u, w.u_rate, w.travel, w.travel_rate
     for t in range(lo, hi):
         u[t] = 0.0
@@ -335,7 +355,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
     steps, open contacts, maxima) then gives reward, termination, ``info`` (``out``) and the
     observation.
     """
-    n_dof, n_act, h, nl = sys.n_dof, task.n_act, task.h, env.lanes
+    n_dof, n_act, h, nl = sys.n_dof, task.n_act, task.h, lanes_in_use(env)
     inv_h = 1.0 / h
     for i in range(n_act):
         for t in range(nl):
@@ -351,20 +371,18 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         s[S_STRUT_MAX, t] = -np.inf
         s[S_ROD_MAX, t] = -np.inf
         w.f_active[t] = 0.0
-    for k in range(N_ROAD):
-        for t in range(nl):
-            w.r_prev[k, t] = env.road_now[k, t]
-            w.r_now[k, t] = env.road_next[k, t]
+    if env.hp + task.substeps + 2 > env.heights.shape[0]:
+        fill_heights(task, env, base, profiles, -1)
+    hp = env.hp
     force_limit = task.act_high[task.active_index] if task.active_index >= 0 else 1.0
     rods = task.rods
     u = w.u
     for j in range(task.substeps):
-        for t in range(nl):
-            wheel_heights(task, env, t, profiles[base + t], env.n_sub[t] + j + 2, w.r_next)
+        r_prev, r_now, r_next = env.heights[hp + j], env.heights[hp + j + 1], env.heights[hp + j + 2]
         for k in range(N_ROAD):  # first-order hold: the rate is constant over each physics step
             for t in range(nl):
-                w.rate[k, t] = (w.r_now[k, t] - w.r_prev[k, t]) * inv_h
-                w.rate_next[k, t] = (w.r_next[k, t] - w.r_now[k, t]) * inv_h
+                w.rate[k, t] = (r_now[k, t] - r_prev[k, t]) * inv_h
+                w.rate_next[k, t] = (r_next[k, t] - r_now[k, t]) * inv_h
         if rods:
             for t in range(nl):
                 w.moved[t] = 0.0
@@ -376,13 +394,13 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         if task.active_index >= 0:
             for t in range(nl):
                 w.f_active[t] = env.act[task.active_index, t]
-        etd2_step(sys, env, w.r_now, w.rate, w.f_active, w)
+        etd2_step(sys, env, r_now, w.rate, w.f_active, w)
         accept_step(sys, env, w)  # a non-finite state is not taken: the env terminates this step
         if rods:
             for t in range(nl):
                 if w.moved[t] != 0.0:
                     set_rods(sys, env, t, env.act[0:2], env.act[2:4])
-        accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], w.r_now, w.rate_next, w.f_active, env.acc, env.g, env.force, w)
+        accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], r_now, w.rate_next, w.f_active, env.acc, env.g, env.force, w)
         # the summary of the step: what reward, termination and info read
         f = env.force
         for t in range(nl):
@@ -408,15 +426,8 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
                 u[t] += sys.u_row[m, t] * env.x[m, t]
         for t in range(nl):
             s[S_U_MAX, t] = max(s[S_U_MAX, t], abs(u[t]))
-        for k in range(N_ROAD):
-            for t in range(nl):
-                w.r_prev[k, t] = w.r_now[k, t]
-                w.r_now[k, t] = w.r_next[k, t]
     n_sub = task.substeps
-    for k in range(N_ROAD):
-        for t in range(nl):
-            env.road_now[k, t] = w.r_prev[k, t]
-            env.road_next[k, t] = w.r_now[k, t]
+    env.hp += n_sub
     for t in range(nl):
         env.n_sub[t] += n_sub
         for i in (S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN):
@@ -482,9 +493,10 @@ def step_serial(tasks, systems, envs, profiles, actions, noise, obs, out, work):
     if bad >= 0:
         return bad
     task, w = tasks[0], work[0]
+    lanes = envs[0].x.shape[1]
     for b in range(envs.shape[0]):
         env = envs[b]
-        control_step(task, systems[env.sys], env, b * L, profiles, actions, noise, obs, out, w)
+        control_step(task, systems[env.sys], env, b * lanes, profiles, actions, noise, obs, out, w)
     return -1
 
 
@@ -497,10 +509,27 @@ def step_parallel(tasks, systems, envs, profiles, actions, noise, obs, out, work
     n_blocks, n_chunks = envs.shape[0], work.shape[0]
     for c in prange(n_chunks):
         task, w = tasks[0], work[c]  # records are taken inside the parallel loop (numba passes no record into it)
+        lanes = envs[0].x.shape[1]
         for b in range(c * n_blocks // n_chunks, (c + 1) * n_blocks // n_chunks):
             env = envs[b]
-            control_step(task, systems[env.sys], env, b * L, profiles, actions, noise, obs, out, w)
+            control_step(task, systems[env.sys], env, b * lanes, profiles, actions, noise, obs, out, w)
     return -1
+
+
+@jit
+def fill_heights(task, env, base, profiles, only):
+    """Road heights under the wheels for the next ``CHUNK_STEPS`` control steps of the block's envs
+    (or of lane ``only`` alone, just reset, from the block's current row on)."""
+    cap = env.heights.shape[0]
+    if only < 0:
+        env.hp = 0
+        lo, hi = 0, lanes_in_use(env)
+    else:
+        lo, hi = only, only + 1
+    for t in range(lo, hi):  # lane by lane: each env reads its own profile in order
+        profile = profiles[base + t]
+        for k in range(env.hp, cap):
+            wheel_heights(task, env, t, profile, env.n_sub[t] + k - env.hp, env.heights[k])
 
 
 @jit
@@ -510,6 +539,7 @@ def init_blocks(tasks, systems, envs):
     for b in range(envs.shape[0]):
         env = envs[b]
         sys = systems[env.sys]
+        env.hp = env.heights.shape[0]  # empty: the first step fills it
         for t in range(env.lanes):
             for i in range(dynamics.MAX_STATE):
                 env.x[i, t] = 0.0
@@ -529,10 +559,11 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
     same blocks are left exactly as they were.
     """
     task, w = tasks[0], work[0]
+    lanes = envs[0].x.shape[1]
     for r in range(rows.shape[0]):
         row = rows[r]
-        env = envs[row // L]
-        t = row % L
+        env = envs[row // lanes]
+        t = row % lanes
         sys = systems[env.sys]
         for i in range(dynamics.MAX_STATE):
             env.x[i, t] = 0.0
@@ -547,15 +578,15 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
         env.sum_sq[1, t] = 0.0
         env.n_samples[t] = 0
         env.failed[t] = 0
+        fill_heights(task, env, row - t, profiles, t)
         for k in range(N_ROAD):
-            for u in range(env.lanes):
+            for u in range(lanes):
                 w.r_now[k, u] = 0.0
                 w.rate[k, u] = 0.0
-        wheel_heights(task, env, t, profiles[row], 0, env.road_now)
-        wheel_heights(task, env, t, profiles[row], 1, env.road_next)
+        wheel_heights(task, env, t, profiles[row], 0, w.r_now)
+        wheel_heights(task, env, t, profiles[row], 1, w.r_next)
         for k in range(N_ROAD):
-            w.r_now[k, t] = env.road_now[k, t]
-            w.rate[k, t] = (env.road_next[k, t] - env.road_now[k, t]) * (1.0 / task.h)
+            w.rate[k, t] = (w.r_next[k, t] - w.r_now[k, t]) * (1.0 / task.h)
         for u in range(env.lanes):
             w.f_active[u] = env.act[task.active_index, u] if task.active_index >= 0 else 0.0
         n_dof = sys.n_dof
@@ -572,5 +603,6 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
 @jit
 def front_position_of(tasks, envs, row):
     """``front_position`` of env ``row`` now (for rendering)."""
-    env, t = envs[row // L], row % L
+    lanes = envs[0].x.shape[1]
+    env, t = envs[row // lanes], row % lanes
     return front_position(tasks[0], env, t, env.n_sub[t] * tasks[0].h)
