@@ -2,14 +2,20 @@
 
 Run from the repository root::
 
-    PYTHONPATH=. python benchmarks/bench_env.py            # defaults: 1024 envs, 5 repeats
-    PYTHONPATH=. python benchmarks/bench_env.py --profile  # plus a cProfile of the vector step
+    python benchmarks/bench_env.py            # defaults: 5 repeats, vector env at 16, 256 and 1024 envs
+    python benchmarks/bench_env.py --profile  # plus a cProfile of the single env's step
 
-Measures, in one run: single-env ``step()`` throughput (steps/s, median over repeats) of
-TowSlipOut-v0 and Pendulum-v1, both from ``gymnasium.make`` (same wrappers) with random actions
-drawn beforehand; then the native vector env (``gymnasium.make_vec``, vector entry point) at
-``--num-envs`` envs in env-steps/s, over windows that include the road refills (every 250 steps)
-and autoresets. Prints both ratios: TowSlipOut/Pendulum and vector/target (5 million env-steps/s).
+Measures, in one run and interleaved (the machine is shared: the ratios and medians are what
+count):
+
+* single env ``step()`` throughput of TowSlipOut-v0 and Pendulum-v1, both from
+  ``gymnasium.make`` (the same wrappers), random actions drawn beforehand, autoresets included;
+* the native vector env (``gymnasium.make_vec``) in env-steps/s, observation, reward and
+  ``info`` included, over windows that include the road refills and autoresets;
+* ``reset()`` with a new road, against the stepping of one 1000-step episode.
+
+Targets (issue 8): single env >= 0.8 of Pendulum-v1's steps/s (goal 1.5), vector env >= 2 M
+env-steps/s at 1024 envs on 2 cores (goal 5 M), reset <= 5 % of an episode's stepping.
 Not a test: numbers depend on the machine.
 """
 
@@ -24,83 +30,105 @@ import statistics
 import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 
-TARGET = 5.0e6  # env-steps/s of the vector env (issue 3), on 2 cores
+TARGET_VECTOR = 2.0e6  # env-steps/s at 1024 envs (issue 8's floor; its goal is 5 M)
+TARGET_SINGLE = 0.8  # of Pendulum-v1's steps/s (goal 1.5)
+TARGET_RESET = 0.05  # of a 1000-step episode's stepping
 
 
-def single_env_rate(env_id: str, steps: int, repeats: int, **kwargs) -> float:
-    """Median steps/s of ``env.step`` over ``repeats`` windows of ``steps`` steps."""
-    env = gym.make(env_id, **kwargs)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(steps)]
-    rates = []
-    for _ in range(repeats + 1):  # the first window warms up
-        t0 = time.perf_counter()
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-        rates.append(steps / (time.perf_counter() - t0))
-    env.close()
-    return statistics.median(rates[1:])
+def single_env_window(env: gym.Env, actions: list, reset_every: int | None = None) -> float:
+    """Seconds per ``env.step`` over one window of ``actions`` (resets where an episode ends)."""
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return (time.perf_counter() - t0) / len(actions)
 
 
-def vector_env_rate(num_envs: int, steps: int, repeats: int, profile: bool, **kwargs) -> float:
-    """Median env-steps/s of the native vector env over ``repeats`` windows of ``steps`` steps."""
-    venv = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=num_envs, **kwargs)
-    venv.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1.0, 1.0, size=(16,) + venv.action_space.shape).astype(np.float32)
-
-    def run(n: int) -> None:
-        for k in range(n):
-            venv.step(actions[k % len(actions)])
-
-    run(5)
-    rates = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run(steps)
-        rates.append(num_envs * steps / (time.perf_counter() - t0))
-    if profile:
-        prof = cProfile.Profile()
-        prof.runcall(run, steps)
-        print(f"\ncProfile of {steps} vector steps ({num_envs} envs), by own time:")
-        pstats.Stats(prof).sort_stats("tottime").print_stats(18)
-    venv.close()
-    return statistics.median(rates)
+def vector_env_window(venv, actions: np.ndarray) -> float:
+    """Env-steps per second of the vector env over one window."""
+    t0 = time.perf_counter()
+    for a in actions:
+        venv.step(a)
+    return venv.num_envs * len(actions) / (time.perf_counter() - t0)
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--num-envs", type=int, default=1024, help="envs in the native vector env (default 1024)")
-    ap.add_argument("--single-steps", type=int, default=2000, help="steps per single-env window (default 2000)")
-    ap.add_argument("--vector-steps", type=int, default=250, help="steps per vector-env window (default 250: one road refill)")
-    ap.add_argument("--repeats", type=int, default=5, help="timed windows per measurement; the median is reported (default 5)")
+    ap.add_argument("--num-envs", type=int, nargs="+", default=[16, 256, 1024], help="vector env sizes (default 16 256 1024)")
+    ap.add_argument("--single-steps", type=int, default=4000, help="steps per single-env window (default 4000)")
+    ap.add_argument("--vector-steps", type=int, default=200, help="steps per vector-env window (default 200)")
+    ap.add_argument("--repeats", type=int, default=5, help="timed windows per measurement; medians are reported (default 5)")
     ap.add_argument("--action-set", default="clamp", choices=("clamp", "active"), help="TowSlipOut action set (default clamp)")
-    ap.add_argument("--substeps", type=int, default=5, help="physics substeps per control step (default 5, the env's)")
-    ap.add_argument("--profile", action="store_true", help="also print a cProfile of the vector env's step")
+    ap.add_argument("--profile", action="store_true", help="also print a cProfile of the single env's step")
     args = ap.parse_args(argv)
-    for name in ("num_envs", "single_steps", "vector_steps", "repeats", "substeps"):
+    for name in ("single_steps", "vector_steps", "repeats"):
         if getattr(args, name) < 1:  # before any benchmark runs
             ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    kwargs = dict(action_set=args.action_set, substeps=args.substeps)
+    if any(n < 1 for n in args.num_envs):
+        ap.error(f"--num-envs must be positive, got {args.num_envs}")
+    kwargs = dict(action_set=args.action_set)
 
-    print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
-          f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}")
-    print(f"TowSlipOut-v0: action_set={args.action_set}, substeps={args.substeps} (random actions)\n")
-    tow = single_env_rate("tow_env:TowSlipOut-v0", args.single_steps, args.repeats, **kwargs)
-    pend = single_env_rate("Pendulum-v1", args.single_steps, args.repeats)
-    print(f"single env   TowSlipOut-v0 : {tow:12,.0f} steps/s")
-    print(f"single env   Pendulum-v1   : {pend:12,.0f} steps/s")
-    print(f"ratio TowSlipOut / Pendulum: {tow / pend:12.4f}")
-    vec = vector_env_rate(args.num_envs, args.vector_steps, args.repeats, args.profile, **kwargs)
-    print(f"\nvector env   {args.num_envs} envs    : {vec:12,.0f} env-steps/s")
-    print(f"ratio vector / 5M target   : {vec / TARGET:12.4f}")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads), "
+          f"gymnasium {gym.__version__}, {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}")
+    print(f"TowSlipOut-v0: action_set={args.action_set}, random actions; medians of {args.repeats} windows\n")
+
+    # single env, interleaved with Pendulum-v1
+    tow = gym.make("tow_env:TowSlipOut-v0", **kwargs)
+    pend = gym.make("Pendulum-v1")
+    tow.reset(seed=0)
+    pend.reset(seed=0)
+    tow.action_space.seed(0)
+    pend.action_space.seed(0)
+    tow_actions = [tow.action_space.sample() for _ in range(args.single_steps)]
+    pend_actions = [pend.action_space.sample() for _ in range(args.single_steps)]
+    single_env_window(tow, tow_actions[:200])  # warm-up (compiles on a cold cache)
+    single_env_window(pend, pend_actions[:200])
+    t_tow, t_pend = [], []
+    for _ in range(args.repeats):
+        t_tow.append(single_env_window(tow, tow_actions))
+        t_pend.append(single_env_window(pend, pend_actions))
+    tow_rate, pend_rate = 1.0 / statistics.median(t_tow), 1.0 / statistics.median(t_pend)
+    ratio = tow_rate / pend_rate
+    print(f"single env   TowSlipOut-v0 : {tow_rate:12,.0f} steps/s   ({1e6 / tow_rate:.1f} us per step)")
+    print(f"single env   Pendulum-v1   : {pend_rate:12,.0f} steps/s   ({1e6 / pend_rate:.1f} us per step)")
+    print(f"ratio TowSlipOut / Pendulum: {ratio:12.3f}   (target >= {TARGET_SINGLE})")
+
+    # reset with a new road, against a 1000-step episode of stepping
+    t_reset = []
+    for k in range(args.repeats):
+        t0 = time.perf_counter()
+        for i in range(20):
+            tow.reset(seed=1000 * k + i)
+        t_reset.append((time.perf_counter() - t0) / 20)
+    reset_s = statistics.median(t_reset)
+    share = reset_s / (1000.0 / tow_rate)
+    print(f"reset (new road)           : {reset_s * 1e6:12.1f} us   = {share:.4f} of a 1000-step episode's stepping (target <= {TARGET_RESET})")
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.runcall(single_env_window, tow, tow_actions)
+        print(f"\ncProfile of {len(tow_actions)} single-env steps, by own time:")
+        pstats.Stats(prof).sort_stats("tottime").print_stats(12)
+    tow.close()
+    pend.close()
+
+    # native vector env
+    print()
+    rng = np.random.default_rng(0)
+    for n in args.num_envs:
+        venv = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n, **kwargs)
+        venv.reset(seed=0)
+        actions = rng.uniform(-1.0, 1.0, size=(args.vector_steps,) + venv.action_space.shape).astype(np.float32)
+        vector_env_window(venv, actions[:5])
+        rate = statistics.median(vector_env_window(venv, actions) for _ in range(args.repeats))
+        note = f"   ({rate / TARGET_VECTOR:.3f} of the 2 M floor)" if n == 1024 else ""
+        print(f"vector env   {n:5d} envs    : {rate:12,.0f} env-steps/s{note}")
+        venv.close()
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ def task_record(task: Task, interface: Interface) -> np.ndarray:
     names = [spec.name for spec in task.actuators]
     values = dict(
         substeps=task.substeps, h=task.physics_dt, start=task.start_position, fade=task.fade_distance,
-        road_dx=task.road_dx, period=task.road_period, n_points=task.road_points + 1, offsets=task.params.wheel_offsets,
+        road_dx=task.road_dx, inv_dx=1.0 / task.road_dx, period=task.road_period, n_points=task.road_points + 1, offsets=task.params.wheel_offsets,
         n_act=n_act, rods=task.constraint != "none", active_index=names.index("active_force") if "active_force" in names else -1,
         w_tractor=task.w_tractor, w_nose=task.w_nose, a_ref_tractor=task.a_ref_tractor, a_ref_nose=task.a_ref_nose,
         w_effort=task.w_effort, w_contact=task.w_contact, termination_penalty=task.termination_penalty,
@@ -81,7 +81,7 @@ class TowingCore:
         self.lanes = lanes = 1 if batch == 1 else dynamics.LANES
         self.n_blocks = n_blocks(batch, lanes)
         self.tasks = records(task_record(task, interface))
-        self._blocks = np.zeros(self.n_blocks, dtype=kernels.env_dtype(lanes, task.substeps))
+        self._blocks = np.zeros(self.n_blocks, dtype=kernels.env_dtype(lanes, max(kernels.HEIGHT_ROWS, task.substeps + 2)))
         self._blocks["lanes"] = np.minimum(lanes, batch - lanes * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))

@@ -58,6 +58,7 @@ TASK = np.dtype(
         ("start", np.float64),  # front axle's start along the road (m): every wheel on the profile
         ("fade", np.float64),  # fade-in distance of the surface (m)
         ("road_dx", np.float64),
+        ("inv_dx", np.float64),  # 1 / road_dx
         ("period", np.float64),  # road period (m): the profile repeats
         ("n_points", np.int64),  # profile samples, one period plus its first again
         ("offsets", np.float64, (N_ROAD,)),  # road wheels behind the front axle (m)
@@ -94,16 +95,20 @@ TASK = np.dtype(
     align=True,
 )
 
-CHUNK_STEPS = 20  # control steps of road heights computed at once
+HEIGHT_ROWS = 128  # physics steps of road heights computed at once (25 control steps of 5)
+MAX_PREVIEW = 64  # preview points an observation may have
+MAX_OBS = MAX_SENSORS + MAX_ACT + 1 + MAX_PREVIEW + MAX_STATE
 
 
 @functools.lru_cache(maxsize=None)
-def env_dtype(lanes: int = LANES, substeps: int = 5) -> np.dtype:
+def env_dtype(lanes: int = LANES, rows: int = HEIGHT_ROWS) -> np.dtype:
     """``ENV`` for blocks of ``lanes`` envs: env i is lane ``i % lanes`` of block ``i // lanes``.
 
-    The road under the wheels is computed ``CHUNK_STEPS`` control steps ahead at a time
+    The road under the wheels is computed ``HEIGHT_ROWS`` physics steps ahead at a time
     (``fill_heights``): each env then reads its profile in order, not a scattered sample per
-    physics step, which costs a cache miss each across a large batch.
+    physics step, which costs a cache miss each across a large batch. Every size is fixed, not
+    the task's, so that every task runs the same compiled code (``rows`` grows only for more
+    than ``HEIGHT_ROWS - 2`` substeps).
     """
     L = lanes
     return np.dtype(
@@ -119,7 +124,7 @@ def env_dtype(lanes: int = LANES, substeps: int = 5) -> np.dtype:
             ("sum_sq", np.float64, (2, L)),  # running sums of tractor and nose-gear acceleration^2 (samples)
             ("n_samples", np.int64, (L,)),
             ("hp", np.int64),  # row of ``heights`` that holds the road after n_sub physics steps (every lane's)
-            ("heights", np.float64, (CHUNK_STEPS * substeps + 2, N_ROAD, L)),  # road under the wheels (m)
+            ("heights", np.float64, (rows, N_ROAD, L)),  # road under the wheels (m)
         ],
         align=True,
     )
@@ -133,7 +138,8 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
            ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8))
     vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")
     return np.dtype(
-        dynamics.work_fields(L) + [(name, np.float64, (n, L)) for name, n in own] + [(name, np.float64, (L,)) for name in vectors],
+        dynamics.work_fields(L) + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
+        + [(name, np.float64, (L,)) for name in vectors],
         align=True,
     )
 
@@ -201,9 +207,9 @@ def road_height(task, profile, pos):
         weight = fade_weight(pos - task.start, task.fade)
     if pos >= task.period:
         pos = pos % task.period
-    u = pos / task.road_dx
-    i0 = min(max(int(np.floor(u)), 0), task.n_points - 2)
-    frac = min(max(u - i0, 0.0), 1.0)
+    u = pos * task.inv_dx  # >= 0: every position lies on or ahead of the profile's start
+    i0 = min(int(u), task.n_points - 2)
+    frac = min(u - i0, 1.0)
     lo = profile[i0]
     return (lo + frac * (profile[i0 + 1] - lo)) * weight
 
@@ -224,10 +230,12 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
 
     Sensor noise ``obs_noise * noise`` on every channel but actuators and speed; NaN-free and
     clipped to the bounds (the sensor, preview and state channels at ``obs_clip``, the rest at 1).
-    A lane whose state failed this step keeps its last observation.
+    A lane whose state failed this step keeps its last observation. The channels are computed
+    lane by lane into ``w.obs`` (so each is one vectorised loop), then written to the rows.
     """
     n_dof = sys.n_dof
     lo, hi = (only, only + 1) if only >= 0 else (0, lanes_in_use(env))
+    o = w.obs
     u, u_rate, travel, travel_rate = w.u, w.u_rate, w.travel, w.travel_rate
     for t in range(lo, hi):
         u[t] = 0.0
@@ -240,37 +248,27 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
             u_rate[t] += sys.u_row[m, t] * env.x[n_dof + m, t]
             travel[t] += sys.travel_row[m, t] * env.x[m, t]
             travel_rate[t] += sys.travel_row[m, t] * env.x[n_dof + m, t]
-    col = 0
-    k_noise = 0
-    clip, noise_std = task.obs_clip, task.obs_noise
-    for i in range(task.n_sensors):
-        scale = task.sensor_scale[i]
+    scale = task.sensor_scale
+    for t in range(lo, hi):
+        o[0, t] = env.acc[TRACTOR, t] / scale[0]
+        o[1, t] = env.x[n_dof + 1, t] / scale[1]  # tractor pitch rate
+        o[2, t] = env.acc[NOSE_GEAR, t] / scale[2]
+        o[3, t] = u[t] / scale[3]
+        o[4, t] = u_rate[t] / scale[4]
+    if task.n_sensors > 5:  # the cradle's stroke
         for t in range(lo, hi):
-            if i == 0:
-                value = env.acc[TRACTOR, t]
-            elif i == 1:
-                value = env.x[n_dof + 1, t]  # tractor pitch rate
-            elif i == 2:
-                value = env.acc[NOSE_GEAR, t]
-            elif i == 3:
-                value = u[t]
-            elif i == 4:
-                value = u_rate[t]
-            elif i == 5:
-                value = travel[t]
-            else:
-                value = travel_rate[t]
-            _put(obs, base + t, col, value / scale, noise_std, noise, k_noise, clip, env.failed[t])
-        col += 1
-        k_noise += 1
+            o[5, t] = travel[t] / scale[5]
+            o[6, t] = travel_rate[t] / scale[6]
+    col = task.n_sensors
     for i in range(task.n_act):
+        nominal, up, down = task.act_nominal[i], task.act_up[i], task.act_down[i]
         for t in range(lo, hi):
-            d = env.act[i, t] - task.act_nominal[i]
-            _put(obs, base + t, col, d / (task.act_up[i] if d >= 0.0 else task.act_down[i]), 0.0, noise, 0, 1.0, env.failed[t])
+            d = env.act[i, t] - nominal
+            o[col, t] = d / (up if d >= 0.0 else down)
         col += 1
     mid = 0.5 * (SPEED_MIN_KMH + SPEED_MAX_KMH)
     for t in range(lo, hi):
-        _put(obs, base + t, col, (speed_now(task, env, t) * 3.6 - mid) / (SPEED_MAX_KMH - mid), 0.0, noise, 0, 1.0, env.failed[t])
+        o[col, t] = (speed_now(task, env, t) * 3.6 - mid) / (SPEED_MAX_KMH - mid)
     col += 1
     if task.preview_points > 0:
         for t in range(lo, hi):
@@ -278,30 +276,32 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
         for i in range(task.preview_points):
             ahead = task.preview_distance * (i + 1) / task.preview_points
             for t in range(lo, hi):
-                value = road_height(task, profiles[base + t], w.front[t] + ahead) / task.preview_scale
-                _put(obs, base + t, col, value, noise_std, noise, k_noise, clip, env.failed[t])
+                o[col, t] = road_height(task, profiles[base + t], w.front[t] + ahead) / task.preview_scale
             col += 1
-            k_noise += 1
     if task.full_state:
         for i in range(2 * n_dof):
-            scale = task.state_scale[i]
             for t in range(lo, hi):
-                _put(obs, base + t, col, env.x[i, t] / scale, noise_std, noise, k_noise, clip, env.failed[t])
+                o[col, t] = env.x[i, t] / task.state_scale[i]
             col += 1
-            k_noise += 1
-
-
-@jit
-def _put(obs, row, col, value, noise_std, noise, k, bound, failed):
-    """One observation channel: plus its noise draw, NaN to 0, clipped to +-``bound``, as float32;
-    nothing is written for a failed lane (it keeps its last finite observation)."""
-    if failed:
-        return
-    if noise_std > 0.0:
-        value += noise_std * noise[row, k]
-    if np.isnan(value):
-        value = 0.0
-    obs[row, col] = np.float32(min(max(value, -bound), bound))
+    # noise, NaN and bounds; the actuator and speed channels follow the sensors
+    n_sens, n_plain = task.n_sensors, task.n_act + 1
+    clip, noise_std = task.obs_clip, task.obs_noise
+    for c in range(col):
+        plain = n_sens <= c < n_sens + n_plain
+        bound = 1.0 if plain else clip
+        if noise_std > 0.0 and not plain:
+            k = c if c < n_sens else c - n_plain
+            for t in range(lo, hi):
+                o[c, t] += noise_std * noise[base + t, k]
+        for t in range(lo, hi):
+            value = o[c, t]
+            value = 0.0 if np.isnan(value) else value
+            o[c, t] = min(max(value, -bound), bound)
+    for t in range(lo, hi):
+        if not env.failed[t]:
+            row = obs[base + t]
+            for c in range(col):
+                row[c] = o[c, t]
 
 
 @jit
@@ -518,7 +518,7 @@ def step_parallel(tasks, systems, envs, profiles, actions, noise, obs, out, work
 
 @jit
 def fill_heights(task, env, base, profiles, only):
-    """Road heights under the wheels for the next ``CHUNK_STEPS`` control steps of the block's envs
+    """Road heights under the wheels for the next ``HEIGHT_ROWS`` physics steps of the block's envs
     (or of lane ``only`` alone, just reset, from the block's current row on)."""
     cap = env.heights.shape[0]
     if only < 0:

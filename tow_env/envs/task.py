@@ -18,6 +18,7 @@ import numpy as np
 from .. import road as roads
 from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec, actuator_specs
+from .step import MAX_PREVIEW
 
 ACTION_SETS = ("clamp", "active")
 ENV_CONSTRAINTS = ("both-ends", "none")  # the hypothesis modes are not offered in the env
@@ -254,6 +255,8 @@ class Task:
         self.road_points = 1 << (int(math.ceil(road_length / self.road_dx)) - 1).bit_length()
         self.road_period = self.road_points * self.road_dx
         self.preview_points = _int("preview_points", preview_points, 0)
+        if self.preview_points > MAX_PREVIEW:
+            raise ValueError(f"preview_points must be <= {MAX_PREVIEW}, got {self.preview_points}")
         self.preview_distance = _number("preview_distance", preview_distance, 0.0, 50.0, strict=True)
         if not isinstance(full_state, (bool, np.bool_)):
             raise ValueError(f"full_state must be a bool, got {full_state!r}")
