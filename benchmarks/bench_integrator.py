@@ -71,14 +71,8 @@ def road_input(p: TowingParams, seeds: list[int], speed_kmh: float, duration: fl
 
 def run_fast(model, heights: np.ndarray, dt: float, window: np.ndarray) -> np.ndarray:
     """integrate_fast with RMS accumulation (as simulate does); returns RMS (B, 6)."""
-    sq = np.zeros((heights.shape[0], N_DOF))
-
-    def collect(k: int, x: np.ndarray, acc: np.ndarray, forces: np.ndarray) -> None:
-        if window[k]:
-            sq[:] += acc**2
-
-    integrate_fast(model, heights, dt, callback=collect)
-    return np.sqrt(sq / window.sum())
+    traj = integrate_fast(model, heights, dt, record=False, window=window)
+    return np.sqrt(traj.sum_sq / window.sum())
 
 
 def run_reference(model, heights: np.ndarray, dt: float, window: np.ndarray) -> np.ndarray:

@@ -273,13 +273,6 @@ def test_bench_env_bad_counts(option, value, capsys):
     rejects(capsys, bench_env.main, [option, value], option)
 
 
-@pytest.mark.parametrize("option", ["--num-envs", "--repeats", "--steps"])
-def test_compiled_bound_bad_counts(option, capsys):
-    pytest.importorskip("numba", reason="benchmarks/compiled_bound.py needs numba")
-    compiled_bound = load("benchmarks/compiled_bound.py", "cli_compiled_bound")
-    rejects(capsys, compiled_bound.main, [option, "0"], option)
-
-
 @pytest.mark.parametrize("argv, name", [
     (["--modes", "foo"], "--modes"),
     (["--modes", "none", "both_ends"], "--modes"),

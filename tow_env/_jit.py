@@ -24,12 +24,14 @@ import numpy as np
 try:
     import numba
 except ImportError as exc:  # pragma: no cover - depends on the platform
-    raise ImportError(
-        "tow_env compiles its physics with numba, which could not be imported on this platform "
-        f"({exc}); install it (pip install numba), or set NUMBA_DISABLE_JIT=1 to run the same code as plain Python (slow)"
-    ) from exc
+    if os.environ.get("NUMBA_DISABLE_JIT") != "1":
+        raise ImportError(
+            "tow_env compiles its physics with numba, which could not be imported on this platform "
+            f"({exc}); install it (pip install numba), or set NUMBA_DISABLE_JIT=1 to run the same code as plain Python (slow)"
+        ) from exc
+    numba = None  # NUMBA_DISABLE_JIT=1 without numba: the same source, as plain Python
 
-DISABLE_JIT = bool(numba.config.DISABLE_JIT)
+DISABLE_JIT = numba is None or bool(numba.config.DISABLE_JIT)
 PACKAGE = Path(__file__).resolve().parent
 COMPILED_SOURCES = ("dynamics.py", "envs/step.py")
 """Files that hold compiled functions (relative to the package); their hash keys the caches."""
@@ -65,17 +67,17 @@ def _drop_stale_caches() -> None:
 if not DISABLE_JIT:
     _drop_stale_caches()
 
-prange = numba.prange
+prange = range if numba is None else numba.prange
 
 
 def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     """``numba.njit(cache=True)``: compiled on first call, cached on disk."""
-    return numba.njit(cache=True)(fn)
+    return fn if numba is None else numba.njit(cache=True)(fn)
 
 
 def jit_parallel(fn: Callable[..., Any]) -> Callable[..., Any]:
     """``numba.njit(cache=True, parallel=True)``: for kernels whose outer loop is a ``prange``."""
-    return numba.njit(cache=True, parallel=True)(fn)
+    return fn if numba is None else numba.njit(cache=True, parallel=True)(fn)
 
 
 def records(array: np.ndarray) -> np.ndarray:
@@ -89,7 +91,7 @@ def records(array: np.ndarray) -> np.ndarray:
 
 def default_threads() -> int:
     """numba's thread count (``NUMBA_NUM_THREADS``, by default one per CPU)."""
-    return int(numba.config.NUMBA_NUM_THREADS)
+    return 1 if numba is None else int(numba.config.NUMBA_NUM_THREADS)
 
 
 def set_threads(n: int) -> None:

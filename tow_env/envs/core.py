@@ -97,7 +97,8 @@ class TowingCore:
         self._systems[0] = self._system(task.params)
         self.systems = records(self._systems)
         self._call(kernels.init_blocks, self.tasks, self.systems, self.envs)
-        self._step = kernels.step_serial if self.num_threads <= 1 else kernels.step_parallel
+        # one block is one thread's work: a parallel launch would only add its start-up
+        self._step = kernels.step_serial if self.num_threads <= 1 or self.n_blocks < 2 else kernels.step_parallel
 
     def _system(self, p: TowingParams) -> np.ndarray:
         """A ``SYSTEM`` block with parameters ``p`` (at their nominal clamp, discretised for ``h``) in every lane."""
@@ -168,7 +169,7 @@ class TowingCore:
         the row of the first non-finite action (-1 if none); then nothing was stepped.
         """
         self._draw_noise(rows, rngs)
-        if self.num_threads > 1:
+        if self._step is kernels.step_parallel:
             _jit.set_threads(self.num_threads)
         return self._call(self._step, self.tasks, self.systems, self.envs, self.profile, self.actions, self.noise, self.obs, self.out, self.work)
 

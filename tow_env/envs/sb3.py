@@ -21,6 +21,10 @@ from .vector import TowSlipOutVectorEnv
 
 def _split_infos(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """Gymnasium vector infos (arrays with ``_key`` masks) as SB3's list of per-env dicts."""
+    keys = [k for k in infos if not k.startswith("_")]
+    masks = {id(infos["_" + k]): infos["_" + k] for k in keys if "_" + k in infos}  # the vector env shares one
+    if keys and all(m.all() for m in masks.values()):  # every env has every key: columns to rows at once
+        return [dict(zip(keys, row)) for row in zip(*(infos[k].tolist() for k in keys))]
     out: list[dict[str, Any]] = [{} for _ in range(n)]
     for key, values in infos.items():
         if key.startswith("_"):

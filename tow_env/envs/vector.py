@@ -164,10 +164,11 @@ class TowSlipOutVectorEnv(VectorEnv):
             reward[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
-        else:
+        else:  # every env stepped: every key is present for every env (one mask, shared by the keys)
+            everyone = np.ones(self.num_envs, dtype=bool)
             for key, value in info.items():
                 infos[key] = value
-                infos["_" + key] = np.ones(self.num_envs, dtype=bool)
+                infos["_" + key] = everyone
         self._autoreset = terminated | truncated
         return core.obs.copy(), reward, terminated, truncated, infos
 

@@ -1,0 +1,79 @@
+"""How much of an SB3 PPO run is spent in the env: ``configs/ppo_clamp.yaml``'s settings, ~100k steps.
+
+Run from the repository root::
+
+    python benchmarks/bench_training.py                  # 100k steps (rounded up to whole rollouts)
+    python benchmarks/bench_training.py --steps 20000    # shorter
+
+Builds the training env exactly as ``train.py`` does (``TowSlipOutSB3VecEnv`` on the native vector
+env, ``VecMonitor``, ``VecNormalize``; the config's ``n_envs``, ``env_kwargs`` and hyperparameters,
+its ``BoundedMeanPolicy``, one torch thread), times every call into the env (``step_wait`` and
+``reset`` of the SB3 adapter: the physics, observation, reward, ``info``, autoresets) and prints
+that time's share of the wall time of ``model.learn`` with SB3's own throughput (total timesteps
+per second). Target (issue 8): the env's share <= 5 %. No files are written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+TARGET_SHARE = 0.05
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=100_000, help="env steps summed over envs (default 100000, rounded up to whole rollouts)")
+    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "ppo_clamp.yaml", help="train.py config (default configs/ppo_clamp.yaml)")
+    args = ap.parse_args(argv)
+    if args.steps < 1:
+        ap.error(f"--steps must be at least 1, got {args.steps}")
+    if not args.config.is_file():
+        ap.error(f"--config {args.config} is not a file")
+
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    import train
+    from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
+
+    s = train.resolve_settings(train.parse_args(["--config", str(args.config)]))
+    torch.set_num_threads(s["torch_threads"])
+    env = TowSlipOutSB3VecEnv(num_envs=s["n_envs"], road_split="train", **s["env_kwargs"])
+    spent = [0.0]
+    for name in ("step_wait", "reset"):
+        inner = getattr(env, name)
+
+        def timed(*a, _inner=inner, **k):
+            t0 = time.perf_counter()
+            try:
+                return _inner(*a, **k)
+            finally:
+                spent[0] += time.perf_counter() - t0
+
+        setattr(env, name, timed)
+    env.seed(0)
+    venv = VecNormalize(VecMonitor(env), **s["normalize"])
+    model = PPO(train.POLICIES[s["policy"]], venv, seed=0, verbose=0, device="cpu", **train.build_hyperparams(s["hyperparams"]))
+    rollout = model.n_steps * model.n_envs
+    total = -(-args.steps // rollout) * rollout
+    spent[0] = 0.0
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, progress_bar=False)
+    wall = time.perf_counter() - t0
+    share = spent[0] / wall
+    print(f"SB3 PPO, {args.config.relative_to(ROOT) if args.config.is_relative_to(ROOT) else args.config}: {s['n_envs']} envs, "
+          f"policy {s['policy']}, {model.num_timesteps:,} timesteps ({total // rollout} rollouts of {rollout:,}), torch threads {torch.get_num_threads()}")
+    print(f"wall time of learn()     : {wall:8.1f} s   ({model.num_timesteps / wall:,.0f} timesteps/s, SB3's total throughput)")
+    print(f"of which in the env      : {spent[0]:8.2f} s   = {share:.3f} of the wall time (target <= {TARGET_SHARE})")
+    venv.close()
+
+
+if __name__ == "__main__":
+    main()

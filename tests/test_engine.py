@@ -1,0 +1,172 @@
+"""The compiled engine: one copy of the physics, bit for bit across batches and threads, its failure
+modes, and its compilation (cache fallback, NUMBA_DISABLE_JIT, a platform without numba)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tow_env
+from tow_env import dynamics
+from tow_env.envs import TowSlipOutEnv, TowSlipOutVectorEnv
+
+ROOT = Path(__file__).resolve().parents[1]
+RANDOMISED = dict(aircraft_mass=(50000.0, 70000.0), aircraft_cg=(14.0, 15.5), tyre_stiffness_scale=(0.8, 1.2))
+
+
+def single_run(kwargs: dict, seed: int, actions: np.ndarray) -> dict[str, np.ndarray]:
+    env = TowSlipOutEnv(**kwargs)
+    obs, _ = env.reset(seed=seed)
+    out = {"obs": [obs], "reward": [], "info": []}
+    for a in actions:
+        obs, reward, _, _, info = env.step(a)
+        out["obs"].append(obs)
+        out["reward"].append(reward)
+        out["info"].append([info[k] for k in ("tractor_acc_ms", "nose_gear_acc_ms", "nose_strut_force_max", "rod_force_max", "wheel_displacement_max", "cost_effort")])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def vector_run(kwargs: dict, n: int, seed: int, actions: np.ndarray, num_threads: int) -> dict[str, np.ndarray]:
+    env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=None, num_threads=num_threads, **kwargs)
+    obs, _ = env.reset(seed=seed)
+    out = {"obs": [obs], "reward": [], "info": []}
+    for a in actions:
+        obs, reward, _, _, info = env.step(a)
+        out["obs"].append(obs)
+        out["reward"].append(reward)
+        out["info"].append(np.stack([info[k] for k in ("tractor_acc_ms", "nose_gear_acc_ms", "nose_strut_force_max", "rod_force_max", "wheel_displacement_max", "cost_effort")], axis=1))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+@pytest.mark.parametrize("kwargs", [dict(), dict(action_set="active", preview_points=4, full_state=True, obs_noise=0.05, **RANDOMISED),
+                                    dict(action_set="active", cradle=True, road_class="C")], ids=["clamp", "active-randomised-noise", "cradle-C"])
+def test_every_row_of_the_vector_env_is_the_single_env_bit_for_bit(kwargs):
+    """70 envs: a full block of 64 lanes and a partial one; one thread and two; against 70 single envs."""
+    n, steps, seed = 70, 40, 11
+    probe = TowSlipOutEnv(**kwargs)
+    actions = np.random.default_rng(5).uniform(-1.0, 1.0, size=(steps, n) + probe.action_space.shape).astype(np.float32)
+    runs = {threads: vector_run(kwargs, n, seed, actions, threads) for threads in (1, min(2, tow_env._jit.default_threads()))}
+    for i in list(range(0, n, 9)) + [63, 64, n - 1]:
+        ref = single_run(kwargs, seed + i, actions[:, i])
+        for threads, vec in runs.items():
+            for key in ("obs", "reward", "info"):
+                assert np.array_equal(vec[key][:, i], ref[key]), f"env {i}, {threads} thread(s): {key} differs"
+
+
+def test_a_non_finite_state_ends_only_its_own_env():
+    """Env 2's state forced to NaN: it terminates with numerical_failure and keeps its last finite
+    observation, and every other env follows the run without the fault bit for bit."""
+    n, steps = 5, 12
+    actions = np.random.default_rng(1).uniform(-1.0, 1.0, size=(steps, n, 4)).astype(np.float32)
+
+    def run(fault: bool):
+        env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=None)
+        env.reset(seed=3)
+        rows = []
+        for k, a in enumerate(actions):
+            if fault and k == 6:
+                x = env.core.x
+                x[2] = np.nan
+                env.core.x = x
+            before = env.core.obs.copy()
+            obs, reward, terminated, _, info = env.step(a)
+            rows.append((before, obs, reward, terminated, info))
+        return rows
+
+    clean, faulty = run(False), run(True)
+    before, obs, reward, terminated, info = faulty[6]
+    assert terminated[2] and info["termination_reason"][2] == "numerical_failure" and info["numerical_failure"][2]
+    assert np.array_equal(obs[2], before[2]), "the failed env must return its last finite observation"
+    assert np.isfinite(reward).all() and all(np.isfinite(v).all() for k, v in info.items() if v.dtype.kind == "f")
+    others = [0, 1, 3, 4]
+    for (_, o1, r1, t1, i1), (_, o2, r2, t2, i2) in zip(clean, faulty):
+        assert np.array_equal(o1[others], o2[others]) and np.array_equal(r1[others], r2[others])
+        assert np.array_equal(t1[others], t2[others])
+        assert np.array_equal(i1["tractor_acc_ms"][others], i2["tractor_acc_ms"][others])
+
+
+def test_vector_env_threads_are_validated():
+    with pytest.raises(ValueError, match="num_threads"):
+        TowSlipOutVectorEnv(num_envs=2, num_threads=0)
+    with pytest.raises(ValueError, match="num_threads"):
+        TowSlipOutVectorEnv(num_envs=2, num_threads=1.5)
+    assert TowSlipOutVectorEnv(num_envs=2, num_threads=1).num_threads == 1
+
+
+def test_one_lane_and_many_lanes_give_the_same_accelerations():
+    """``model.accelerations`` (blocks of 64) and a one-lane block agree bit for bit."""
+    from tow_env.model import build_model, lane_states, system_blocks
+
+    model = build_model(tow_env.TowingParams(), (63.0, 64.0), (5000.0, 5000.0), "both-ends")
+    rng = np.random.default_rng(0)
+    q, v = rng.normal(0, 1e-3, (1, 6)), rng.normal(0, 1e-2, (1, 6))
+    r, rr = rng.normal(0, 1e-3, (1, 3)), rng.normal(0, 1e-2, (1, 3))
+    acc64, force64 = tow_env.model.accelerations(model, q, v, r, rr)
+    one = lambda a: np.ascontiguousarray(a.T[None])  # noqa: E731  (rows as the lanes of one block)
+    acc1, force1 = np.zeros((1, 6, 1)), np.zeros((1, 8, 1))
+    dynamics.evaluate_blocks(system_blocks(model, lanes=1), lane_states(1, 1), one(q), one(v), one(r), one(rr), np.zeros((1, 1)),
+                             acc1, force1, np.zeros(1, dynamics.work_dtype(1)))
+    assert np.array_equal(acc1[0, :, 0], acc64[0]) and np.array_equal(force1[0, :, 0], force64[0])
+
+
+# --------------------------------------------------------------------------- compilation
+def _python(code: str, env: dict[str, str] | None = None, cwd: Path = ROOT, timeout: float = 600) -> subprocess.CompletedProcess:
+    full = {**os.environ, **(env or {})}
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=full, capture_output=True, text=True, timeout=timeout)
+
+
+EPISODE = """
+import json, numpy as np, tow_env
+env = tow_env.TowSlipOutEnv(action_set="active", preview_points=3, full_state=True, obs_noise=0.01)
+obs, _ = env.reset(seed=3)
+rng = np.random.default_rng(0)
+rows, rewards = [obs.astype(float).tolist()], []
+for _ in range(25):
+    obs, reward, _, _, info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+    rows.append(obs.astype(float).tolist())
+    rewards.append([reward, info["tractor_acc_ms"], info["nose_strut_force_max"]])
+print(json.dumps({"obs": rows, "rewards": rewards, "x": env.core.x.tolist()}))
+"""
+
+
+def test_uncompiled_source_gives_the_compiled_trajectory():
+    """NUMBA_DISABLE_JIT=1 runs the same source as plain Python: the very same episode, bit for bit."""
+    plain = _python(EPISODE, {"NUMBA_DISABLE_JIT": "1"})
+    assert plain.returncode == 0, plain.stderr
+    compiled = _python(EPISODE)
+    assert compiled.returncode == 0, compiled.stderr
+    a, b = json.loads(plain.stdout), json.loads(compiled.stdout)
+    for key in ("obs", "rewards", "x"):
+        assert np.array_equal(np.array(a[key]), np.array(b[key])), key
+
+
+def test_without_numba_import_says_what_to_do():
+    res = _python("import sys; sys.modules['numba'] = None; import tow_env", {"NUMBA_DISABLE_JIT": "0"})
+    assert res.returncode != 0
+    last = res.stderr.strip().splitlines()[-1]
+    assert "numba" in last and "NUMBA_DISABLE_JIT=1" in last
+    ok = _python("import sys; sys.modules['numba'] = None; import tow_env; print(tow_env._jit.DISABLE_JIT)", {"NUMBA_DISABLE_JIT": "1"})
+    assert ok.returncode == 0 and ok.stdout.strip() == "True", ok.stderr
+
+
+def test_read_only_install_caches_in_numbas_user_cache(tmp_path):
+    """With the package's __pycache__ unusable, numba caches the kernels in its user-wide cache."""
+    pkg = tmp_path / "site" / "tow_env"
+    shutil.copytree(ROOT / "tow_env", pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    for folder in (pkg, pkg / "envs"):
+        (folder / "__pycache__").write_text("not a folder")  # cannot be created: as in a read-only install
+    xdg = tmp_path / "xdg"
+    code = "import numpy as np, tow_env; env = tow_env.TowSlipOutEnv(); env.reset(seed=0); env.step(np.zeros(4, np.float32)); print(tow_env.__file__)"
+    env = {"PYTHONPATH": str(tmp_path / "site"), "XDG_CACHE_HOME": str(xdg), "NUMBA_CACHE_DIR": ""}
+    res = _python(code, env, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().startswith(str(pkg))
+    cached = list(xdg.rglob("*.nbi"))
+    assert any("step" in p.name for p in cached) and any("dynamics" in p.name for p in cached), cached
