@@ -35,6 +35,9 @@ class TowSlipOutVectorEnv(VectorEnv):
     :param max_episode_steps: truncate each env's episode after this many steps (None: never).
         ``gymnasium.make_vec`` passes the registered 1000 unless given another value.
     :param render_mode: None or ``"rgb_array"`` (``render()`` returns one frame per env).
+    :param num_threads: threads of the compiled step (None: numba's default, ``NUMBA_NUM_THREADS``,
+        one per CPU). Results do not depend on it. Under ``SubprocVecEnv``, Ray workers or
+        pytest-xdist, give each process's vector env its share (single envs use one thread).
 
     Autoreset: ``AutoresetMode.NEXT_STEP``, gymnasium's default and ``SyncVectorEnv``'s: the step
     after an env's episode ended resets it, ignores its action and returns its first observation
@@ -43,11 +46,11 @@ class TowSlipOutVectorEnv(VectorEnv):
 
     Seeding: ``reset(seed=s)`` seeds env i with ``s + i`` (a list gives one seed per env), as
     ``SyncVectorEnv`` does, and each env draws from its own generator in the single env's order,
-    so env i follows the single env reset with ``seed=s + i``: the same episodes, bit for bit at
-    ``num_envs=1``; with more envs the batched matrix products may round differently (about
-    1e-13 relative in rewards and info values, far below float32 observations). Infos are dicts of arrays with
-    boolean ``_key`` masks (gymnasium 1.x). A ``road_seed`` option may be an int (the same road for
-    every env, for paired comparisons) or one per env.
+    so env i follows the single env reset with ``seed=s + i`` bit for bit, whatever ``num_envs``
+    and ``num_threads`` (the compiled step computes each env on its own; nothing is summed across
+    envs). Infos are dicts of arrays with boolean ``_key`` masks (gymnasium 1.x); when every env
+    stepped, the keys share one all-True mask. A ``road_seed`` option may be an int (the same road
+    for every env, for paired comparisons) or one per env.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
