@@ -61,7 +61,7 @@ from stable_baselines3.sac.policies import SACPolicy
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 from agents.ppo import BoundedMeanPolicy
 from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
-from tow_env.envs.towing import TowSlipOutEnv
+from tow_env.envs.config import defaults as env_defaults
 from tow_env.files import atomic_write
 
 ENV_ID = "TowSlipOut-v0"
@@ -151,8 +151,7 @@ def _allowed_hyperparams(algo: str) -> tuple[set[str], set[str]]:
 
 def _allowed_env_kwargs() -> dict[str, Any]:
     """``TowSlipOutEnv`` keyword arguments (with their defaults) that a config may set."""
-    params = inspect.signature(TowSlipOutEnv.__init__).parameters
-    return {k: p.default for k, p in params.items() if k not in ("self", "render_mode", "action_set", "road_split")}
+    return {k: v for k, v in env_defaults().items() if k not in ("action_set", "road_split")}
 
 
 def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:

@@ -9,17 +9,17 @@ configuration's own ``Interface`` (names, scales, actuator maps), so no index is
 
 from __future__ import annotations
 
-import inspect
 from typing import Any, Mapping
 
 import numpy as np
 
 from tow_env.envs.actuators import Actuators
 from tow_env.envs.interface import CRADLE_SENSORS, SENSORS, Interface
+from tow_env.envs.config import FIELDS
 from tow_env.envs.task import Task
 from tow_env.model import dof_names
 
-_TASK_KEYS = frozenset(inspect.signature(Task.__init__).parameters) - {"self"}
+_TASK_KEYS = frozenset(FIELDS)
 _ENV_ONLY_KEYS = frozenset({"render_mode", "max_episode_steps", "num_envs"})  # not part of the task
 
 
@@ -63,7 +63,7 @@ class ObsLayout:
 
     @property
     def has_full_state(self) -> bool:
-        return self.task.full_state
+        return self.task.observation.full_state
 
     def full_state(self, obs: np.ndarray) -> np.ndarray:
         """The model state ``[q, q']`` (B, 12; 14 with the cradle) in SI units (needs ``full_state=True``)."""

@@ -110,9 +110,9 @@ def design_lqr(layout: ObsLayout, effort_weight: float | None = None) -> LQRDesi
     ss = linearize(task.params, action_set="active", constraint=task.constraint)
     k = ss.inputs.index("active_force")
     n_x = ss.A.shape[0]
-    w = np.diag([task.w_tractor / task.a_ref_tractor**2, task.w_nose / task.a_ref_nose**2])
+    w = np.diag([task.reward.w_tractor / task.reward.a_ref_tractor**2, task.reward.w_nose / task.reward.a_ref_nose**2])
     f_max = spec.high  # the reward's effort scale
-    w_f = (task.w_effort if effort_weight is None else effort_weight) / f_max**2
+    w_f = (task.reward.w_effort if effort_weight is None else effort_weight) / f_max**2
     if spec.time_constant > 0.0:  # z = [x, f], input f_cmd
         tau = spec.time_constant
         a = np.zeros((n_x + 1, n_x + 1))
@@ -166,7 +166,7 @@ class LQRAgent(Agent):
             sweep = load_sweep(Path(path) if path is not None else LQR_PATH, "lqr")
             effort_weight = sweep["best"]["effort_weight"]
         elif effort_weight == "reward":
-            effort_weight = self.layout.task.w_effort
+            effort_weight = self.layout.task.reward.w_effort
         if isinstance(effort_weight, bool) or not isinstance(effort_weight, (int, float)) or not (math.isfinite(effort_weight) and effort_weight >= 0.0):
             raise ValueError(f"lqr: effort_weight must be None, 'reward' or a number >= 0, got {effort_weight!r}")
         self.effort_weight = float(effort_weight)

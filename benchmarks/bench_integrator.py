@@ -47,7 +47,8 @@ from tow_env.files import atomic_write  # noqa: E402
 from tow_env.integrate import integrate_fast, integrate_reference  # noqa: E402
 from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 from tow_env.model import N_DOF, accelerations  # noqa: E402
-from tow_env.simulate import LEAD_IN, fade_window  # noqa: E402
+from tow_env.road import fade_window  # noqa: E402
+from tow_env.simulate import LEAD_IN  # noqa: E402
 
 TRACTOR, NOSE = 0, 2  # DOF indices of the tractor CG and nose-gear vertical accelerations
 

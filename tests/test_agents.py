@@ -58,9 +58,9 @@ def test_protocol_on_the_real_env(name, cfg, kw):
 
 
 def _env_keys():
-    import inspect
+    from tow_env.envs.config import FIELDS
 
-    return set(inspect.signature(tow_env.TowSlipOutEnv.__init__).parameters) - {"self"}
+    return set(FIELDS)
 
 
 def test_single_env_unbatched_episode():

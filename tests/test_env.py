@@ -16,7 +16,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import tow_env
 from tow_env import road, simulate
-from tow_env.simulate import fade_window
+from tow_env.road import fade_window
 
 ENV_ID = "tow_env:TowSlipOut-v0"
 
@@ -204,7 +204,7 @@ def test_road_splits_are_disjoint_and_road_seed_is_explicit():
 def test_road_runs_past_its_period():
     env = make(speed_kmh=40.0, max_episode_steps=-1)
     env.reset(seed=0)
-    period = env.unwrapped.task.road_period
+    period = env.unwrapped.task.road.period
     steps = int((period - env.unwrapped.task.start_position) / (40 / 3.6) / 0.02) + 100
     for _ in range(steps):
         obs, r, term, trunc, info = env.step(np.zeros(4, np.float32))
@@ -373,7 +373,7 @@ def test_passive_run_matches_simulate(fade):
     ms = np.array([(i["tractor_acc_ms"], i["nose_gear_acc_ms"]) for i in infos[1:]])
     rms_env = np.sqrt(ms[int(round(settle / env.dt)) :].mean(axis=0))
     prof = env.road_profile
-    faded = prof * fade_window(np.arange(len(prof)) * env.task.road_dx - env.task.start_position, fade)
+    faded = prof * fade_window(np.arange(len(prof)) * env.task.road.road_dx - env.task.start_position, fade)
     for dt, rtol in ((0.004, 5e-4), (0.002, 5e-3)):
         res = simulate(speed_kmh=speed, duration=15.0, dt=dt, profile=faded, fade_in=0.0, settle_time=settle, record=False)
         np.testing.assert_allclose(rms_env, [res.rms["tractor_cg_acc"], res.rms["nose_gear_acc"]], rtol=rtol)

@@ -12,7 +12,7 @@ import pytest
 
 import tow_env
 from tow_env import simulate
-from tow_env.simulate import fade_window
+from tow_env.road import fade_window
 
 
 @pytest.mark.parametrize("action", [(1.0, 1.0, 1.0, 1.0), (-1.0, -1.0, -1.0, -1.0), (1.0, -1.0, -0.5, 0.7)])
@@ -29,7 +29,7 @@ def test_constant_clamp_action_matches_simulate_at_that_setting(action):
     rms_env = np.sqrt(np.mean(np.array(ms)[int(round(settle / env.dt)) :], axis=0))
     setting = env.unwrapped.core.state[0]  # actuators have long reached their setpoints
     prof = env.unwrapped.road_profile
-    faded = prof * fade_window(np.arange(len(prof)) * env.unwrapped.task.road_dx - env.unwrapped.task.start_position, fade)
+    faded = prof * fade_window(np.arange(len(prof)) * env.unwrapped.task.road.road_dx - env.unwrapped.task.start_position, fade)
     res = simulate(
         speed_kmh=speed, duration=18.0, profile=faded, fade_in=0.0, settle_time=settle, record=False,
         clamp_angles_deg=setting[2:4], clamp_preloads=setting[0:2],

@@ -11,7 +11,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from tow_env import RMS_KEYS, simulate
 from tow_env.model import ONE_SIDED
 from tow_env.road import Bump, iso8608_profile
-from tow_env.simulate import fade_window
+from tow_env.road import fade_window
 
 DX = 0.02  # simulate's default road_dx
 DT = 0.002  # simulate's default dt

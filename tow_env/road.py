@@ -8,6 +8,7 @@ All bad input raises ``ValueError`` whose message names the offending argument.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from numpy.typing import ArrayLike
 __all__ = ["N0", "WAVINESS", "N_MIN", "N_MAX", "ROAD_CLASSES", "validate_road_class",
            "iso8608_psd", "iso8608_harmonics", "iso8608_profile", "temporal_psd",
            "profile_variance", "load_profile_csv", "resample_profile", "Bump", "Trench",
-           "Joint", "add_events", "wheel_heights"]
+           "Joint", "add_events", "wheel_heights", "fade_window", "episode_profile"]
 
 N0: float = 0.1  # ISO 8608 reference spatial frequency, cycle/m
 WAVINESS: float = 2.0  # ISO 8608 exponent w of the simplified (straight-line) PSD
@@ -360,3 +361,52 @@ def wheel_heights(profile: ArrayLike, dx: float, front_position: ArrayLike,
         b = np.arange(prof.shape[0]).reshape((-1,) + (1,) * (pos.ndim - 1))
         lo, hi = prof[b, i0], prof[b, i0 + 1]
     return lo + frac * (hi - lo)
+
+
+# --------------------------------------------------------------------- episodes and the fade-in
+RANDOM_EVENT_SIZES = {
+    "bump": ((0.3, 1.0), (0.01, 0.03)),  # base length (m), height (m)
+    "trench": ((0.5, 2.0), (0.01, 0.03)),  # base length (m), depth (m)
+    "joint": ((0.02, 0.06), (0.005, 0.015)),  # width (m), depth (m)
+}
+"""Sizes of random road events (our choice: modest, so that a passive run survives them on class A)."""
+RANDOM_EVENT_WINDOW = (2.0, 18.0)
+"""s: random events lie where the front axle is at these times (at the cruise speed)."""
+
+
+def fade_window(t: np.ndarray, fade_in: float) -> np.ndarray:
+    """Raised-cosine ramp from 0 to 1 over ``fade_in`` (1 everywhere if ``fade_in`` = 0).
+
+    ``simulate`` fades the wheel inputs over time (s); the env fades the surface over distance
+    (m) from the front axle's start (its compiled lookup, ``envs/step.py``, evaluates the same
+    ramp), so its preview sees what the wheels will feel.
+    """
+    if fade_in <= 0.0:
+        return np.ones_like(t)
+    return np.where(t < fade_in, 0.5 * (1.0 - np.cos(np.pi * np.clip(t / fade_in, 0.0, 1.0))), 1.0)
+
+
+def episode_profile(road_class: str, split: int, seed: int, dx: float, points: int, start: float, speed_kmh: float,
+                    events: Sequence[Union[Bump, Trench, Joint]] = (), random_events: int = 0) -> np.ndarray:
+    """One period (``points`` samples at ``dx``) of an env episode's road, events added.
+
+    The generator is ``default_rng([split, seed])`` (the env's three splits are disjoint streams
+    whatever the seed). It draws the ISO 8608 phases, then the random events (positions ahead of
+    the front axle's start ``start``, where it is at ``RANDOM_EVENT_WINDOW`` s of ``speed_kmh``).
+    Exactly one period of the harmonic sum (``points`` is a power of two), so the road continues
+    seamlessly past its end: an episode of any length never runs out of road.
+    """
+    rng = np.random.default_rng([split, seed])
+    prof = iso8608_profile(road_class, (points - 1) * dx, dx, rng)
+    placed = list(events)
+    v = speed_kmh / 3.6
+    for _ in range(random_events):
+        kind = ("bump", "trench", "joint")[int(rng.integers(3))]
+        (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
+        pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
+        size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
+        placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
+    if placed:
+        shifted = [dataclasses.replace(e, position=e.position + start) for e in placed]
+        prof = add_events(prof, dx, shifted)
+    return prof

@@ -88,13 +88,6 @@ def _broadcast(name: str, arr: np.ndarray, batch: int) -> np.ndarray:
     return np.broadcast_to(arr, (batch,) + arr.shape[1:])
 
 
-def fade_window(t: np.ndarray, fade_in: float) -> np.ndarray:
-    """Raised-cosine ramp from 0 to 1 over ``fade_in`` seconds (1 everywhere if ``fade_in`` = 0)."""
-    if fade_in <= 0.0:
-        return np.ones_like(t)
-    return np.where(t < fade_in, 0.5 * (1.0 - np.cos(np.pi * np.clip(t / fade_in, 0.0, 1.0))), 1.0)
-
-
 def simulate(
     params: TowingParams | None = None,
     *,
@@ -197,7 +190,7 @@ def simulate(
     front = start + v[:, None] * t[None, :]  # (B, n_t)
     needed = start + v * t[-1] + LEAD_IN
     heights = _road_heights(road_class, seeds, needed, road_dx, profile, events, front, offsets)
-    heights *= fade_window(t, fade_in)[None, :, None]
+    heights *= roads.fade_window(t, fade_in)[None, :, None]
 
     model = build_model(p, angles, preloads, tuple(modes), linear=linear)
     window = t >= settle_time

@@ -1,8 +1,7 @@
 """Batched actuator model: first-order lag, then a rate limit, then a range limit.
 
-No public data on the cylinders of towbarless-tractor clamps was found (see
-``../shared/design/model-notes.md``, "Actuators"): real clamps are pressure-held and quasi-static,
-and an active clamp is a concept. Every default below is therefore **our choice**, stated with its
+No public data on the cylinders of towbarless-tractor clamps was found (``docs/model.md``,
+"Actuators"): real clamps are pressure-held and quasi-static, and an active clamp is a concept. Every default below is therefore **our choice**, stated with its
 reason, and every number can be overridden through the envs' ``actuators`` argument.
 
 * Clamp preload, 2000-10000 N (nominal 5000 N): brackets the paper's 4000-7000 N sweep on both
@@ -29,6 +28,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..params import check_finite
+from .channels import ACTION_SETS, CHANNELS
 
 
 @dataclass(frozen=True)
@@ -65,37 +65,24 @@ def actuator_specs(
     action_set: str,
     clamp_angles_deg: tuple[float, float],
     clamp_preloads: tuple[float, float],
-    overrides: Mapping[str, ActuatorSpec | Mapping[str, float]] | None = None,
+    overrides: Sequence[tuple[str, ActuatorSpec]] | Mapping[str, ActuatorSpec] = (),
 ) -> tuple[ActuatorSpec, ...]:
-    """Channels of an action set: front/rear preload, front/rear angle (+ active force).
+    """Specs of an action set's channels (``channels.ACTION_SETS``), in order.
 
-    Nominal preloads and angles come from the parameters' clamp setting. ``overrides`` maps a kind
-    (``"preload"``, ``"angle"``, ``"active"``) to a full ``ActuatorSpec`` or to a dict of fields.
+    Each channel takes its kind's spec (``DEFAULT_ACTUATORS``, or the override of that kind),
+    named after the channel; a rod channel's nominal value is that rod's setting in the
+    parameters' clamp (``clamp_preloads``, ``clamp_angles_deg``).
     """
-    if overrides is not None and not isinstance(overrides, Mapping):
-        raise ValueError(f"actuators must be None or a dict of kind -> ActuatorSpec or dict, got {type(overrides).__name__}")
-    kinds = dict(DEFAULT_ACTUATORS)
-    for kind, value in (overrides or {}).items():
-        if kind not in kinds:
-            raise ValueError(f"actuators: unknown kind {kind!r}, expected one of {tuple(kinds)}")
-        if isinstance(value, ActuatorSpec):
-            kinds[kind] = value
-        elif isinstance(value, Mapping):
-            try:
-                kinds[kind] = dataclasses.replace(kinds[kind], **value)
-            except TypeError as exc:
-                raise ValueError(f"actuators[{kind!r}]: {exc}") from None
-        else:
-            raise ValueError(f"actuators[{kind!r}] must be an ActuatorSpec or a dict, got {type(value).__name__}")
-    pre, ang = kinds["preload"], kinds["angle"]
-    specs = [
-        dataclasses.replace(pre, name="front_preload", nominal=clamp_preloads[0]),
-        dataclasses.replace(pre, name="rear_preload", nominal=clamp_preloads[1]),
-        dataclasses.replace(ang, name="front_angle", nominal=clamp_angles_deg[0]),
-        dataclasses.replace(ang, name="rear_angle", nominal=clamp_angles_deg[1]),
-    ]
-    if action_set == "active":
-        specs.append(dataclasses.replace(kinds["active"], name="active_force"))
+    kinds = {**DEFAULT_ACTUATORS, **dict(overrides)}
+    specs = []
+    for name in ACTION_SETS[action_set]:
+        channel = CHANNELS[name]
+        spec = dataclasses.replace(kinds[channel.kind], name=name)
+        if channel.drives == "rod_preload":
+            spec = dataclasses.replace(spec, nominal=clamp_preloads[channel.rod])
+        elif channel.drives == "rod_angle":
+            spec = dataclasses.replace(spec, nominal=clamp_angles_deg[channel.rod])
+        specs.append(spec)
     return tuple(specs)
 
 

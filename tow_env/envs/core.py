@@ -28,6 +28,7 @@ from ..model import build_model, from_lanes, n_blocks, system_blocks, to_lanes
 from ..params import TowingParams
 from . import step as kernels
 from .actuators import Actuators
+from .channels import ACTION_SETS, CHANNELS, channel_index
 from .interface import OBS_CLIP, PREVIEW_SCALE, Interface
 from .task import Episode, Task
 
@@ -39,17 +40,23 @@ def task_record(task: Task, interface: Interface) -> np.ndarray:
     n_act = act.size
     if n_act > kernels.MAX_ACT:
         raise ValueError(f"an action set may have at most {kernels.MAX_ACT} channels, got {n_act}")
-    names = [spec.name for spec in task.actuators]
+    aset = task.action_set
+    rod_channels = [i for i, name in enumerate(ACTION_SETS[aset]) if CHANNELS[name].drives in ("rod_preload", "rod_angle")]
+    rw, tm = task.config.reward, task.config.termination
     values = dict(
-        substeps=task.substeps, h=task.physics_dt, start=task.start_position, fade=task.fade_distance,
-        road_dx=task.road_dx, inv_dx=1.0 / task.road_dx, period=task.road_period, n_points=task.road_points + 1, offsets=task.params.wheel_offsets,
-        n_act=n_act, rods=task.constraint != "none", active_index=names.index("active_force") if "active_force" in names else -1,
-        w_tractor=task.w_tractor, w_nose=task.w_nose, a_ref_tractor=task.a_ref_tractor, a_ref_nose=task.a_ref_nose,
-        w_effort=task.w_effort, w_contact=task.w_contact, termination_penalty=task.termination_penalty,
-        wheel_displacement_limit=task.wheel_displacement_limit, nose_strut_force_limit=task.nose_strut_force_limit,
-        rod_force_limit=task.rod_force_limit, n_sensors=len(interface.sensors), preview_points=task.preview_points,
-        preview_distance=task.preview_distance, preview_scale=PREVIEW_SCALE, full_state=task.full_state,
-        obs_clip=OBS_CLIP, obs_noise=task.obs_noise,
+        substeps=task.substeps, h=task.physics_dt, start=task.start_position, fade=task.road.fade_distance,
+        road_dx=task.road.road_dx, inv_dx=1.0 / task.road.road_dx, period=task.road.period, n_points=task.road.points + 1,
+        offsets=task.params.wheel_offsets, n_act=n_act, rods=task.constraint != "none", active_index=channel_index(aset, "active_force"),
+        rod_preload_channel=[channel_index(aset, "rod_preload", r) for r in (0, 1)],
+        rod_angle_channel=[channel_index(aset, "rod_angle", r) for r in (0, 1)],
+        rod_nominal_preload=task.params.clamp.preloads, rod_nominal_angle=task.params.clamp.angles_deg,
+        n_rod_channels=len(rod_channels), rod_channels=rod_channels + [-1] * (4 - len(rod_channels)),
+        w_tractor=rw.w_tractor, w_nose=rw.w_nose, a_ref_tractor=rw.a_ref_tractor, a_ref_nose=rw.a_ref_nose,
+        w_effort=rw.w_effort, w_contact=rw.w_contact, termination_penalty=rw.termination_penalty,
+        wheel_displacement_limit=tm.wheel_displacement_limit, nose_strut_force_limit=tm.nose_strut_force_limit,
+        rod_force_limit=tm.rod_force_limit, n_sensors=len(interface.sensors), preview_points=task.observation.preview_points,
+        preview_distance=task.observation.preview_distance, preview_scale=PREVIEW_SCALE, full_state=task.observation.full_state,
+        obs_clip=OBS_CLIP, obs_noise=task.observation.obs_noise,
     )
     for key, value in values.items():
         rec[key] = value
@@ -85,10 +92,10 @@ class TowingCore:
         self._blocks["lanes"] = np.minimum(lanes, batch - lanes * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
-        self.profile = np.zeros((batch, task.road_points + 1))  # one period + its first point again
+        self.profile = np.zeros((batch, task.road.points + 1))  # one period + its first point again
         self.obs = np.zeros((batch, len(interface.obs_names)), dtype=np.float32)
         self.out = np.zeros((batch, kernels.N_OUT))
-        self.noise = np.zeros((batch, int(interface.noisy.sum()) if task.obs_noise > 0.0 else 0))
+        self.noise = np.zeros((batch, int(interface.noisy.sum()) if task.observation.obs_noise > 0.0 else 0))
         self.actions = np.zeros((batch, interface.n_act))
         self.params: list[TowingParams] = [task.params] * batch
         # System block 0: the task's parameters in every lane, shared by every block whose envs
@@ -96,7 +103,7 @@ class TowingCore:
         self._systems = np.zeros(self.n_blocks + 1, dtype=dynamics.system_dtype(lanes))
         self._systems[0] = self._system(task.params)
         self.systems = records(self._systems)
-        self._call(kernels.init_blocks, self.tasks, self.systems, self.envs)
+        self._call(kernels.init_blocks, self.tasks, self.systems, self.envs, self.work)
         # one block is one thread's work: a parallel launch would only add its start-up
         self._step = kernels.step_serial if self.num_threads <= 1 or self.n_blocks < 2 else kernels.step_parallel
 

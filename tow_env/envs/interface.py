@@ -51,12 +51,12 @@ class Interface:
         self.n_dof = len(dof_names(task.params))
         self.sensors = SENSORS + (CRADLE_SENSORS if task.params.cradle is not None else ())
         names = [s[0] for s in self.sensors] + [a.name for a in task.actuators] + ["speed"]
-        names += [f"preview_{i}" for i in range(task.preview_points)]
+        names += [f"preview_{i}" for i in range(task.observation.preview_points)]
         self.state_scales = state_scales(self.n_dof)
-        if task.full_state:
+        if task.observation.full_state:
             names += [f"state_{i}" for i in range(2 * self.n_dof)]
         self.obs_names = tuple(names)
-        n_sens, n_act, n_prev = len(self.sensors), self.n_act, task.preview_points
+        n_sens, n_act, n_prev = len(self.sensors), self.n_act, task.observation.preview_points
         high = np.full(len(names), OBS_CLIP, dtype=np.float32)
         high[n_sens : n_sens + n_act + 1] = 1.0  # actuator states and speed lie in [-1, 1]
         self.high = high

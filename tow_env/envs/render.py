@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..simulate import fade_window
+from ..road import fade_window
 from .core import TowingCore
 
 HEIGHT, WIDTH = 240, 720  # pixels
@@ -65,10 +65,10 @@ def render_frame(core: TowingCore, i: int) -> np.ndarray:
     # road surface under the scene (same profile, same fade as the wheels feel)
     front = core.front_position(i)
     dist = front + cv.xs - a
-    dx = core.task.road_dx
+    dx = core.task.road.road_dx
     prof = core.profile[i]
-    q = np.interp(np.mod(dist, core.task.road_period), np.arange(len(prof)) * dx, prof)
-    q = q * fade_window(dist - core.x0, core.task.fade_distance) * e
+    q = np.interp(np.mod(dist, core.task.road.period), np.arange(len(prof)) * dx, prof)
+    q = q * fade_window(dist - core.x0, core.task.road.fade_distance) * e
     cv.paint(cv.Y <= q[None, :], GROUND)
     r_t = 0.45  # tractor wheels
     for x_w in (a, -b):

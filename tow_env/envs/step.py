@@ -34,7 +34,6 @@ from ..dynamics import MAX_STATE, N_ROAD, accelerations, lanes_in_use, accept_st
 
 MAX_ACT = 8  # actuator channels an action set may have
 MAX_SENSORS = 8
-N_CLAMP = 4  # the first four channels are the clamp's (preloads, angles): the lever cost and the rods read them
 SPEED_MIN_KMH, SPEED_MAX_KMH = 10.0, 40.0  # task.SPEED_RANGE_KMH: a speed profile starts and ends at the first
 TRACTOR, NOSE_GEAR = 0, 2  # DOF indices of the tractor CG and the nose-gear unsprung mass
 PLATFORM, FRONT_ROD, REAR_ROD, NOSE_STRUT = 2, 3, 4, 5  # element indices (model.ELEMENT_NAMES)
@@ -65,6 +64,14 @@ TASK = np.dtype(
         ("n_act", np.int64),
         ("rods", np.bool_),  # rods present (constraint "both-ends"): the clamp channels move them
         ("active_index", np.int64),  # channel of the active force (-1: none)
+        # which channel drives each rod's preload and angle (-1: held at its nominal value), from
+        # channels.ACTION_SETS; the lever cost is the mean over these channels
+        ("rod_preload_channel", np.int64, (2,)),
+        ("rod_angle_channel", np.int64, (2,)),
+        ("rod_nominal_preload", np.float64, (2,)),
+        ("rod_nominal_angle", np.float64, (2,)),
+        ("n_rod_channels", np.int64),
+        ("rod_channels", np.int64, (4,)),
         ("act_low", np.float64, (MAX_ACT,)),
         ("act_high", np.float64, (MAX_ACT,)),
         ("act_nominal", np.float64, (MAX_ACT,)),
@@ -135,7 +142,7 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
     """Scratch of one thread: the physics's (``dynamics.work_fields``) plus the step's own."""
     L = lanes
     own = (("action", MAX_ACT), ("setpoint", MAX_ACT), ("r_prev", N_ROAD), ("r_now", N_ROAD), ("r_next", N_ROAD),
-           ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8))
+           ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8), ("rod_preload", 2), ("rod_angle", 2))
     vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")
     return np.dtype(
         dynamics.work_fields(L) + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
@@ -189,7 +196,7 @@ def speed_now(task, env, t):
 
 @jit
 def fade_weight(d, fade):
-    """Raised-cosine ramp from 0 to 1 over ``fade`` metres of distance ``d`` (``simulate.fade_window``)."""
+    """Raised-cosine ramp from 0 to 1 over ``fade`` metres of distance ``d`` (``road.fade_window``)."""
     if d >= fade:
         return 1.0
     return 0.5 * (1.0 - np.cos(np.pi * min(max(d / fade, 0.0), 1.0)))
@@ -313,10 +320,11 @@ def reward(task, summary, t, action, prev_action, code, failed, costs):
     the clamp actions. A failed state's terms are meaningless, so only its penalty counts.
     """
     lever = 0.0
-    for i in range(N_CLAMP):
+    for k in range(task.n_rod_channels):
+        i = task.rod_channels[k]
         da = action[i, t] - prev_action[i, t]
         lever += da * da
-    lever /= N_CLAMP
+    lever /= max(task.n_rod_channels, 1)
     costs[0] = task.w_tractor * summary[S_TRACTOR_MS, t] / task.a_ref_tractor**2
     costs[1] = task.w_nose * summary[S_NOSE_MS, t] / task.a_ref_nose**2
     costs[2] = task.w_effort * (lever + summary[S_FORCE_MS, t])
@@ -386,7 +394,8 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         if rods:
             for t in range(nl):
                 w.moved[t] = 0.0
-            for i in range(N_CLAMP):
+            for k in range(task.n_rod_channels):
+                i = task.rod_channels[k]
                 for t in range(nl):
                     if env.act[i, t] != w.setpoint[i, t]:
                         w.moved[t] = 1.0  # the actuator can move this step: update the rods after it
@@ -399,7 +408,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         if rods:
             for t in range(nl):
                 if w.moved[t] != 0.0:
-                    set_rods(sys, env, t, env.act[0:2], env.act[2:4])
+                    move_rods(task, sys, env, t, w)
         accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], r_now, w.rate_next, w.f_active, env.acc, env.g, env.force, w)
         # the summary of the step: what reward, termination and info read
         f = env.force
@@ -461,6 +470,18 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         for i in range(n_act):
             env.prev_action[i, t] = w.action[i, t]
     observe(task, sys, env, base, profiles, noise, obs, w, -1)
+
+
+@jit
+def move_rods(task, sys, env, t, w):
+    """Set lane ``t``'s rods to its actuators' preloads and angles (a rod input no channel drives
+    stays at its nominal value)."""
+    for r in range(2):
+        ch = task.rod_preload_channel[r]
+        w.rod_preload[r, t] = env.act[ch, t] if ch >= 0 else task.rod_nominal_preload[r]
+        ch = task.rod_angle_channel[r]
+        w.rod_angle[r, t] = env.act[ch, t] if ch >= 0 else task.rod_nominal_angle[r]
+    set_rods(sys, env, t, w.rod_preload, w.rod_angle)
 
 
 @jit
@@ -533,9 +554,9 @@ def fill_heights(task, env, base, profiles, only):
 
 
 @jit
-def init_blocks(tasks, systems, envs):
+def init_blocks(tasks, systems, envs, work):
     """Every env of every block at rest with valid tables and nominal actuators (before any reset)."""
-    task = tasks[0]
+    task, w = tasks[0], work[0]
     for b in range(envs.shape[0]):
         env = envs[b]
         sys = systems[env.sys]
@@ -547,7 +568,7 @@ def init_blocks(tasks, systems, envs):
             for i in range(MAX_ACT):
                 env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             if task.rods:
-                set_rods(sys, env, t, env.act[0:2], env.act[2:4])
+                move_rods(task, sys, env, t, w)
 
 
 @jit
@@ -572,7 +593,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
             env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             env.prev_action[i, t] = 0.0
         if task.rods:
-            set_rods(sys, env, t, env.act[0:2], env.act[2:4])
+            move_rods(task, sys, env, t, w)
         env.n_sub[t] = 0
         env.sum_sq[0, t] = 0.0
         env.sum_sq[1, t] = 0.0

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from ..params import CradleParams, TowingParams
-from .actuators import ActuatorSpec
 from .core import TowingCore
 from .interface import Interface, episode_info
 from .step import OUT_REASON, OUT_REWARD
-from .task import SPEED_RANGE_KMH, Event, Task
+from .task import Task
 
 _ROW = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its engine
 
@@ -105,7 +103,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Static equilibrium (state 0) at the nominal clamp, actuators at rest on nominal. The road is
     flat where the front axle starts and the random surface is blended in over ``fade_distance``
-    metres ahead of it (a raised cosine, ``simulate.fade_window``, applied to the surface, so the
+    metres ahead of it (a raised cosine, ``road.fade_window``, applied to the surface, so the
     preview shows what the wheels will meet), so there is no start-up transient; no warm-up steps.
     Per episode, from ``np_random``: the road class (if several), the road seed, the speed and
     the randomised parameters. The road is one period of an ISO 8608 harmonic sum at least
@@ -172,45 +170,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(
-        self,
-        render_mode: str | None = None,
-        *,
-        action_set: str = "clamp",
-        constraint: str = "both-ends",
-        params: TowingParams | Mapping[str, Any] | None = None,
-        cradle: bool | CradleParams | Mapping[str, float] | None = None,
-        control_hz: float = 50.0,
-        substeps: int = 5,
-        road_class: str | Sequence[str] = "A",
-        road_split: str = "train",
-        speed_kmh: float | tuple[float, float] = SPEED_RANGE_KMH,
-        speed_profile: tuple[float, float, float] | None = None,
-        events: Sequence[Event] = (),
-        random_events: int = 0,
-        aircraft_mass: float | tuple[float, float] | None = None,
-        aircraft_cg: float | tuple[float, float] | None = None,
-        tyre_stiffness_scale: float | tuple[float, float] | None = None,
-        fade_distance: float = 10.0,
-        road_dx: float = 0.02,
-        road_length: float = 300.0,
-        preview_points: int = 0,
-        preview_distance: float = 5.0,
-        full_state: bool = False,
-        obs_noise: float = 0.0,
-        w_tractor: float = 0.5,
-        w_nose: float = 0.5,
-        a_ref_tractor: float = 2.0,
-        a_ref_nose: float = 3.0,
-        w_effort: float = 0.01,
-        w_contact: float = 1.0,
-        termination_penalty: float = 2000.0,
-        wheel_displacement_limit: float = 0.03,
-        nose_strut_force_limit: float = 1.0e5,
-        rod_force_limit: float = 3.0e4,
-        actuators: Mapping[str, ActuatorSpec | Mapping[str, float]] | None = None,
-    ) -> None:
-        kwargs = {k: v for k, v in locals().items() if k not in ("self", "render_mode", "__class__")}
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        """See the class docstring for the keyword arguments (``config.FIELDS`` declares them)."""
         self.task = Task(**kwargs)
         self.metadata = {**type(self).metadata, "render_fps": self.task.control_hz}  # one frame per control step
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -223,11 +184,11 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         self.dt = self.task.dt  # s, one control step
         self.physics_dt = self.task.physics_dt  # s, one physics substep
         self.episode = None
-        self._noise = self.task.obs_noise > 0.0
+        self._noise = self.task.observation.obs_noise > 0.0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see Starting State); ``options`` as in the class docstring."""
-        settings = self.task.settings(options)  # first: a rejected reset changes nothing, not even the seed
+        settings = self.task.episode_config(options)  # first: a rejected reset changes nothing, not even the seed
         super().reset(seed=seed)
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(_ROW, [self.episode], (self.np_random,))

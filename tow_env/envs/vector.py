@@ -116,9 +116,9 @@ class TowSlipOutVectorEnv(VectorEnv):
         # Validate everything before touching any state: a rejected reset changes nothing.
         per_env = isinstance(road_seeds, list)
         if per_env:
-            settings = [self.task.settings({**options, "road_seed": road_seeds[i]}) for i in idx]
+            settings = [self.task.episode_config({**options, "road_seed": road_seeds[i]}) for i in idx]
         else:
-            settings = [self.task.settings(options)] * len(idx)
+            settings = [self.task.episode_config(options)] * len(idx)
         fresh = {int(i): seeding.np_random(seeds[i])[0] for i in idx if seeds[i] is not None or self._rngs[i] is None}
         for i, rng in fresh.items():
             self._rngs[i] = rng
@@ -162,7 +162,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         infos: dict[str, Any] = {}
         if resetting.size:
             _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
-            episodes = [self.task.sample_episode(self._rngs[i], self.task.settings(None)) for i in resetting]
+            episodes = [self.task.sample_episode(self._rngs[i]) for i in resetting]
             self._reset_rows(resetting, episodes, infos)
             reward[resetting] = 0.0
             terminated[resetting] = False

@@ -1,0 +1,414 @@
+"""The settings of a TowSlipOut task: one frozen dataclass per group, each validating its own fields.
+
+``gymnasium.make`` passes flat keyword arguments (the ecosystem's convention; the
+``TowSlipOutEnv`` docstring lists them); ``TaskConfig.from_kwargs`` sorts them into the groups
+once. A field is declared here and nowhere else: the envs, the agents (``agents.base``) and
+``train.py`` read ``FIELDS``. ``reset(options=...)`` is ``TaskConfig.for_episode``, a
+``dataclasses.replace`` on the episode-level groups.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .. import road as roads
+from .. import validate
+from ..params import CradleParams, TowingParams
+from .actuators import ActuatorSpec
+from .channels import ACTION_SETS
+from .step import MAX_PREVIEW
+
+SPEED_RANGE_KMH = (10.0, 40.0)  # supported towing speeds (the paper's 10 and 40 km/h bracket it)
+ROAD_SPLITS = {"train": 0, "validation": 1, "test": 2}
+"""SeedSequence prefix of each split's road stream: training, model selection during training
+(EvalCallback), held-out scoring (``evaluate.py``). Disjoint whatever the seed."""
+ENV_CONSTRAINTS = ("both-ends", "none")  # the hypothesis modes are not offered in the env
+Event = roads.Bump | roads.Trench | roads.Joint
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)  # normalising a field of a frozen dataclass
+
+
+@dataclass(frozen=True)
+class RoadConfig:
+    """The road of each episode."""
+
+    road_class: str | tuple[str, ...] = "A"
+    """ISO 8608 class ``"A"`` .. ``"H"``, or a sequence drawn from per episode (stored as a tuple)."""
+    road_split: str = "train"
+    """``"train"``, ``"validation"`` (model selection) or ``"test"`` (held-out scoring): disjoint road streams."""
+    events: tuple[Event, ...] = ()
+    """``road.Bump/Trench/Joint``, positions in m ahead of the front axle's start."""
+    random_events: int = 0
+    """Random events per episode, drawn from the road's own stream."""
+    fade_distance: float = 10.0
+    """m over which the random surface is blended in from flat, so episodes start at rest."""
+    road_dx: float = 0.02
+    """m between profile samples."""
+    road_length: float = 300.0
+    """m of road at least (rounded up to a power-of-two number of samples; the road repeats after it)."""
+
+    def __post_init__(self) -> None:
+        classes = (self.road_class,) if isinstance(self.road_class, str) else tuple(self.road_class) if isinstance(self.road_class, (tuple, list)) else None
+        if not classes:
+            raise ValueError(f"road_class must be a class letter A..H or a non-empty sequence of them, got {self.road_class!r}")
+        _set(self, "road_class", tuple(roads.validate_road_class(c) for c in classes))
+        validate.choice("road_split", self.road_split, tuple(ROAD_SPLITS))
+        if not isinstance(self.events, (tuple, list)):
+            raise ValueError(f"events must be a sequence of road.Bump/Trench/Joint, got {type(self.events).__name__}")
+        for k, e in enumerate(self.events):
+            if not isinstance(e, (roads.Bump, roads.Trench, roads.Joint)):
+                raise ValueError(f"events[{k}] must be a road.Bump, road.Trench or road.Joint, got {type(e).__name__}")
+            if e.position < 0.0:
+                raise ValueError(f"events[{k}].position must be >= 0 m ahead of the front axle's start, got {e.position}")
+        _set(self, "events", tuple(self.events))
+        _set(self, "random_events", validate.integer("random_events", self.random_events, 0))
+        _set(self, "fade_distance", validate.number("fade_distance", self.fade_distance, 0.0))
+        _set(self, "road_dx", validate.number("road_dx", self.road_dx, 0.0, 0.5 / roads.N_MAX, strict=True))
+        _set(self, "road_length", validate.number("road_length", self.road_length, 50.0))
+
+    @property
+    def points(self) -> int:
+        """Samples of one road period: a power of two, so the harmonic sum repeats seamlessly."""
+        return 1 << (int(np.ceil(self.road_length / self.road_dx)) - 1).bit_length()
+
+    @property
+    def period(self) -> float:
+        """m after which the road repeats."""
+        return self.points * self.road_dx
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """The speed of each episode."""
+
+    speed_kmh: float | tuple[float, float] = SPEED_RANGE_KMH
+    """Fixed speed or ``(low, high)`` drawn uniformly, within 10-40 km/h (stored as a pair)."""
+    speed_profile: tuple[float, float, float] | None = None
+    """None (constant) or ``(accelerate_s, cruise_s, decelerate_s)``: from 10 km/h up to the drawn
+    speed, cruise, back to 10 km/h, then hold."""
+
+    def __post_init__(self) -> None:
+        speed = validate.number_or_range("speed_kmh", self.speed_kmh, *SPEED_RANGE_KMH)
+        if speed is None:
+            raise ValueError("speed_kmh must be a number or a (low, high) pair in km/h, got None")
+        _set(self, "speed_kmh", speed)
+        if self.speed_profile is not None:
+            if not isinstance(self.speed_profile, (tuple, list)) or len(self.speed_profile) != 3:
+                raise ValueError(f"speed_profile must be None or (accelerate_s, cruise_s, decelerate_s), got {self.speed_profile!r}")
+            _set(self, "speed_profile", tuple(validate.number("speed_profile", v, 0.0) for v in self.speed_profile))
+
+
+@dataclass(frozen=True)
+class RandomisationConfig:
+    """Domain randomisation: None (the parameters'), a value, or a ``(low, high)`` range drawn per episode."""
+
+    aircraft_mass: float | tuple[float, float] | None = None
+    """kg."""
+    aircraft_cg: float | tuple[float, float] | None = None
+    """m from the nose wheel back to the aircraft CG, strictly inside the wheelbase (kept)."""
+    tyre_stiffness_scale: float | tuple[float, float] | None = None
+    """Factor on all four tyre stiffnesses."""
+
+    def __post_init__(self) -> None:
+        _set(self, "aircraft_mass", validate.number_or_range("aircraft_mass", self.aircraft_mass, 0.0, strict=True))
+        _set(self, "aircraft_cg", validate.number_or_range("aircraft_cg", self.aircraft_cg, 0.0, strict=True))
+        _set(self, "tyre_stiffness_scale", validate.number_or_range("tyre_stiffness_scale", self.tyre_stiffness_scale, 0.0, strict=True))
+
+    @property
+    def randomised(self) -> bool:
+        """True if any range is drawn (then envs have parameters of their own)."""
+        return any(r is not None and r[0] != r[1] for r in (self.aircraft_mass, self.aircraft_cg, self.tyre_stiffness_scale))
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """What the agent observes beyond the tractor's sensors, actuators and speed."""
+
+    preview_points: int = 0
+    """Road heights at this many points up to ``preview_distance`` ahead of the front axle (at most 64)."""
+    preview_distance: float = 5.0
+    """m."""
+    full_state: bool = False
+    """Also observe the model state ``[q, q']``."""
+    obs_noise: float = 0.0
+    """Standard deviation of Gaussian sensor noise, in scaled units (not on actuators and speed)."""
+
+    def __post_init__(self) -> None:
+        _set(self, "preview_points", validate.integer("preview_points", self.preview_points, 0, MAX_PREVIEW))
+        _set(self, "preview_distance", validate.number("preview_distance", self.preview_distance, 0.0, 50.0, strict=True))
+        _set(self, "full_state", validate.flag("full_state", self.full_state))
+        _set(self, "obs_noise", validate.number("obs_noise", self.obs_noise, 0.0))
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """The reward's weights (``step.reward``; the env docstring has the formula)."""
+
+    w_tractor: float = 0.5
+    w_nose: float = 0.5
+    a_ref_tractor: float = 2.0
+    """m/s^2: the tractor acceleration that costs ``w_tractor`` per step."""
+    a_ref_nose: float = 3.0
+    """m/s^2: likewise for the nose gear."""
+    w_effort: float = 0.01
+    w_contact: float = 1.0
+    termination_penalty: float = 2000.0
+
+    def __post_init__(self) -> None:
+        for name in ("w_tractor", "w_nose", "w_effort", "w_contact", "termination_penalty"):
+            _set(self, name, validate.number(name, getattr(self, name), 0.0))
+        for name in ("a_ref_tractor", "a_ref_nose"):
+            _set(self, name, validate.number(name, getattr(self, name), 0.0, strict=True))
+
+
+@dataclass(frozen=True)
+class TerminationConfig:
+    """Limits that end an episode (``step.termination``); our choice, see the env docstring."""
+
+    wheel_displacement_limit: float = 0.03
+    """m of wheel displacement above the platform."""
+    nose_strut_force_limit: float = 1.0e5
+    """N in the nose-gear strut (2.7 times its static 36.8 kN)."""
+    rod_force_limit: float = 3.0e4
+    """N in a clamp rod (3 times the top preload)."""
+
+    def __post_init__(self) -> None:
+        for name in ("wheel_displacement_limit", "nose_strut_force_limit", "rod_force_limit"):
+            _set(self, name, validate.number(name, getattr(self, name), 0.0, strict=True))
+
+
+GROUPS = {
+    "road": RoadConfig, "episode": EpisodeConfig, "randomisation": RandomisationConfig,
+    "observation": ObservationConfig, "reward": RewardConfig, "termination": TerminationConfig,
+}
+EPISODE_GROUPS = ("road", "episode", "randomisation")
+EPISODE_OPTIONS = ("road_class", "road_split", "road_seed", "speed_kmh", "speed_profile", "events", "random_events",
+                   "aircraft_mass", "aircraft_cg", "tyre_stiffness_scale")
+"""Keys accepted by ``reset(options=...)``: each overrides its argument for one episode; ``road_seed``
+(an int) picks that exact road of the split."""
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Every setting of a TowSlipOut task, grouped. Build it with ``from_kwargs`` (the env's arguments)."""
+
+    action_set: str = "clamp"
+    """A name in ``channels.ACTION_SETS``: ``"clamp"`` (rod preloads and angles) or ``"active"`` (+ active force)."""
+    constraint: str = "both-ends"
+    """``"both-ends"`` (rods press on the tread, reacted on the tractor) or ``"none"`` (no rods)."""
+    params: TowingParams = field(default_factory=TowingParams)
+    """System parameters (Table 1 defaults); ``from_kwargs`` also takes a dict of its fields."""
+    control_hz: float = 50.0
+    """Control steps per second."""
+    substeps: int = 5
+    """Physics steps per control step; ``1 / (control_hz substeps)`` must be <= 10 ms."""
+    actuators: tuple[tuple[str, ActuatorSpec], ...] = ()
+    """Overrides per actuator kind; ``from_kwargs`` takes ``{"preload"|"angle"|"active": ActuatorSpec or dict of fields}``."""
+    road: RoadConfig = field(default_factory=RoadConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    randomisation: RandomisationConfig = field(default_factory=RandomisationConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+
+    def __post_init__(self) -> None:
+        validate.choice("action_set", self.action_set, tuple(ACTION_SETS))
+        if self.constraint not in ENV_CONSTRAINTS:
+            raise ValueError(f"constraint must be one of {ENV_CONSTRAINTS} (hypothesis modes are not offered), got {self.constraint!r}")
+        if not isinstance(self.params, TowingParams):
+            raise ValueError(f"params must be a TowingParams, got {type(self.params).__name__}")
+        _set(self, "control_hz", validate.number("control_hz", self.control_hz, 0.0, 1000.0, strict=True))
+        _set(self, "substeps", validate.integer("substeps", self.substeps, 1))
+        if self.physics_dt > 0.01:
+            raise ValueError(f"control_hz * substeps must give a physics step <= 0.01 s (the road reaches ~30 Hz), got {self.physics_dt:.4g} s")
+        for name, kind in GROUPS.items():
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+        self._check_episode_groups()
+
+    def _check_episode_groups(self) -> None:
+        """Checks that need more than one group: the road is long enough, every randomised draw valid."""
+        start = self.start_position
+        if start + SPEED_RANGE_KMH[1] / 3.6 * 20.0 + self.observation.preview_distance > self.road.period:
+            raise ValueError(f"road_length={self.road.road_length} m is too short: the road would repeat within a 20 s episode at 40 km/h")
+        for k, e in enumerate(self.road.events):
+            if start + e.position > self.road.period:
+                raise ValueError(f"events[{k}].position must be <= {self.road.period - start:.1f} m, got {e.position}")
+        wheelbase = self.params.nose_wheel_to_aircraft_cg + self.params.main_gear_to_aircraft_cg
+        cg = self.randomisation.aircraft_cg
+        if cg is not None and cg[1] >= wheelbase:
+            raise ValueError(f"aircraft_cg must lie strictly inside (0, {wheelbase}) m (the wheelbase), got {cg}")
+        _check_randomisation(self.params, self.randomisation)
+
+    # ------------------------------------------------------------------------------ derived
+    @property
+    def dt(self) -> float:
+        """s, one control step."""
+        return 1.0 / self.control_hz
+
+    @property
+    def physics_dt(self) -> float:
+        """s, one physics step."""
+        return self.dt / self.substeps
+
+    @property
+    def start_position(self) -> float:
+        """m along the road of the front axle at the start: every wheel on the profile."""
+        return max(self.params.wheel_offsets)
+
+    # ------------------------------------------------------------------------------ building
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> TaskConfig:
+        """The config of the env's flat keyword arguments (``FIELDS``); unknown names raise ValueError."""
+        unknown = sorted(set(kwargs) - set(FIELDS))
+        if unknown:
+            raise ValueError(f"unknown argument(s) {unknown}; the task takes {sorted(FIELDS)}")
+        top = {k: v for k, v in kwargs.items() if FIELDS[k] is None}
+        params = _params(top.pop("params", None))
+        params = _cradle(top.pop("cradle", None), params)
+        actuators = _actuator_overrides(top.pop("actuators", None))
+        groups = {}
+        for name, kind in GROUPS.items():
+            mine = {k: v for k, v in kwargs.items() if FIELDS[k] == name}
+            try:
+                groups[name] = kind(**mine)
+            except TypeError as exc:  # pragma: no cover - FIELDS holds exactly the groups' fields
+                raise ValueError(str(exc)) from None
+        return cls(params=params, actuators=actuators, **top, **groups)
+
+    def for_episode(self, options: Mapping[str, Any] | None) -> tuple[TaskConfig, int | None]:
+        """``(config, road_seed)`` of one episode with ``reset`` options applied (all validated first)."""
+        if not options:
+            return self, None
+        if not isinstance(options, Mapping):
+            raise ValueError(f"options must be a dict, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(EPISODE_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(EPISODE_OPTIONS)}")
+        road_seed = options.get("road_seed")
+        if road_seed is not None:
+            road_seed = validate.integer("road_seed", road_seed, 0)
+        changes = {}
+        for group in EPISODE_GROUPS:
+            mine = {k: v for k, v in options.items() if FIELDS.get(k) == group}
+            if mine:
+                changes[group] = dataclasses.replace(getattr(self, group), **mine)
+        return (dataclasses.replace(self, **changes) if changes else self), road_seed
+
+
+FIELDS: dict[str, str | None] = {
+    **{f.name: None for f in dataclasses.fields(TaskConfig) if f.name not in GROUPS},
+    "cradle": None,
+    **{f.name: group for group, kind in GROUPS.items() for f in dataclasses.fields(kind)},
+}
+"""Every flat argument of the env and its group (None: a top-level field of ``TaskConfig``)."""
+
+
+def defaults() -> dict[str, Any]:
+    """Every flat argument's default as an argument (``params``, ``cradle``, ``actuators``: None)."""
+    out: dict[str, Any] = {"params": None, "cradle": None, "actuators": None}
+    for f in dataclasses.fields(TaskConfig):
+        if f.name not in GROUPS and f.name not in out:
+            out[f.name] = f.default
+    for kind in GROUPS.values():
+        for f in dataclasses.fields(kind):
+            out[f.name] = f.default
+    return out
+
+
+# ----------------------------------------------------------------------------------- helpers
+def _params(value: Any) -> TowingParams:
+    if value is None:
+        return TowingParams()
+    if isinstance(value, TowingParams):
+        return value
+    if isinstance(value, Mapping):
+        try:
+            return dataclasses.replace(TowingParams(), **value)
+        except TypeError as exc:
+            raise ValueError(f"params: {exc}") from None
+    raise ValueError(f"params must be a TowingParams, a dict of its fields or None, got {type(value).__name__}")
+
+
+def _cradle(value: Any, params: TowingParams) -> TowingParams:
+    """``params`` with the ``cradle`` argument applied: None keeps ``params.cradle``."""
+    if value is None:
+        return params
+    if isinstance(value, (bool, np.bool_)):
+        cradle = CradleParams() if value else None
+    elif isinstance(value, CradleParams):
+        cradle = value
+    elif isinstance(value, Mapping):
+        try:
+            cradle = CradleParams(**value)
+        except TypeError as exc:
+            raise ValueError(f"cradle: {exc}") from None
+    else:
+        raise ValueError(f"cradle must be None, a bool, a CradleParams or a dict of its fields, got {type(value).__name__}")
+    return dataclasses.replace(params, cradle=cradle)
+
+
+def _actuator_overrides(value: Any) -> tuple[tuple[str, ActuatorSpec], ...]:
+    """``{kind: ActuatorSpec or dict}`` as a tuple of ``(kind, spec)`` (hashable, comparable)."""
+    from .actuators import DEFAULT_ACTUATORS
+
+    if value is None:
+        return ()
+    if isinstance(value, tuple) and all(isinstance(v, tuple) and len(v) == 2 for v in value):
+        value = dict(value)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"actuators must be None or a dict of kind -> ActuatorSpec or dict, got {type(value).__name__}")
+    out = []
+    for kind, spec in value.items():
+        if kind not in DEFAULT_ACTUATORS:
+            raise ValueError(f"actuators: unknown kind {kind!r}, expected one of {tuple(DEFAULT_ACTUATORS)}")
+        if isinstance(spec, Mapping):
+            try:
+                spec = dataclasses.replace(DEFAULT_ACTUATORS[kind], **spec)
+            except TypeError as exc:
+                raise ValueError(f"actuators[{kind!r}]: {exc}") from None
+        elif not isinstance(spec, ActuatorSpec):
+            raise ValueError(f"actuators[{kind!r}] must be an ActuatorSpec or a dict, got {type(spec).__name__}")
+        out.append((kind, spec))
+    return tuple(out)
+
+
+_TYRE_FIELDS = ("tractor_front_tyre_stiffness", "tractor_rear_tyre_stiffness", "nose_tyre_stiffness", "main_tyre_stiffness")
+
+
+def episode_params(p: TowingParams, mass: float | None, cg: float | None, scale: float | None) -> TowingParams:
+    """``p`` with an episode's aircraft mass, CG (m behind the nose wheel) and tyre-stiffness scale."""
+    changes: dict[str, float] = {}
+    if mass is not None:
+        changes["aircraft_mass"] = mass
+    if cg is not None:  # move the CG with the wheelbase (nose wheel to main gear) fixed
+        changes["nose_wheel_to_aircraft_cg"] = cg
+        changes["main_gear_to_aircraft_cg"] = p.nose_wheel_to_aircraft_cg + p.main_gear_to_aircraft_cg - cg
+    if scale is not None:
+        changes.update({f: getattr(p, f) * scale for f in _TYRE_FIELDS})
+    return dataclasses.replace(p, **changes) if changes else p
+
+
+def _check_randomisation(p: TowingParams, r: RandomisationConfig) -> None:
+    """Every corner of the (mass, CG, tyre scale) box gives valid parameters, so no draw fails.
+
+    The parameters' checks are monotonic in each of the three (the nose-tyre law's coefficient
+    is a power of the static nose load and of the stiffness), so the corners cover the box.
+    """
+    names = ("aircraft_mass", "aircraft_cg", "tyre_stiffness_scale")
+    ranges = (r.aircraft_mass, r.aircraft_cg, r.tyre_stiffness_scale)
+    ends = [(None,) if v is None else tuple(sorted(set(v))) for v in ranges]
+    for mass in ends[0]:
+        for cg in ends[1]:
+            for scale in ends[2]:
+                try:
+                    episode_params(p, mass, cg, scale)
+                except ValueError as exc:
+                    given = ", ".join(f"{n}={v}" for n, v in zip(names, (mass, cg, scale)) if v is not None)
+                    raise ValueError(f"{given} gives invalid parameters: {exc}") from None
