@@ -50,8 +50,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tow_env.channels import ACTION_SETS, has_active_force
+
 DEFAULT_AGENTS = ("passive", "best_fixed", "skyhook", "lqr", "ppo")
-ACTION_SETS = ("clamp", "active")
 ACTIVE_ONLY = ("skyhook", "lqr")  # agents that drive the active force
 SIX_DOF_TUNED = ("best_fixed", "skyhook")  # their sweeps ran on the six-DOF model: skipped with --cradle
 SPEED_RANGE = (10.0, 40.0)
@@ -68,7 +69,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p = _Parser(prog="evaluate.py", description="Score controllers on held-out test roads of TowSlipOut-v0, paired (see the module docstring).")
     p.add_argument("--agents", nargs="+", default=None, metavar="NAME",
                    help=f"agents to score (default: {' '.join(DEFAULT_AGENTS)}, those whose requirements exist)")
-    p.add_argument("--action-set", nargs="+", default=list(ACTION_SETS), choices=ACTION_SETS, dest="action_sets", help="action sets (default: clamp active)")
+    p.add_argument("--action-set", nargs="+", default=list(ACTION_SETS), choices=tuple(ACTION_SETS), dest="action_sets", help="action sets (default: clamp active)")
     p.add_argument("--speeds", nargs="+", type=float, default=[10.0, 20.0, 30.0, 40.0], help="km/h, within 10-40 (default: 10 20 30 40)")
     p.add_argument("--road-classes", nargs="+", default=["A"], help="ISO 8608 classes (default: A)")
     p.add_argument("--roads", type=int, default=50, help="test roads per speed and class (default 50)")
@@ -123,7 +124,7 @@ def build_agents(names: Sequence[str], explicit: bool, action_set: str, ppo_dir:
     for name in names:
         if name not in AGENTS:
             raise ValueError(f"unknown agent {name!r}; known: {', '.join(AGENTS)}")
-        if name in ACTIVE_ONLY and action_set != "active":
+        if name in ACTIVE_ONLY and not has_active_force(action_set):
             skipped[name] = "drives the active force: 'active' action set only"
             continue
         if cradle and name in SIX_DOF_TUNED:

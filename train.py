@@ -61,12 +61,12 @@ from stable_baselines3.sac.policies import SACPolicy
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 from agents.ppo import BoundedMeanPolicy
 from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
+from tow_env.channels import ACTION_SETS
 from tow_env.envs.config import defaults as env_defaults
 from tow_env.files import atomic_write
 
 ENV_ID = "TowSlipOut-v0"
 ALGOS = ("ppo", "sac")
-ACTION_SETS = ("clamp", "active")
 DEFAULTS: dict[str, Any] = {
     "algo": "ppo",
     "policy": "MlpPolicy",  # or "BoundedMeanPolicy" (PPO only: agents.ppo, tanh-bounded Gaussian mean)

@@ -31,6 +31,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tow_env.channels import has_active_force
+
 from .base import Agent
 from .fixed import DATA_DIR, load_sweep
 
@@ -54,7 +56,7 @@ class SkyhookAgent(Agent):
     def __init__(self, env_config: Mapping[str, Any] | None = None, gain: Any = None, corner_hz: float = 0.15,
                  estimator: str = "auto", path: str | Path | None = None) -> None:
         super().__init__(env_config)
-        if self.layout.action_set != "active":
+        if not has_active_force(self.layout.action_set):
             raise ValueError(f"skyhook needs action_set='active' (it drives the active force), got {self.layout.action_set!r}")
         if estimator not in ESTIMATORS:
             raise ValueError(f"skyhook: estimator must be one of {ESTIMATORS}, got {estimator!r}")

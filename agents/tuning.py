@@ -23,6 +23,8 @@ import numpy as np
 
 from .evaluation import rollout
 from .fixed import FixedAgent, best_fixed_path
+from tow_env.channels import ACTION_SETS, has_active_force
+
 from .report import atomic_write, to_json
 from .lqr import LQR_PATH, LQRAgent
 from .skyhook import SKYHOOK_PATH, SkyhookAgent
@@ -77,7 +79,7 @@ def sweep_fixed(action_set: str = "clamp", levels: Sequence[float] = GRID_LEVELS
     :return: the JSON record shipped in ``agents/data`` (without ``command``).
     """
     cfg = {"action_set": action_set}
-    n_act = 5 if action_set == "active" else 4
+    n_act = len(ACTION_SETS[action_set])
     seeds = list(range(n_roads))
     coarse = clamp_grid(levels, n_act)
     res = score_fixed(coarse, cfg, speeds, seeds, road_class, steps, on_step)
@@ -107,7 +109,7 @@ def sweep_fixed(action_set: str = "clamp", levels: Sequence[float] = GRID_LEVELS
         "speeds_kmh": list(speeds), "road_seeds": seeds, "steps": steps,
         "objective": "maximum mean episode return (the env reward) over speeds x training roads",
         "search": f"grid {list(levels)} on the 4 clamp channels ({len(coarse)} settings), then a grid of step {refine_step} around its best ({len(fine)})",
-        "note": "active force held at 0: a constant force only shifts the static equilibrium" if action_set == "active" else "",
+        "note": "active force held at 0: a constant force only shifts the static equilibrium" if has_active_force(action_set) else "",
         "best": entry(int(order[0])), "passive": entry(passive), "top10": [entry(int(i)) for i in order[:10]],
     }
 
@@ -174,7 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(prog="python -m agents.tuning", description=__doc__.split("\n\n")[0])
     parser.add_argument("what", choices=("best-fixed", "skyhook", "lqr"))
-    parser.add_argument("--action-set", choices=("clamp", "active"), default="clamp", help="for best-fixed (default clamp)")
+    parser.add_argument("--action-set", choices=tuple(ACTION_SETS), default="clamp", help="for best-fixed (default clamp)")
     parser.add_argument("--roads", type=int, default=8, help="training road seeds 0..N-1 per speed (default 8)")
     parser.add_argument("--out", type=Path, default=None, help="output JSON (default agents/data/...)")
     args = parser.parse_args(argv)

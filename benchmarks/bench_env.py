@@ -34,6 +34,7 @@ import numba
 import numpy as np
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
+from tow_env.channels import ACTION_SETS
 
 TARGET_VECTOR = 2.0e6  # env-steps/s at 1024 envs (issue 8's floor; its goal is 5 M)
 TARGET_SINGLE = 0.8  # of Pendulum-v1's steps/s (goal 1.5)
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--single-steps", type=int, default=4000, help="steps per single-env window (default 4000)")
     ap.add_argument("--vector-steps", type=int, default=200, help="steps per vector-env window (default 200)")
     ap.add_argument("--repeats", type=int, default=5, help="timed windows per measurement; medians are reported (default 5)")
-    ap.add_argument("--action-set", default="clamp", choices=("clamp", "active"), help="TowSlipOut action set (default clamp)")
+    ap.add_argument("--action-set", default="clamp", choices=tuple(ACTION_SETS), help="TowSlipOut action set (default clamp)")
     ap.add_argument("--profile", action="store_true", help="also print a cProfile of the single env's step")
     args = ap.parse_args(argv)
     for name in ("single_steps", "vector_steps", "repeats"):

@@ -35,6 +35,7 @@ import numpy as np
 from gymnasium.wrappers.vector import ClipAction, NormalizeObservation, NormalizeReward, RecordEpisodeStatistics
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
+from tow_env.channels import ACTION_SETS
 
 ENV_ID = "TowSlipOut-v0"
 MODES = ("sync", "native")
@@ -105,7 +106,7 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
                    help=f"TimeLimit of an episode, control steps (default {d.max_episode_steps} = 20 s)")
     p.add_argument("--gamma", type=float, default=d.gamma, help=f"NormalizeReward's discount, in (0, 1] (default {d.gamma})")
     p.add_argument("--seed", type=int, default=d.seed, help=f"seed of the resets and the random actions (default {d.seed})")
-    p.add_argument("--action-set", choices=("clamp", "active"), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
+    p.add_argument("--action-set", choices=tuple(ACTION_SETS), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
     ns = p.parse_args(argv)
     for name in ("num_envs", "steps", "max_episode_steps"):
         if getattr(ns, name) < 1:

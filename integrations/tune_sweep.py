@@ -37,6 +37,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from integrations import ray_setup
+from tow_env.channels import ACTION_SETS
 from tow_env.files import atomic_write, output_dir_problem
 
 METRICS = ("val_return", "val_tractor_rms", "val_nose_rms", "val_terminated", "train_time_s", "env_steps")
@@ -214,7 +215,7 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
     p.add_argument("--n-envs", type=int, default=d.n_envs, help=f"envs in a trial's vector env (default {d.n_envs})")
     p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"PPO minibatch size, >= 2 (default {d.batch_size}; at most n_steps * n_envs)")
     p.add_argument("--n-epochs", type=int, default=d.n_epochs, help=f"PPO epochs per rollout (default {d.n_epochs})")
-    p.add_argument("--action-set", choices=("clamp", "active"), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
+    p.add_argument("--action-set", choices=tuple(ACTION_SETS), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help=f"validation roads, the same for every trial (default {d.eval_episodes})")
     p.add_argument("--eval-steps", type=int, default=d.eval_steps, help=f"control steps per validation episode (default {d.eval_steps} = 20 s)")
     p.add_argument("--cpus-per-trial", type=float, default=d.cpus_per_trial, help=f"CPUs Tune reserves per trial (default {d.cpus_per_trial:g})")

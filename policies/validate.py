@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.evaluation import interval, rollout  # noqa: E402
 from agents.fixed import BestFixedAgent, PassiveAgent  # noqa: E402
 from agents.ppo import PPOAgent  # noqa: E402
+from tow_env.channels import has_active_force  # noqa: E402
 from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 
 
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         agents["best_fixed"] = BestFixedAgent(base)
     except ValueError as exc:
         print(f"(no best_fixed: {exc})")
-    if action_set == "active":
+    if has_active_force(action_set):
         from agents.lqr import LQRAgent
 
         agents["lqr"] = LQRAgent(base)

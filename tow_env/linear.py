@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .channels import ACTION_SETS, CHANNELS
 from .model import ROD_IDX, Model, build_model, rod_rows
 from .params import TowingParams
 
@@ -87,11 +88,9 @@ def modal_frequencies(params: TowingParams | None = None) -> np.ndarray:
     return np.sort(np.sqrt(eig) / (2.0 * np.pi))
 
 
-ACTION_INPUTS = {
-    "clamp": ("front_preload", "rear_preload", "front_angle", "rear_angle"),
-    "active": ("front_preload", "rear_preload", "front_angle", "rear_angle", "active_force"),
-}
-"""Plant inputs of each action set, in physical units: N, N, rad, rad (and N for the active force)."""
+ACTION_INPUTS = ACTION_SETS
+"""Plant inputs of each action set (``tow_env.channels``), in physical units: preloads in N, angles
+in rad, the active force in N."""
 
 
 @dataclass(frozen=True)
@@ -149,20 +148,19 @@ def linearize(
         moved = set_clamp(model, angles_[None], loads_[None])
         return accelerations(moved, zeros_q, zeros_q, zeros_r, zeros_r)[0][0]
 
-    cols = []
-    for i in range(2):  # preloads, N
-        h = 1e-3 * loads[i]
-        dl = np.zeros(2)
-        dl[i] = h
-        cols.append((acc(angles, loads + dl) - acc(angles, loads - dl)) / (2 * h))
-    for i in range(2):  # angles, rad
-        h = 1e-4
-        da = np.zeros(2)
-        da[i] = np.rad2deg(h)
-        cols.append((acc(angles + da, loads) - acc(angles - da, loads)) / (2 * h))
     B = np.zeros((2 * n_dof, len(ACTION_INPUTS[action_set])))
-    B[n_dof:, :4] = np.stack(cols, axis=1)
-    if action_set == "active":
-        B[:, 4] = B_f
+    for j, name in enumerate(ACTION_INPUTS[action_set]):
+        channel = CHANNELS[name]
+        if channel.drives == "active_force":
+            B[:, j] = B_f
+            continue
+        step_l, step_a = np.zeros(2), np.zeros(2)
+        if channel.drives == "rod_preload":  # N
+            h = 1e-3 * loads[channel.rod]
+            step_l[channel.rod] = h
+        else:  # rad
+            h = 1e-4
+            step_a[channel.rod] = np.rad2deg(h)
+        B[n_dof:, j] = (acc(angles + step_a, loads + step_l) - acc(angles - step_a, loads - step_l)) / (2 * h)
     rows = [n_dof + 0, n_dof + 2]
     return StateSpace(A, B, E, A[rows], B[rows], E[rows], ACTION_INPUTS[action_set])

@@ -28,7 +28,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..params import check_finite
-from .channels import ACTION_SETS, CHANNELS
+from ..channels import ACTION_SETS, CHANNELS
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from .. import road as roads
 from .. import validate
 from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec
-from .channels import ACTION_SETS
+from ..channels import ACTION_SETS
 from .step import MAX_PREVIEW
 
 SPEED_RANGE_KMH = (10.0, 40.0)  # supported towing speeds (the paper's 10 and 40 km/h bracket it)

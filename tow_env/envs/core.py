@@ -28,7 +28,7 @@ from ..model import build_model, from_lanes, n_blocks, system_blocks, to_lanes
 from ..params import TowingParams
 from . import step as kernels
 from .actuators import Actuators
-from .channels import ACTION_SETS, CHANNELS, channel_index
+from ..channels import ACTION_SETS, CHANNELS, channel_index
 from .interface import OBS_CLIP, PREVIEW_SCALE, Interface
 from .task import Episode, Task
 

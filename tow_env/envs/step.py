@@ -65,7 +65,7 @@ TASK = np.dtype(
         ("rods", np.bool_),  # rods present (constraint "both-ends"): the clamp channels move them
         ("active_index", np.int64),  # channel of the active force (-1: none)
         # which channel drives each rod's preload and angle (-1: held at its nominal value), from
-        # channels.ACTION_SETS; the lever cost is the mean over these channels
+        # tow_env.channels.ACTION_SETS; the lever cost is the mean over these channels
         ("rod_preload_channel", np.int64, (2,)),
         ("rod_angle_channel", np.int64, (2,)),
         ("rod_nominal_preload", np.float64, (2,)),

@@ -4,7 +4,7 @@ An action set is a tuple of channel names; its actions are those channels in tha
 engine (``envs/step.py``: which actuator moves which rod, where the active force comes from), the
 observation names, ``linearize``, the agents and every CLI's ``choices`` read ``ACTION_SETS``, so a
 new action set is one entry here (``register_action_set``; ``tests/test_channels.py`` adds one).
-Ranges, lags and rate limits are the actuator kind's (``actuators.DEFAULT_ACTUATORS``).
+Ranges, lags and rate limits are the actuator kind's (``envs/actuators.py``, ``DEFAULT_ACTUATORS``).
 """
 
 from __future__ import annotations
