@@ -66,20 +66,54 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    p = _Parser(prog="evaluate.py", description="Score controllers on held-out test roads of TowSlipOut-v0, paired (see the module docstring).")
-    p.add_argument("--agents", nargs="+", default=None, metavar="NAME",
-                   help=f"agents to score (default: {' '.join(DEFAULT_AGENTS)}, those whose requirements exist)")
-    p.add_argument("--action-set", nargs="+", default=list(ACTION_SETS), choices=tuple(ACTION_SETS), dest="action_sets", help="action sets (default: clamp active)")
-    p.add_argument("--speeds", nargs="+", type=float, default=[10.0, 20.0, 30.0, 40.0], help="km/h, within 10-40 (default: 10 20 30 40)")
+    p = _Parser(
+        prog="evaluate.py",
+        description="Score controllers on held-out test roads of TowSlipOut-v0, paired (see the module docstring).",
+    )
+    p.add_argument(
+        "--agents",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help=f"agents to score (default: {' '.join(DEFAULT_AGENTS)}, those whose requirements exist)",
+    )
+    p.add_argument(
+        "--action-set",
+        nargs="+",
+        default=list(ACTION_SETS),
+        choices=tuple(ACTION_SETS),
+        dest="action_sets",
+        help="action sets (default: clamp active)",
+    )
+    p.add_argument(
+        "--speeds",
+        nargs="+",
+        type=float,
+        default=[10.0, 20.0, 30.0, 40.0],
+        help="km/h, within 10-40 (default: 10 20 30 40)",
+    )
     p.add_argument("--road-classes", nargs="+", default=["A"], help="ISO 8608 classes (default: A)")
     p.add_argument("--roads", type=int, default=50, help="test roads per speed and class (default 50)")
     p.add_argument("--seed", type=int, default=0, help="picks the test roads seed*10^6 + i (default 0)")
     p.add_argument("--out", type=Path, default=Path("out/evaluate"), help="output folder (default out/evaluate)")
-    p.add_argument("--ppo-dir", type=Path, default=None, help="a PPO policy directory instead of policies/ppo_<action_set>/ (one action set only)")
-    p.add_argument("--steps", type=int, default=1000, help="control steps per episode (default 1000 = 20 s; fewer only for quick tests)")
-    p.add_argument("--cradle", action="store_true",
-                   help="with the sprung cradle (env cradle=True, a seventh DOF that is not in the paper): passive, lqr and ppo "
-                        "(policies/ppo_<set>_cradle/); best_fixed and skyhook were tuned on the six-DOF model and are skipped")
+    p.add_argument(
+        "--ppo-dir",
+        type=Path,
+        default=None,
+        help="a PPO policy directory instead of policies/ppo_<action_set>/ (one action set only)",
+    )
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=1000,
+        help="control steps per episode (default 1000 = 20 s; fewer only for quick tests)",
+    )
+    p.add_argument(
+        "--cradle",
+        action="store_true",
+        help="with the sprung cradle (env cradle=True, a seventh DOF that is not in the paper): passive, lqr and ppo "
+        "(policies/ppo_<set>_cradle/); best_fixed and skyhook were tuned on the six-DOF model and are skipped",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p.parse_args(argv)
 
@@ -114,8 +148,9 @@ def env_config(action_set: str, cradle: bool) -> dict[str, Any]:
     return {"action_set": action_set, **({"cradle": True} if cradle else {})}
 
 
-def build_agents(names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None,
-                 cradle: bool = False) -> tuple[dict[str, Any], dict[str, str]]:
+def build_agents(
+    names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None, cradle: bool = False
+) -> tuple[dict[str, Any], dict[str, str]]:
     """The agents of one action set and the reasons for those skipped; ValueError for bad input."""
     from agents import AGENTS, POLICY_DIR, make_agent
 
@@ -167,17 +202,23 @@ def markdown(results: dict[str, Any]) -> str:
 
     cfg = results["config"]
     lines = [
-        "# Evaluation on held-out test roads", "",
-        f"Command: `{results['command']}`", "",
+        "# Evaluation on held-out test roads",
+        "",
+        f"Command: `{results['command']}`",
+        "",
         f"{cfg['roads']} test roads (split `test`, seeds {cfg['road_seeds'][0]}..{cfg['road_seeds'][-1]}) per speed and road class, "
         f"{cfg['steps']} control steps ({cfg['steps'] * cfg['dt_s']:g} s) each; every agent drives the same roads. "
         "RMS: the env's running RMS over the whole episode (m/s²). Return: sum of rewards (higher is better). "
         "Cells: mean [95 % t-interval over roads]. Δ: paired change against passive, per road, in % of passive's mean "
-        "(for the return, of its magnitude: positive = better), with its 95 % interval.", "",
+        "(for the return, of its magnitude: positive = better), with its 95 % interval.",
+        "",
     ]
     if cfg.get("cradle"):
-        lines += ["With the sprung cradle (`cradle=True`: a seventh DOF under platform and rods, not in the paper); "
-                  "`passive` is the passive cradle.", ""]
+        lines += [
+            "With the sprung cradle (`cradle=True`: a seventh DOF under platform and rods, not in the paper); "
+            "`passive` is the passive cradle.",
+            "",
+        ]
     for aset in results["config"]["action_sets"]:
         if aset not in results["summary"]:
             why = "; ".join(f"`{n}` {w}" for n, w in results["skipped"].get(aset, {}).items())
@@ -189,20 +230,31 @@ def markdown(results: dict[str, Any]) -> str:
         if results["skipped"].get(aset):
             lines.append("")
         for road_class, per_class in per_set.items():
-            lines += [f"Road class {road_class}:", "",
-                      "| km/h | agent | tractor CG RMS | nose-gear RMS | return | Δ tractor | Δ nose gear | Δ return | ended early |",
-                      "|---|---|---|---|---|---|---|---|---|"]
+            lines += [
+                f"Road class {road_class}:",
+                "",
+                "| km/h | agent | tractor CG RMS | nose-gear RMS | return | Δ tractor | Δ nose gear | Δ return | ended early |",
+                "|---|---|---|---|---|---|---|---|---|",
+            ]
             for speed, rows in per_class.items():
                 for name, r in rows.items():
-                    cells = [ci(r[m]["mean"], r[m]["ci95"], 1 if m == "return" else 3) for m in ("tractor_rms", "nose_rms", "return")]
+                    cells = [
+                        ci(r[m]["mean"], r[m]["ci95"], 1 if m == "return" else 3)
+                        for m in ("tractor_rms", "nose_rms", "return")
+                    ]
                     if "paired" in r:
-                        cells += [pct(r["paired"][m]["mean_pct"], r["paired"][m]["ci95_pct"]) for m in ("tractor_rms", "nose_rms", "return")]
+                        cells += [
+                            pct(r["paired"][m]["mean_pct"], r["paired"][m]["ci95_pct"])
+                            for m in ("tractor_rms", "nose_rms", "return")
+                        ]
                     else:
                         cells += ["-", "-", "-"]
                     lines.append(f"| {speed} | {name} | " + " | ".join(cells) + f" | {r['terminated']} |")
             lines.append("")
         for name, info in results["agents"][aset].items():
-            settings = "; ".join(f"{k} {_plain(v)}" for k, v in info.items() if k not in ("name", "gain_scaled", "observation", "action"))
+            settings = "; ".join(
+                f"{k} {_plain(v)}" for k, v in info.items() if k not in ("name", "gain_scaled", "observation", "action")
+            )
             lines.append(f"- `{name}`: {settings}")
         lines.append("")
     return "\n".join(lines)
@@ -212,7 +264,7 @@ def figures(results: dict[str, Any], traces: dict[str, Any], dt: float) -> dict[
     """``{file name: PNG bytes}``: RMS against speed, and time-domain and PSD overlays."""
     import scipy.signal
 
-    from agents.report import png, pyplot
+    from tow_env.plots import png, pyplot
 
     plt = pyplot()
     out: dict[str, bytes] = {}
@@ -229,13 +281,24 @@ def figures(results: dict[str, Any], traces: dict[str, Any], dt: float) -> dict[
                     lo = np.array([per_class[f"{v:g}"][name][metric]["ci95"][0] for v in speeds])
                     hi = np.array([per_class[f"{v:g}"][name][metric]["ci95"][1] for v in speeds])
                     label = name if len(per_set) == 1 else f"{name} (class {road_class})"
-                    ax.errorbar(np.array(speeds) + 0.25 * (j - len(names) / 2), m, yerr=[m - lo, hi - m], marker="o", ms=4, capsize=3, label=label,
-                                ls="-" if name != "passive" else "--", color="k" if name == "passive" else None)
+                    ax.errorbar(
+                        np.array(speeds) + 0.25 * (j - len(names) / 2),
+                        m,
+                        yerr=[m - lo, hi - m],
+                        marker="o",
+                        ms=4,
+                        capsize=3,
+                        label=label,
+                        ls="-" if name != "passive" else "--",
+                        color="k" if name == "passive" else None,
+                    )
             ax.set_xlabel("towing speed (km/h)")
             ax.set_ylabel(METRIC_LABEL[metric])
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=8)
-        fig.suptitle(f"RMS against speed, held-out test roads, action set '{aset}' (mean and 95 % interval over {cfg['roads']} roads)")
+        fig.suptitle(
+            f"RMS against speed, held-out test roads, action set '{aset}' (mean and 95 % interval over {cfg['roads']} roads)"
+        )
         out[f"rms_vs_speed_{aset}.png"] = png(fig)
 
         other = _pick_other(per_set, names)
@@ -248,7 +311,10 @@ def figures(results: dict[str, Any], traces: dict[str, Any], dt: float) -> dict[
         for i, v in enumerate(show):
             s = speeds.index(v)
             for k, (sig, what) in enumerate((("tractor_acc", "tractor CG"), ("nose_acc", "nose gear"))):
-                for name, style in (("passive", dict(color="k", lw=0.8)), (other, dict(color="tab:red", lw=0.8, alpha=0.85))):
+                for name, style in (
+                    ("passive", dict(color="k", lw=0.8)),
+                    (other, dict(color="tab:red", lw=0.8, alpha=0.85)),
+                ):
                     x = traces[aset][name][sig][c, s]  # (roads, steps)
                     t = dt * np.arange(1, x.shape[1] + 1)
                     ax_t[k, i].plot(t, x[0], label=name, **style)
@@ -289,27 +355,62 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     if explicit:
         for name in names:
             if all(name not in agents for agents, _ in built.values()):
-                raise ValueError(f"agent {name!r} cannot run on --action-set {' '.join(args.action_sets)}: {built[args.action_sets[0]][1].get(name, '')}")
+                raise ValueError(
+                    f"agent {name!r} cannot run on --action-set {' '.join(args.action_sets)}: {built[args.action_sets[0]][1].get(name, '')}"
+                )
     n_eps = len(args.road_classes) * len(args.speeds) * args.roads
     total = sum(len(agents) for agents, _ in built.values()) * n_eps * args.steps
     results: dict[str, Any] = {
-        "command": command, "version": tow_env.__version__,
-        "config": {"agents": names, "action_sets": list(args.action_sets), "speeds_kmh": list(args.speeds), "road_classes": list(args.road_classes),
-                   "roads": args.roads, "seed": args.seed, "steps": args.steps, "road_split": "test", "cradle": bool(args.cradle),
-                   "road_seeds": held_out_road_seeds(args.roads, args.seed), "dt_s": ObsLayout({"action_set": args.action_sets[0]}).dt},
+        "command": command,
+        "version": tow_env.__version__,
+        "config": {
+            "agents": names,
+            "action_sets": list(args.action_sets),
+            "speeds_kmh": list(args.speeds),
+            "road_classes": list(args.road_classes),
+            "roads": args.roads,
+            "seed": args.seed,
+            "steps": args.steps,
+            "road_split": "test",
+            "cradle": bool(args.cradle),
+            "road_seeds": held_out_road_seeds(args.roads, args.seed),
+            "dt_s": ObsLayout({"action_set": args.action_sets[0]}).dt,
+        },
         "skipped": {aset: skipped for aset, (_, skipped) in built.items()},
-        "agents": {}, "summary": {}, "episodes": {},
+        "agents": {},
+        "summary": {},
+        "episodes": {},
     }
     traces: dict[str, Any] = {}
-    with tqdm(total=total, unit="env-step", unit_scale=True, desc="evaluate", disable=args.no_progress, mininterval=0.5) as bar:
+    with tqdm(
+        total=total, unit="env-step", unit_scale=True, desc="evaluate", disable=args.no_progress, mininterval=0.5
+    ) as bar:
         for aset, (agents, _) in built.items():
             if not agents:
                 continue  # every agent asked for was skipped on this action set (said in "skipped")
-            res = evaluate(agents, env_config(aset, args.cradle), speeds=args.speeds, road_classes=args.road_classes, n_roads=args.roads,
-                           seed=args.seed, steps=args.steps, record=True, on_step=bar.update)
+            res = evaluate(
+                agents,
+                env_config(aset, args.cradle),
+                speeds=args.speeds,
+                road_classes=args.road_classes,
+                n_roads=args.roads,
+                seed=args.seed,
+                steps=args.steps,
+                record=True,
+                on_step=bar.update,
+            )
             results["agents"][aset] = {n: a.describe() for n, a in agents.items()}
             results["summary"][aset] = summarise(res, reference="passive")
-            keep = ("return", "tractor_rms", "nose_rms", "terminated", "termination_reason", "steps", "road_seed", "road_crc")
+            keep = (
+                "return",
+                "tractor_rms",
+                "nose_rms",
+                "terminated",
+                "termination_reason",
+                "steps",
+                "road_seed",
+                "road_crc",
+            )
             results["episodes"][aset] = {n: {k: e[k] for k in keep} for n, e in res["episodes"].items()}
             traces[aset] = {n: {k: e[k] for k in ("tractor_acc", "nose_acc")} for n, e in res["episodes"].items()}
     results["runtime_s"] = round(time.perf_counter() - t0, 1)

@@ -74,4 +74,14 @@ def make_agent(name: str, env_config: Mapping[str, Any] | None = None, **kw: Any
     return AGENTS[name](dict(env_config or {}), **kw)
 
 
-__all__ = ["AGENTS", "Agent", "BestFixedAgent", "FixedAgent", "LQRAgent", "ObsLayout", "PassiveAgent", "SkyhookAgent", "make_agent"]
+__all__ = [
+    "AGENTS",
+    "Agent",
+    "BestFixedAgent",
+    "FixedAgent",
+    "LQRAgent",
+    "ObsLayout",
+    "PassiveAgent",
+    "SkyhookAgent",
+    "make_agent",
+]

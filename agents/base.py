@@ -14,8 +14,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from tow_env.envs.actuators import Actuators
-from tow_env.envs.interface import CRADLE_SENSORS, SENSORS, Interface
 from tow_env.envs.config import FIELDS
+from tow_env.envs.interface import CRADLE_SENSORS, SENSORS, Interface
 from tow_env.envs.task import Task
 from tow_env.model import dof_names
 
@@ -126,7 +126,9 @@ class Agent:
         if single:
             obs = obs[None]
         if obs.ndim != 2 or obs.shape[1] != self.layout.n_obs:
-            raise ValueError(f"{self.name}: observation must have shape (n_envs, {self.layout.n_obs}) or ({self.layout.n_obs},), got {np.shape(observation)}")
+            raise ValueError(
+                f"{self.name}: observation must have shape (n_envs, {self.layout.n_obs}) or ({self.layout.n_obs},), got {np.shape(observation)}"
+            )
         n = obs.shape[0]
         starts = np.zeros(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(n)
         if self.stateful:

@@ -44,7 +44,9 @@ def agent_env_config(agent: Any, env_config: Mapping[str, Any]) -> dict[str, Any
     for attr in ("action_set", "constraint", "params", "dt", "substeps", "actuators"):
         if getattr(mine, attr) != getattr(theirs, attr):
             name = getattr(agent, "name", type(agent).__name__)
-            raise ValueError(f"agent {name!r} was made for {attr}={getattr(theirs, attr)!r}, the evaluation uses {getattr(mine, attr)!r}")
+            raise ValueError(
+                f"agent {name!r} was made for {attr}={getattr(theirs, attr)!r}, the evaluation uses {getattr(mine, attr)!r}"
+            )
     return cfg
 
 
@@ -79,11 +81,17 @@ def rollout(
     cfg = agent_env_config(agent, env_config)
     n = len(episodes)
     out: dict[str, np.ndarray] = {
-        "return": np.zeros(n), "tractor_rms": np.zeros(n), "nose_rms": np.zeros(n),
-        "terminated": np.zeros(n, dtype=bool), "steps": np.zeros(n, dtype=np.int64),
-        "termination_reason": np.full(n, "", dtype=object), "road_seed": np.zeros(n, dtype=np.int64),
-        "road_split": np.full(n, "", dtype=object), "road_class": np.full(n, "", dtype=object),
-        "speed_kmh": np.zeros(n), "road_crc": np.zeros(n, dtype=np.int64),
+        "return": np.zeros(n),
+        "tractor_rms": np.zeros(n),
+        "nose_rms": np.zeros(n),
+        "terminated": np.zeros(n, dtype=bool),
+        "steps": np.zeros(n, dtype=np.int64),
+        "termination_reason": np.full(n, "", dtype=object),
+        "road_seed": np.zeros(n, dtype=np.int64),
+        "road_split": np.full(n, "", dtype=object),
+        "road_class": np.full(n, "", dtype=object),
+        "speed_kmh": np.zeros(n),
+        "road_crc": np.zeros(n, dtype=np.int64),
     }
     if record:
         out["tractor_acc"] = np.full((n, steps), np.nan)
@@ -95,8 +103,16 @@ def rollout(
     return out
 
 
-def _rollout_chunk(agent: Any, episodes: Sequence[tuple[str, float, int]], cfg: dict[str, Any], steps: int, seed: int,
-                   record: bool, on_step: Callable[[int], None] | None, out: dict[str, np.ndarray]) -> None:
+def _rollout_chunk(
+    agent: Any,
+    episodes: Sequence[tuple[str, float, int]],
+    cfg: dict[str, Any],
+    steps: int,
+    seed: int,
+    record: bool,
+    on_step: Callable[[int], None] | None,
+    out: dict[str, np.ndarray],
+) -> None:
     """``rollout`` for at most ``MAX_ENVS`` episodes, filling the views ``out``."""
     n = len(episodes)
     env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=steps, **cfg)
@@ -177,7 +193,12 @@ def evaluate(
     seeds = held_out_road_seeds(n_roads, seed)
     episodes = [(c, float(v), s) for c in road_classes for v in speeds for s in seeds]
     shape = (len(road_classes), len(speeds), n_roads)
-    result: dict[str, Any] = {"road_classes": list(road_classes), "speeds": [float(v) for v in speeds], "road_seeds": seeds, "episodes": {}}
+    result: dict[str, Any] = {
+        "road_classes": list(road_classes),
+        "speeds": [float(v) for v in speeds],
+        "road_seeds": seeds,
+        "episodes": {},
+    }
     for name, agent in agents.items():
         res = rollout(agent, episodes, cfg, steps=steps, seed=seed, record=record, on_step=on_step)
         result["episodes"][name] = {k: v.reshape(shape + v.shape[1:]) for k, v in res.items()}
@@ -221,8 +242,10 @@ def summarise(result: Mapping[str, Any], reference: str | None = "passive") -> d
                         mean, half = interval(e[m][c, s] - ref[m][c, s])
                         base = abs(float(ref[m][c, s].mean()))
                         row["paired"][m] = {
-                            "mean": float(mean), "ci95": [float(mean - half), float(mean + half)],
-                            "mean_pct": 100.0 * float(mean) / base, "ci95_pct": [100.0 * float(mean - half) / base, 100.0 * float(mean + half) / base],
+                            "mean": float(mean),
+                            "ci95": [float(mean - half), float(mean + half)],
+                            "mean_pct": 100.0 * float(mean) / base,
+                            "ci95_pct": [100.0 * float(mean - half) / base, 100.0 * float(mean + half) / base],
                         }
                 per_speed[name] = row
             per_class[f"{speed:g}"] = per_speed

@@ -34,8 +34,15 @@ class FixedAgent(Agent):
     def __init__(self, env_config: Mapping[str, Any] | None = None, action: Any = None) -> None:
         super().__init__(env_config)
         a = np.zeros(self.layout.n_act) if action is None else np.asarray(action, dtype=np.float64)
-        if a.shape[-1:] != (self.layout.n_act,) or a.ndim > 2 or not np.isfinite(a).all() or np.abs(a).max(initial=0.0) > 1.0:
-            raise ValueError(f"{self.name}: action must be finite, in [-1, 1], of shape ({self.layout.n_act},) or (n_envs, {self.layout.n_act}); got {a.tolist()}")
+        if (
+            a.shape[-1:] != (self.layout.n_act,)
+            or a.ndim > 2
+            or not np.isfinite(a).all()
+            or np.abs(a).max(initial=0.0) > 1.0
+        ):
+            raise ValueError(
+                f"{self.name}: action must be finite, in [-1, 1], of shape ({self.layout.n_act},) or (n_envs, {self.layout.n_act}); got {a.tolist()}"
+            )
         self.action = a
 
     def _act(self, obs: np.ndarray, state: None) -> tuple[np.ndarray, None]:
@@ -97,7 +104,12 @@ class BestFixedAgent(FixedAgent):
         self.source_path = path
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "source": str(self.source_path.name), "swept_on": self.source["road_split"], "command": self.source["command"]}
+        return {
+            **super().describe(),
+            "source": str(self.source_path.name),
+            "swept_on": self.source["road_split"],
+            "command": self.source["command"],
+        }
 
 
 def load_sweep(path: Path, kind: str) -> dict[str, Any]:
@@ -111,5 +123,7 @@ def load_sweep(path: Path, kind: str) -> dict[str, Any]:
     if not isinstance(data, dict) or "best" not in data or "road_split" not in data:
         raise ValueError(f"{kind}: sweep file {path} is corrupt (no 'best' or 'road_split')")
     if data["road_split"] != "train":
-        raise ValueError(f"{kind}: sweep file {path} was swept on road_split={data['road_split']!r}; only training roads are allowed")
+        raise ValueError(
+            f"{kind}: sweep file {path} was swept on road_split={data['road_split']!r}; only training roads are allowed"
+        )
     return data

@@ -155,11 +155,17 @@ class LQRAgent(Agent):
 
     name = "lqr"
 
-    def __init__(self, env_config: Mapping[str, Any] | None = None, effort_weight: float | str | None = None,
-                 path: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        env_config: Mapping[str, Any] | None = None,
+        effort_weight: float | str | None = None,
+        path: str | Path | None = None,
+    ) -> None:
         cfg = dict(env_config or {})
         if cfg.get("action_set", "clamp") != "active":
-            raise ValueError(f"lqr needs action_set='active' (it drives the active force), got {cfg.get('action_set', 'clamp')!r}")
+            raise ValueError(
+                f"lqr needs action_set='active' (it drives the active force), got {cfg.get('action_set', 'clamp')!r}"
+            )
         cfg["full_state"] = True
         super().__init__(cfg)
         if effort_weight is None:
@@ -167,7 +173,11 @@ class LQRAgent(Agent):
             effort_weight = sweep["best"]["effort_weight"]
         elif effort_weight == "reward":
             effort_weight = self.layout.task.reward.w_effort
-        if isinstance(effort_weight, bool) or not isinstance(effort_weight, (int, float)) or not (math.isfinite(effort_weight) and effort_weight >= 0.0):
+        if (
+            isinstance(effort_weight, bool)
+            or not isinstance(effort_weight, (int, float))
+            or not (math.isfinite(effort_weight) and effort_weight >= 0.0)
+        ):
             raise ValueError(f"lqr: effort_weight must be None, 'reward' or a number >= 0, got {effort_weight!r}")
         self.effort_weight = float(effort_weight)
         self.design = design_lqr(self.layout, self.effort_weight)
@@ -184,4 +194,9 @@ class LQRAgent(Agent):
 
     def describe(self) -> dict[str, Any]:
         rho = float(np.abs(np.linalg.eigvals(self.design.A - self.design.B @ self.design.K)).max())
-        return {"name": self.name, "effort_weight": self.effort_weight, "closed_loop_spectral_radius": rho, "gain_scaled": self.design.K[0].tolist()}
+        return {
+            "name": self.name,
+            "effort_weight": self.effort_weight,
+            "closed_loop_spectral_radius": rho,
+            "gain_scaled": self.design.K[0].tolist(),
+        }

@@ -63,13 +63,17 @@ class PPOAgent(Agent):
 
     name = "ppo"
 
-    def __init__(self, model: Any, obs_rms: Any, clip_obs: float, epsilon: float, config: dict[str, Any], policy_dir: Path | str) -> None:
+    def __init__(
+        self, model: Any, obs_rms: Any, clip_obs: float, epsilon: float, config: dict[str, Any], policy_dir: Path | str
+    ) -> None:
         super().__init__(config["settings"]["env_kwargs"])
         self.model, self.obs_rms, self.clip_obs, self.epsilon = model, obs_rms, float(clip_obs), float(epsilon)
         self.config, self.policy_dir = config, Path(policy_dir)
         expected = model.observation_space.shape
         if expected != (self.layout.n_obs,):
-            raise ValueError(f"{self.policy_dir}: model observes {expected}, but its env_kwargs give ({self.layout.n_obs},)")
+            raise ValueError(
+                f"{self.policy_dir}: model observes {expected}, but its env_kwargs give ({self.layout.n_obs},)"
+            )
         self._deterministic = True
 
     @classmethod
@@ -97,14 +101,30 @@ class PPOAgent(Agent):
             raise ValueError(f"{config_path}: unknown algo {algo!r}")
         try:
             model = (PPO if algo == "ppo" else SAC).load(model_path, device="cpu")
-        except (zipfile.BadZipFile, KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError, AssertionError) as exc:  # SB3 asserts on a zip without data
+        except (
+            zipfile.BadZipFile,
+            KeyError,
+            ValueError,
+            RuntimeError,
+            EOFError,
+            pickle.UnpicklingError,
+            AssertionError,
+        ) as exc:  # SB3 asserts on a zip without data
             raise ValueError(f"corrupt model file {model_path}: {type(exc).__name__}: {exc}") from None
         try:
             with open(vecnorm_path, "rb") as f:
                 vecnorm = pickle.load(f)
             obs_rms = vecnorm.obs_rms if vecnorm.norm_obs else None
             clip_obs, epsilon = vecnorm.clip_obs, vecnorm.epsilon
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError, ValueError) as exc:
+        except (
+            pickle.UnpicklingError,
+            EOFError,
+            AttributeError,
+            ImportError,
+            IndexError,
+            TypeError,
+            ValueError,
+        ) as exc:
             raise ValueError(f"corrupt normalisation file {vecnorm_path}: {type(exc).__name__}: {exc}") from None
         return cls(model, obs_rms, clip_obs, epsilon, config, policy_dir)
 
@@ -134,6 +154,11 @@ class PPOAgent(Agent):
         """Where the policy came from and what it observes."""
         s = self.config["settings"]
         return {
-            "name": self.name, "policy_dir": str(self.policy_dir), "algo": s["algo"], "action_set": s["action_set"],
-            "timesteps": int(self.model.num_timesteps), "seed": s["seed"], "observation": list(self.layout.names),
+            "name": self.name,
+            "policy_dir": str(self.policy_dir),
+            "algo": s["algo"],
+            "action_set": s["action_set"],
+            "timesteps": int(self.model.num_timesteps),
+            "seed": s["seed"],
+            "observation": list(self.layout.names),
         }

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 from typing import Any, Sequence
 
@@ -42,23 +41,3 @@ def pct(mean: float, interval: Sequence[float]) -> str:
     """A signed percentage with its interval, ``-1.2 % [-1.5, -0.9]``."""
     lo, hi = interval
     return f"{mean:+.1f} % [{lo:+.1f}, {hi:+.1f}]"
-
-
-def png(fig: Any) -> bytes:
-    """The figure as PNG bytes (the figure is closed)."""
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def pyplot() -> Any:
-    """``matplotlib.pyplot`` on the Agg backend (no display needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt

@@ -53,11 +53,19 @@ class SkyhookAgent(Agent):
 
     name = "skyhook"
 
-    def __init__(self, env_config: Mapping[str, Any] | None = None, gain: Any = None, corner_hz: float = 0.15,
-                 estimator: str = "auto", path: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        env_config: Mapping[str, Any] | None = None,
+        gain: Any = None,
+        corner_hz: float = 0.15,
+        estimator: str = "auto",
+        path: str | Path | None = None,
+    ) -> None:
         super().__init__(env_config)
         if not has_active_force(self.layout.action_set):
-            raise ValueError(f"skyhook needs action_set='active' (it drives the active force), got {self.layout.action_set!r}")
+            raise ValueError(
+                f"skyhook needs action_set='active' (it drives the active force), got {self.layout.action_set!r}"
+            )
         if estimator not in ESTIMATORS:
             raise ValueError(f"skyhook: estimator must be one of {ESTIMATORS}, got {estimator!r}")
         if estimator == "state" and not self.layout.has_full_state:
@@ -73,7 +81,9 @@ class SkyhookAgent(Agent):
         if not (math.isfinite(corner_hz) and corner_hz > 0.0):
             raise ValueError(f"skyhook: corner_hz must be positive, got {corner_hz!r}")
         self.corner_hz = float(corner_hz)
-        self.estimator = ("state" if self.layout.has_full_state else "accelerometer") if estimator == "auto" else estimator
+        self.estimator = (
+            ("state" if self.layout.has_full_state else "accelerometer") if estimator == "auto" else estimator
+        )
         self.stateful = self.estimator == "accelerometer"
         w_c = 2.0 * math.pi * self.corner_hz
         self.leak = math.exp(-w_c * self.layout.dt)

@@ -21,22 +21,40 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .evaluation import rollout
-from .fixed import FixedAgent, best_fixed_path
 from tow_env.channels import ACTION_SETS, has_active_force
 
-from .report import atomic_write, to_json
+from .evaluation import rollout
+from .fixed import FixedAgent, best_fixed_path
 from .lqr import LQR_PATH, LQRAgent
+from .report import atomic_write, to_json
 from .skyhook import SKYHOOK_PATH, SkyhookAgent
 
 TRAIN_SPEEDS = (10.0, 20.0, 30.0, 40.0)
 GRID_LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # per clamp channel, in action units
 SKYHOOK_GAINS = (0.0, 1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5, 2e5)  # N s/m
-LQR_EFFORT_WEIGHTS = (0.01, 0.03, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 5.0)  # design weight of (f/f_max)^2; 0.01 = the reward's
+LQR_EFFORT_WEIGHTS = (
+    0.01,
+    0.03,
+    0.1,
+    0.2,
+    0.3,
+    0.5,
+    1.0,
+    2.0,
+    5.0,
+)  # design weight of (f/f_max)^2; 0.01 = the reward's
 
 
-def score(agent: Any, n_cand: int, env_config: dict[str, Any], speeds: Sequence[float], road_seeds: Sequence[int],
-           road_class: str, steps: int, on_step: Callable[[int], None] | None) -> dict[str, np.ndarray]:
+def score(
+    agent: Any,
+    n_cand: int,
+    env_config: dict[str, Any],
+    speeds: Sequence[float],
+    road_seeds: Sequence[int],
+    road_class: str,
+    steps: int,
+    on_step: Callable[[int], None] | None,
+) -> dict[str, np.ndarray]:
     """Metrics (n_cand, n_speeds, n_roads) of an agent over candidate x speed x road episodes, on training roads.
 
     ``agent`` acts per env (a sweep: candidate-major episode order) or is shared (n_cand = 1).
@@ -49,19 +67,38 @@ def score(agent: Any, n_cand: int, env_config: dict[str, Any], speeds: Sequence[
     return {k: res[k].reshape(shape) for k in ("return", "tractor_rms", "nose_rms", "terminated")}
 
 
-def score_fixed(actions: np.ndarray, env_config: dict[str, Any], speeds: Sequence[float] = TRAIN_SPEEDS, road_seeds: Sequence[int] = range(8),
-                road_class: str = "A", steps: int = 1000, on_step: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+def score_fixed(
+    actions: np.ndarray,
+    env_config: dict[str, Any],
+    speeds: Sequence[float] = TRAIN_SPEEDS,
+    road_seeds: Sequence[int] = range(8),
+    road_class: str = "A",
+    steps: int = 1000,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, np.ndarray]:
     """Metrics (n_settings, n_speeds, n_roads) of constant actions (n_settings, n_act) on training roads."""
     actions = np.asarray(actions, dtype=float)
     per_env = np.repeat(actions, len(speeds) * len(road_seeds), axis=0)
-    return score(FixedAgent(env_config, per_env), len(actions), env_config, speeds, road_seeds, road_class, steps, on_step)
+    return score(
+        FixedAgent(env_config, per_env), len(actions), env_config, speeds, road_seeds, road_class, steps, on_step
+    )
 
 
-def score_skyhook(gains: Sequence[float], env_config: dict[str, Any], speeds: Sequence[float] = TRAIN_SPEEDS, road_seeds: Sequence[int] = range(8),
-                  road_class: str = "A", steps: int = 1000, on_step: Callable[[int], None] | None = None, **kw: Any) -> dict[str, np.ndarray]:
+def score_skyhook(
+    gains: Sequence[float],
+    env_config: dict[str, Any],
+    speeds: Sequence[float] = TRAIN_SPEEDS,
+    road_seeds: Sequence[int] = range(8),
+    road_class: str = "A",
+    steps: int = 1000,
+    on_step: Callable[[int], None] | None = None,
+    **kw: Any,
+) -> dict[str, np.ndarray]:
     """Metrics (n_gains, n_speeds, n_roads) of skyhook gains (N s/m) on training roads."""
     per_env = np.repeat(np.asarray(gains, dtype=float), len(speeds) * len(road_seeds))
-    return score(SkyhookAgent(env_config, per_env, **kw), len(gains), env_config, speeds, road_seeds, road_class, steps, on_step)
+    return score(
+        SkyhookAgent(env_config, per_env, **kw), len(gains), env_config, speeds, road_seeds, road_class, steps, on_step
+    )
 
 
 def clamp_grid(levels: Sequence[float], n_act: int) -> np.ndarray:
@@ -70,9 +107,16 @@ def clamp_grid(levels: Sequence[float], n_act: int) -> np.ndarray:
     return np.concatenate([grid, np.zeros((len(grid), n_act - 4))], axis=1)
 
 
-def sweep_fixed(action_set: str = "clamp", levels: Sequence[float] = GRID_LEVELS, refine_step: float = 0.25,
-                speeds: Sequence[float] = TRAIN_SPEEDS, n_roads: int = 8, road_class: str = "A", steps: int = 1000,
-                on_step: Callable[[int], None] | None = None) -> dict[str, Any]:
+def sweep_fixed(
+    action_set: str = "clamp",
+    levels: Sequence[float] = GRID_LEVELS,
+    refine_step: float = 0.25,
+    speeds: Sequence[float] = TRAIN_SPEEDS,
+    n_roads: int = 8,
+    road_class: str = "A",
+    steps: int = 1000,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
     """Best constant clamp setting by mean return on training roads: a grid, then a finer grid around its best.
 
     The active force (``"active"``) is held at zero: a constant force only shifts the equilibrium.
@@ -84,7 +128,9 @@ def sweep_fixed(action_set: str = "clamp", levels: Sequence[float] = GRID_LEVELS
     coarse = clamp_grid(levels, n_act)
     res = score_fixed(coarse, cfg, speeds, seeds, road_class, steps, on_step)
     best = coarse[int(np.argmax(res["return"].mean(axis=(1, 2))))]
-    fine = np.unique(np.clip(best[:4] + refine_step * np.array(list(itertools.product((-1, 0, 1), repeat=4))), -1.0, 1.0), axis=0)
+    fine = np.unique(
+        np.clip(best[:4] + refine_step * np.array(list(itertools.product((-1, 0, 1), repeat=4))), -1.0, 1.0), axis=0
+    )
     fine = np.concatenate([fine, np.zeros((len(fine), n_act - 4))], axis=1)
     fine = fine[~(fine[:, None, :] == coarse[None]).all(axis=2).any(axis=1)]  # only new settings
     res_fine = score_fixed(fine, cfg, speeds, seeds, road_class, steps, on_step)
@@ -97,7 +143,9 @@ def sweep_fixed(action_set: str = "clamp", levels: Sequence[float] = GRID_LEVELS
     def entry(i: int) -> dict[str, Any]:
         agent = FixedAgent(cfg, cands[i])
         return {
-            "action": cands[i].tolist(), "setpoints": agent.setpoints(), "mean_return": float(mean_return[i]),
+            "action": cands[i].tolist(),
+            "setpoints": agent.setpoints(),
+            "mean_return": float(mean_return[i]),
             "mean_return_by_speed": metrics["return"][i].mean(axis=1).tolist(),
             "tractor_rms_by_speed": metrics["tractor_rms"][i].mean(axis=1).tolist(),
             "nose_rms_by_speed": metrics["nose_rms"][i].mean(axis=1).tolist(),
@@ -105,17 +153,32 @@ def sweep_fixed(action_set: str = "clamp", levels: Sequence[float] = GRID_LEVELS
         }
 
     return {
-        "kind": "best_fixed", "action_set": action_set, "road_split": "train", "road_class": road_class,
-        "speeds_kmh": list(speeds), "road_seeds": seeds, "steps": steps,
+        "kind": "best_fixed",
+        "action_set": action_set,
+        "road_split": "train",
+        "road_class": road_class,
+        "speeds_kmh": list(speeds),
+        "road_seeds": seeds,
+        "steps": steps,
         "objective": "maximum mean episode return (the env reward) over speeds x training roads",
         "search": f"grid {list(levels)} on the 4 clamp channels ({len(coarse)} settings), then a grid of step {refine_step} around its best ({len(fine)})",
-        "note": "active force held at 0: a constant force only shifts the static equilibrium" if has_active_force(action_set) else "",
-        "best": entry(int(order[0])), "passive": entry(passive), "top10": [entry(int(i)) for i in order[:10]],
+        "note": "active force held at 0: a constant force only shifts the static equilibrium"
+        if has_active_force(action_set)
+        else "",
+        "best": entry(int(order[0])),
+        "passive": entry(passive),
+        "top10": [entry(int(i)) for i in order[:10]],
     }
 
 
-def sweep_skyhook(gains: Sequence[float] = SKYHOOK_GAINS, speeds: Sequence[float] = TRAIN_SPEEDS, n_roads: int = 8,
-                  road_class: str = "A", steps: int = 1000, on_step: Callable[[int], None] | None = None) -> dict[str, Any]:
+def sweep_skyhook(
+    gains: Sequence[float] = SKYHOOK_GAINS,
+    speeds: Sequence[float] = TRAIN_SPEEDS,
+    n_roads: int = 8,
+    road_class: str = "A",
+    steps: int = 1000,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
     """Skyhook gain (accelerometer estimator, ``"active"`` set) of best mean return on training roads."""
     cfg = {"action_set": "active"}
     seeds = list(range(n_roads))
@@ -130,43 +193,74 @@ def sweep_skyhook(gains: Sequence[float] = SKYHOOK_GAINS, speeds: Sequence[float
     half = 0.5 * tractor_pct.min()
     default = min((i for i in range(len(gains)) if tractor_pct[i] <= half), key=lambda i: gains[i])
     table = [
-        {"gain": float(g), "mean_return": float(mean_return[i]), "tractor_rms_change_pct": float(tractor_pct[i]),
-         "nose_rms_change_pct": float(100.0 * (res["nose_rms"][i] / res["nose_rms"][zero] - 1.0).mean()),
-         "tractor_rms_by_speed": res["tractor_rms"][i].mean(axis=1).tolist(), "nose_rms_by_speed": res["nose_rms"][i].mean(axis=1).tolist(),
-         "terminated": int(res["terminated"][i].sum())}
+        {
+            "gain": float(g),
+            "mean_return": float(mean_return[i]),
+            "tractor_rms_change_pct": float(tractor_pct[i]),
+            "nose_rms_change_pct": float(100.0 * (res["nose_rms"][i] / res["nose_rms"][zero] - 1.0).mean()),
+            "tractor_rms_by_speed": res["tractor_rms"][i].mean(axis=1).tolist(),
+            "nose_rms_by_speed": res["nose_rms"][i].mean(axis=1).tolist(),
+            "terminated": int(res["terminated"][i].sum()),
+        }
         for i, g in enumerate(gains)
     ]
     return {
-        "kind": "skyhook", "action_set": "active", "road_split": "train", "road_class": road_class, "speeds_kmh": list(speeds),
-        "road_seeds": seeds, "steps": steps, "estimator": "accelerometer (leaky integrator, 0.15 Hz)",
+        "kind": "skyhook",
+        "action_set": "active",
+        "road_split": "train",
+        "road_class": road_class,
+        "speeds_kmh": list(speeds),
+        "road_seeds": seeds,
+        "steps": steps,
+        "estimator": "accelerometer (leaky integrator, 0.15 Hz)",
         "objective": "maximum mean episode return (the env reward) over speeds x training roads",
         "best": table[best],
         "default": table[default],
         "default_rule": "smallest swept gain that gives at least half of the sweep's largest tractor-RMS reduction "
-                        "(the objective's best gain is 'best'; if it is 0, no tractor-velocity feedback pays on the reward)",
+        "(the objective's best gain is 'best'; if it is 0, no tractor-velocity feedback pays on the reward)",
         "sweep": table,
     }
 
 
-def sweep_lqr(effort_weights: Sequence[float] = LQR_EFFORT_WEIGHTS, speeds: Sequence[float] = TRAIN_SPEEDS, n_roads: int = 8,
-              road_class: str = "A", steps: int = 1000, on_step: Callable[[int], None] | None = None) -> dict[str, Any]:
+def sweep_lqr(
+    effort_weights: Sequence[float] = LQR_EFFORT_WEIGHTS,
+    speeds: Sequence[float] = TRAIN_SPEEDS,
+    n_roads: int = 8,
+    road_class: str = "A",
+    steps: int = 1000,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
     """LQR design effort weight of best mean return on training roads (the reward scores every design)."""
     cfg = {"action_set": "active"}
     seeds = list(range(n_roads))
     table = []
     for w in effort_weights:
         res = score(LQRAgent(cfg, effort_weight=float(w)), 1, cfg, speeds, seeds, road_class, steps, on_step)
-        table.append({"effort_weight": float(w), "mean_return": float(res["return"].mean()),
-                      "mean_return_by_speed": res["return"][0].mean(axis=1).tolist(),
-                      "tractor_rms_by_speed": res["tractor_rms"][0].mean(axis=1).tolist(), "nose_rms_by_speed": res["nose_rms"][0].mean(axis=1).tolist(),
-                      "terminated": int(res["terminated"].sum())})
+        table.append(
+            {
+                "effort_weight": float(w),
+                "mean_return": float(res["return"].mean()),
+                "mean_return_by_speed": res["return"][0].mean(axis=1).tolist(),
+                "tractor_rms_by_speed": res["tractor_rms"][0].mean(axis=1).tolist(),
+                "nose_rms_by_speed": res["nose_rms"][0].mean(axis=1).tolist(),
+                "terminated": int(res["terminated"].sum()),
+            }
+        )
     passive = score(FixedAgent(cfg), 1, cfg, speeds, seeds, road_class, steps, on_step)
     best = max(range(len(table)), key=lambda i: table[i]["mean_return"])
     return {
-        "kind": "lqr", "action_set": "active", "road_split": "train", "road_class": road_class, "speeds_kmh": list(speeds),
-        "road_seeds": seeds, "steps": steps, "reward_w_effort": LQRAgent(cfg, effort_weight="reward").effort_weight,
+        "kind": "lqr",
+        "action_set": "active",
+        "road_split": "train",
+        "road_class": road_class,
+        "speeds_kmh": list(speeds),
+        "road_seeds": seeds,
+        "steps": steps,
+        "reward_w_effort": LQRAgent(cfg, effort_weight="reward").effort_weight,
         "objective": "maximum mean episode return (the env reward, with its own w_effort) over speeds x training roads",
-        "best": table[best], "passive_mean_return": float(passive["return"].mean()), "sweep": table,
+        "best": table[best],
+        "passive_mean_return": float(passive["return"].mean()),
+        "sweep": table,
     }
 
 
@@ -176,7 +270,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(prog="python -m agents.tuning", description=__doc__.split("\n\n")[0])
     parser.add_argument("what", choices=("best-fixed", "skyhook", "lqr"))
-    parser.add_argument("--action-set", choices=tuple(ACTION_SETS), default="clamp", help="for best-fixed (default clamp)")
+    parser.add_argument(
+        "--action-set", choices=tuple(ACTION_SETS), default="clamp", help="for best-fixed (default clamp)"
+    )
     parser.add_argument("--roads", type=int, default=8, help="training road seeds 0..N-1 per speed (default 8)")
     parser.add_argument("--out", type=Path, default=None, help="output JSON (default agents/data/...)")
     args = parser.parse_args(argv)
@@ -192,7 +288,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     bar = tqdm(unit="env-step", unit_scale=True, desc=args.what, mininterval=2.0)
     try:
         if args.what == "best-fixed":
-            data, out = sweep_fixed(args.action_set, n_roads=args.roads, on_step=bar.update), args.out or best_fixed_path(args.action_set)
+            data, out = (
+                sweep_fixed(args.action_set, n_roads=args.roads, on_step=bar.update),
+                args.out or best_fixed_path(args.action_set),
+            )
         elif args.what == "skyhook":
             data, out = sweep_skyhook(n_roads=args.roads, on_step=bar.update), args.out or SKYHOOK_PATH
         else:

@@ -60,12 +60,20 @@ def vector_env_window(venv, actions: np.ndarray) -> float:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--num-envs", type=int, nargs="+", default=[16, 256, 1024], help="vector env sizes (default 16 256 1024)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--num-envs", type=int, nargs="+", default=[16, 256, 1024], help="vector env sizes (default 16 256 1024)"
+    )
     ap.add_argument("--single-steps", type=int, default=4000, help="steps per single-env window (default 4000)")
     ap.add_argument("--vector-steps", type=int, default=200, help="steps per vector-env window (default 200)")
-    ap.add_argument("--repeats", type=int, default=5, help="timed windows per measurement; medians are reported (default 5)")
-    ap.add_argument("--action-set", default="clamp", choices=tuple(ACTION_SETS), help="TowSlipOut action set (default clamp)")
+    ap.add_argument(
+        "--repeats", type=int, default=5, help="timed windows per measurement; medians are reported (default 5)"
+    )
+    ap.add_argument(
+        "--action-set", default="clamp", choices=tuple(ACTION_SETS), help="TowSlipOut action set (default clamp)"
+    )
     ap.add_argument("--profile", action="store_true", help="also print a cProfile of the single env's step")
     args = ap.parse_args(argv)
     for name in ("single_steps", "vector_steps", "repeats"):
@@ -75,8 +83,10 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"--num-envs must be positive, got {args.num_envs}")
     kwargs = dict(action_set=args.action_set)
 
-    print(f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads), "
-          f"gymnasium {gym.__version__}, {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}")
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads), "
+        f"gymnasium {gym.__version__}, {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}"
+    )
     print(f"TowSlipOut-v0: action_set={args.action_set}, random actions; medians of {args.repeats} windows\n")
 
     # single env, interleaved with Pendulum-v1
@@ -109,7 +119,9 @@ def main(argv: list[str] | None = None) -> None:
         t_reset.append((time.perf_counter() - t0) / 20)
     reset_s = statistics.median(t_reset)
     share = reset_s / (1000.0 / tow_rate)
-    print(f"reset (new road)           : {reset_s * 1e6:12.1f} us   = {share:.4f} of a 1000-step episode's stepping (target <= {TARGET_RESET})")
+    print(
+        f"reset (new road)           : {reset_s * 1e6:12.1f} us   = {share:.4f} of a 1000-step episode's stepping (target <= {TARGET_RESET})"
+    )
     if args.profile:
         prof = cProfile.Profile()
         prof.runcall(single_env_window, tow, tow_actions)

@@ -43,9 +43,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tow_env import CONSTRAINT_MODES, TowingParams, build_model, simulate  # noqa: E402
 from tow_env import road as roads  # noqa: E402
+from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 from tow_env.files import atomic_write  # noqa: E402
 from tow_env.integrate import integrate_fast, integrate_reference  # noqa: E402
-from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 from tow_env.model import N_DOF, accelerations  # noqa: E402
 from tow_env.road import fade_window  # noqa: E402
 from tow_env.simulate import LEAD_IN  # noqa: E402
@@ -53,8 +53,9 @@ from tow_env.simulate import LEAD_IN  # noqa: E402
 TRACTOR, NOSE = 0, 2  # DOF indices of the tractor CG and nose-gear vertical accelerations
 
 
-def road_input(p: TowingParams, seeds: list[int], speed_kmh: float, duration: float, dt: float,
-               dx: float, fade_in: float) -> np.ndarray:
+def road_input(
+    p: TowingParams, seeds: list[int], speed_kmh: float, duration: float, dt: float, dx: float, fade_in: float
+) -> np.ndarray:
     """Road heights (B, n_t, 3) under the three road wheels, built as ``simulate`` builds them."""
     n_t = int(round(duration / dt)) + 1
     t = np.arange(n_t) * dt
@@ -104,8 +105,18 @@ def bench_case(p: TowingParams, speed: float, mode: str, args: argparse.Namespac
     batched = build_model(p, np.repeat(angles, args.batch, 0), np.repeat(preloads, args.batch, 0), mode)
 
     # check the bookkeeping against simulate (fast path, seed 0)
-    sim = simulate(p, speed_kmh=speed, duration=dur, seed=0, constraint=mode, dt=dt, road_dx=args.dx,
-                   settle_time=args.settle, fade_in=args.fade_in, record=False)
+    sim = simulate(
+        p,
+        speed_kmh=speed,
+        duration=dur,
+        seed=0,
+        constraint=mode,
+        dt=dt,
+        road_dx=args.dx,
+        settle_time=args.settle,
+        fade_in=args.fade_in,
+        record=False,
+    )
     mine = run_fast(single, road_input(p, [0], speed, dur, dt, args.dx, args.fade_in), dt, window)[0]
     for key, j in (("tractor_cg_acc", TRACTOR), ("nose_gear_acc", NOSE)):
         if not np.isclose(mine[j], sim.rms[key], rtol=1e-12, atol=0):
@@ -114,8 +125,8 @@ def bench_case(p: TowingParams, speed: float, mode: str, args: argparse.Namespac
     errs_t, errs_n, t_ref, t_fast1, rms_ref_t, rms_ref_n = [], [], [], [], [], []
     for seed in range(args.ref_seeds):
         h = road_input(p, [seed], speed, dur, dt, args.dx, args.fade_in)
-        dt_ref, rms_r = timed(lambda: run_reference(single, h, dt, window), 1)
-        dt_f1, rms_f = timed(lambda: run_fast(single, h, dt, window), args.repeats)
+        dt_ref, rms_r = timed(lambda h=h: run_reference(single, h, dt, window), 1)
+        dt_f1, rms_f = timed(lambda h=h: run_fast(single, h, dt, window), args.repeats)
         t_ref.append(dt_ref)
         t_fast1.append(dt_f1)
         rms_ref_t.append(rms_r[0, TRACTOR])
@@ -131,33 +142,53 @@ def bench_case(p: TowingParams, speed: float, mode: str, args: argparse.Namespac
     fast1_per = statistics.median(t_fast1) / dur
     batch_per = t_batch / (args.batch * dur)
     return dict(
-        speed_kmh=speed, constraint=mode, duration_s=dur, ref_seeds=args.ref_seeds, batch=args.batch,
-        rms_tractor_ref=float(np.median(rms_ref_t)), rms_nose_ref=float(np.median(rms_ref_n)),
-        rel_err_tractor_max=float(max(errs_t)), rel_err_nose_max=float(max(errs_n)),
-        ref_s_per_system_s=ref_per, fast_single_s_per_system_s=fast1_per, fast_batch_s_per_system_s=batch_per,
-        speedup_single=ref_per / fast1_per, speedup_batch=ref_per / batch_per,
-        wall_ref_s=[float(x) for x in t_ref], wall_fast_single_median_s=float(statistics.median(t_fast1)),
+        speed_kmh=speed,
+        constraint=mode,
+        duration_s=dur,
+        ref_seeds=args.ref_seeds,
+        batch=args.batch,
+        rms_tractor_ref=float(np.median(rms_ref_t)),
+        rms_nose_ref=float(np.median(rms_ref_n)),
+        rel_err_tractor_max=float(max(errs_t)),
+        rel_err_nose_max=float(max(errs_n)),
+        ref_s_per_system_s=ref_per,
+        fast_single_s_per_system_s=fast1_per,
+        fast_batch_s_per_system_s=batch_per,
+        speedup_single=ref_per / fast1_per,
+        speedup_batch=ref_per / batch_per,
+        wall_ref_s=[float(x) for x in t_ref],
+        wall_fast_single_median_s=float(statistics.median(t_fast1)),
         wall_fast_batch_median_s=float(t_batch),
     )
 
 
 def print_table(rows: list[dict], args: argparse.Namespace) -> None:
     print()
-    print(f"fast (ETD2RK, dt = {args.dt * 1e3:g} ms) vs reference (DOP853, rtol 1e-10), class-A road, "
-          f"{args.duration:g} s simulated, RMS over t >= {args.settle:g} s")
-    print("wall time per simulated system-second; fast times are medians of "
-          f"{args.repeats}, reference median over {args.ref_seeds} seed(s); batch = {args.batch} seeds")
-    head = (f"{'speed':>6} {'mode':>9} | {'RMS tr':>7} {'RMS ng':>7} | {'err tr':>8} {'err ng':>8} | "
-            f"{'ref s/s':>8} {'fast1 s/s':>10} {'batch s/s':>10} | {'x single':>9} {'x batch':>9}")
+    print(
+        f"fast (ETD2RK, dt = {args.dt * 1e3:g} ms) vs reference (DOP853, rtol 1e-10), class-A road, "
+        f"{args.duration:g} s simulated, RMS over t >= {args.settle:g} s"
+    )
+    print(
+        "wall time per simulated system-second; fast times are medians of "
+        f"{args.repeats}, reference median over {args.ref_seeds} seed(s); batch = {args.batch} seeds"
+    )
+    head = (
+        f"{'speed':>6} {'mode':>9} | {'RMS tr':>7} {'RMS ng':>7} | {'err tr':>8} {'err ng':>8} | "
+        f"{'ref s/s':>8} {'fast1 s/s':>10} {'batch s/s':>10} | {'x single':>9} {'x batch':>9}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['speed_kmh']:6.1f} {r['constraint']:>9} | {r['rms_tractor_ref']:7.4f} {r['rms_nose_ref']:7.4f} | "
-              f"{r['rel_err_tractor_max']:8.1e} {r['rel_err_nose_max']:8.1e} | {r['ref_s_per_system_s']:8.3f} "
-              f"{r['fast_single_s_per_system_s']:10.2e} {r['fast_batch_s_per_system_s']:10.2e} | "
-              f"{r['speedup_single']:9.0f} {r['speedup_batch']:9.0f}")
-    print("RMS in m/s^2 (reference); err = |fast/reference - 1| (max over reference seeds); "
-          "x = speed-up of fast over reference")
+        print(
+            f"{r['speed_kmh']:6.1f} {r['constraint']:>9} | {r['rms_tractor_ref']:7.4f} {r['rms_nose_ref']:7.4f} | "
+            f"{r['rel_err_tractor_max']:8.1e} {r['rel_err_nose_max']:8.1e} | {r['ref_s_per_system_s']:8.3f} "
+            f"{r['fast_single_s_per_system_s']:10.2e} {r['fast_batch_s_per_system_s']:10.2e} | "
+            f"{r['speedup_single']:9.0f} {r['speedup_batch']:9.0f}"
+        )
+    print(
+        "RMS in m/s^2 (reference); err = |fast/reference - 1| (max over reference seeds); "
+        "x = speed-up of fast over reference"
+    )
 
 
 def write_json(path: str, payload: dict) -> None:
@@ -166,16 +197,25 @@ def write_json(path: str, payload: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="See the module docstring for what exactly is timed.")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="See the module docstring for what exactly is timed.",
+    )
     ap.add_argument("--duration", type=float, default=8.0, help="simulated time per run, s (default 8)")
     ap.add_argument("--settle", type=float, default=2.0, help="start of the RMS window, s (default 2)")
     ap.add_argument("--fade-in", type=float, default=1.0, help="road fade-in, s (default 1)")
     ap.add_argument("--dt", type=float, default=0.002, help="integration/output step, s (default 0.002)")
     ap.add_argument("--dx", type=float, default=0.02, help="road profile spacing, m (default 0.02)")
     ap.add_argument("--speeds", type=float, nargs="+", default=[40.0, 10.0], help="km/h, within 10-40 (default 40 10)")
-    ap.add_argument("--modes", nargs="+", default=["both-ends", "none"], choices=CONSTRAINT_MODES, metavar="MODE",
-                    help=f"constraint modes, of {', '.join(CONSTRAINT_MODES)} (default both-ends none)")
+    ap.add_argument(
+        "--modes",
+        nargs="+",
+        default=["both-ends", "none"],
+        choices=CONSTRAINT_MODES,
+        metavar="MODE",
+        help=f"constraint modes, of {', '.join(CONSTRAINT_MODES)} (default both-ends none)",
+    )
     ap.add_argument("--ref-seeds", type=int, default=1, help="road seeds run through the reference (default 1)")
     ap.add_argument("--batch", type=int, default=16, help="seeds in the batched fast run (default 16)")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each fast timing (default 3)")
@@ -183,7 +223,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not (args.duration > args.settle >= 0 and args.ref_seeds >= 1 and args.batch >= 1 and args.repeats >= 1):
         ap.error("need duration > settle >= 0 and ref-seeds, batch, repeats >= 1")
-    if not (math.isfinite(args.dt) and args.dt > 0 and math.isfinite(args.dx) and args.dx > 0 and math.isfinite(args.fade_in) and args.fade_in >= 0):
+    if not (
+        math.isfinite(args.dt)
+        and args.dt > 0
+        and math.isfinite(args.dx)
+        and args.dx > 0
+        and math.isfinite(args.fade_in)
+        and args.fade_in >= 0
+    ):
         ap.error(f"need --dt, --dx > 0 and --fade-in >= 0, got {args.dt:g}, {args.dx:g}, {args.fade_in:g}")
     lo, hi = SPEED_RANGE_KMH
     for v in args.speeds:
@@ -200,10 +247,18 @@ def main(argv: list[str] | None = None) -> int:
     total = time.perf_counter() - t0
     print(f"total wall time {total:.0f} s")
     if args.json:
-        write_json(args.json, dict(
-            args=vars(args), rows=rows, total_wall_s=total, python=sys.version.split()[0],
-            numpy=np.__version__, machine=platform.machine(), cpu_count=os.cpu_count(),
-        ))
+        write_json(
+            args.json,
+            dict(
+                args=vars(args),
+                rows=rows,
+                total_wall_s=total,
+                python=sys.version.split()[0],
+                numpy=np.__version__,
+                machine=platform.machine(),
+                cpu_count=os.cpu_count(),
+            ),
+        )
         print(f"wrote {args.json}")
     return 0
 

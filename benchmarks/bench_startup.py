@@ -21,10 +21,14 @@ import sys
 import tempfile
 import time
 
-SINGLE = ("import numpy as np, gymnasium as gym, tow_env; env = gym.make('tow_env:TowSlipOut-v0'); "
-          "env.reset(seed=0); env.step(np.zeros(4, np.float32))")
-VECTOR = ("import numpy as np, gymnasium as gym, tow_env; env = gym.make_vec('tow_env:TowSlipOut-v0', num_envs=256); "
-          "env.reset(seed=0); env.step(np.zeros((256, 4), np.float32))")
+SINGLE = (
+    "import numpy as np, gymnasium as gym, tow_env; env = gym.make('tow_env:TowSlipOut-v0'); "
+    "env.reset(seed=0); env.step(np.zeros(4, np.float32))"
+)
+VECTOR = (
+    "import numpy as np, gymnasium as gym, tow_env; env = gym.make_vec('tow_env:TowSlipOut-v0', num_envs=256); "
+    "env.reset(seed=0); env.step(np.zeros((256, 4), np.float32))"
+)
 
 
 def run(code: str, cache: str) -> float:
@@ -36,7 +40,9 @@ def run(code: str, cache: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--repeats", type=int, default=3, help="warm runs; the median is reported (default 3)")
     ap.add_argument("--vector", action="store_true", help="also time the native vector env (256 envs)")
     args = ap.parse_args(argv)
@@ -49,7 +55,9 @@ def main(argv: list[str] | None = None) -> None:
         with tempfile.TemporaryDirectory(prefix="tow-env-numba-cache-") as cache:
             cold = run(code, cache)
             warm = statistics.median(run(code, cache) for _ in range(args.repeats))
-        print(f"{name:16s}: first make + reset + step, cold cache {cold:6.1f} s (target <= 20), warm cache {warm:5.2f} s (target <= 2)")
+        print(
+            f"{name:16s}: first make + reset + step, cold cache {cold:6.1f} s (target <= 20), warm cache {warm:5.2f} s (target <= 2)"
+        )
 
 
 if __name__ == "__main__":

@@ -27,9 +27,21 @@ TARGET_SHARE = 0.05
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=100_000, help="env steps summed over envs (default 100000, rounded up to whole rollouts)")
-    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "ppo_clamp.yaml", help="train.py config (default configs/ppo_clamp.yaml)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--steps",
+        type=int,
+        default=100_000,
+        help="env steps summed over envs (default 100000, rounded up to whole rollouts)",
+    )
+    ap.add_argument(
+        "--config",
+        type=Path,
+        default=ROOT / "configs" / "ppo_clamp.yaml",
+        help="train.py config (default configs/ppo_clamp.yaml)",
+    )
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error(f"--steps must be at least 1, got {args.steps}")
@@ -60,7 +72,9 @@ def main(argv: list[str] | None = None) -> None:
         setattr(env, name, timed)
     env.seed(0)
     venv = VecNormalize(VecMonitor(env), **s["normalize"])
-    model = PPO(train.POLICIES[s["policy"]], venv, seed=0, verbose=0, device="cpu", **train.build_hyperparams(s["hyperparams"]))
+    model = PPO(
+        train.POLICIES[s["policy"]], venv, seed=0, verbose=0, device="cpu", **train.build_hyperparams(s["hyperparams"])
+    )
     rollout = model.n_steps * model.n_envs
     total = -(-args.steps // rollout) * rollout
     spent[0] = 0.0
@@ -68,9 +82,13 @@ def main(argv: list[str] | None = None) -> None:
     model.learn(total_timesteps=total, progress_bar=False)
     wall = time.perf_counter() - t0
     share = spent[0] / wall
-    print(f"SB3 PPO, {args.config.relative_to(ROOT) if args.config.is_relative_to(ROOT) else args.config}: {s['n_envs']} envs, "
-          f"policy {s['policy']}, {model.num_timesteps:,} timesteps ({total // rollout} rollouts of {rollout:,}), torch threads {torch.get_num_threads()}")
-    print(f"wall time of learn()     : {wall:8.1f} s   ({model.num_timesteps / wall:,.0f} timesteps/s, SB3's total throughput)")
+    print(
+        f"SB3 PPO, {args.config.relative_to(ROOT) if args.config.is_relative_to(ROOT) else args.config}: {s['n_envs']} envs, "
+        f"policy {s['policy']}, {model.num_timesteps:,} timesteps ({total // rollout} rollouts of {rollout:,}), torch threads {torch.get_num_threads()}"
+    )
+    print(
+        f"wall time of learn()     : {wall:8.1f} s   ({model.num_timesteps / wall:,.0f} timesteps/s, SB3's total throughput)"
+    )
     print(f"of which in the env      : {spent[0]:8.2f} s   = {share:.3f} of the wall time (target <= {TARGET_SHARE})")
     venv.close()
 

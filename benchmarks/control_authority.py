@@ -45,9 +45,10 @@ from agents.base import ObsLayout  # noqa: E402
 from agents.evaluation import interval  # noqa: E402
 from agents.fixed import FixedAgent  # noqa: E402
 from agents.lqr import LQRAgent  # noqa: E402
-from agents.report import atomic_write, png, pyplot, to_json  # noqa: E402
+from agents.report import atomic_write, to_json  # noqa: E402
 from agents.tuning import score, score_fixed, score_skyhook  # noqa: E402
 from tow_env.files import output_dir_problem  # noqa: E402
+from tow_env.plots import png, pyplot  # noqa: E402
 
 SKYHOOK_GAINS = (1e4, 3e4, 5e4, 1e5, 3e5)  # N s/m (5e4: the shipped skyhook default)
 FEW_PERCENT = 5.0  # a lever that cannot move an RMS by more than this (%) "cannot move it"
@@ -74,11 +75,15 @@ def paired(metric: np.ndarray, ref: np.ndarray) -> dict[str, list[float]]:
     return {"mean_pct": mean.tolist(), "ci95_halfwidth_pct": half.tolist()}
 
 
-def lever_row(lever: str, setting: str, res: dict[str, np.ndarray], i: int, ref: dict[str, np.ndarray]) -> dict[str, Any]:
+def lever_row(
+    lever: str, setting: str, res: dict[str, np.ndarray], i: int, ref: dict[str, np.ndarray]
+) -> dict[str, Any]:
     """One candidate's paired changes (tractor, nose gear, objective) and absolute RMS per speed."""
     return {
-        "lever": lever, "setting": setting,
-        "tractor_rms": res["tractor_rms"][i].mean(axis=1).tolist(), "nose_rms": res["nose_rms"][i].mean(axis=1).tolist(),
+        "lever": lever,
+        "setting": setting,
+        "tractor_rms": res["tractor_rms"][i].mean(axis=1).tolist(),
+        "nose_rms": res["nose_rms"][i].mean(axis=1).tolist(),
         "d_tractor": paired(res["tractor_rms"][i], ref["tractor_rms"]),
         "d_nose": paired(res["nose_rms"][i], ref["nose_rms"]),
         "d_objective": paired(-res["return"][i], -ref["return"]),
@@ -91,7 +96,9 @@ def describe_setting(agent: FixedAgent) -> str:
     return f"{s['front_preload'] / 1e3:g}/{s['rear_preload'] / 1e3:g} kN, {s['front_angle']:g}/{s['rear_angle']:g} deg"
 
 
-def cradle_travel(speeds: Sequence[float], seeds: Sequence[int], steps: int, effort_weight: float) -> dict[str, list[float]]:
+def cradle_travel(
+    speeds: Sequence[float], seeds: Sequence[int], steps: int, effort_weight: float
+) -> dict[str, list[float]]:
     """Cradle suspension travel ``(z_t - c theta_t) - z_c`` (mm) and active force (kN) under LQR, per speed.
 
     RMS and peak over the same training roads as the rest (``road_seed`` per env), 20 s episodes.
@@ -129,25 +136,51 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     n_eps = len(speeds) * n_roads
     total = (len(settings) + len(SKYHOOK_GAINS) + 5) * n_eps * steps
     t0 = time.perf_counter()
-    with tqdm(total=total, unit="env-step", unit_scale=True, desc="authority", disable=not progress, mininterval=1.0) as bar:
+    with tqdm(
+        total=total, unit="env-step", unit_scale=True, desc="authority", disable=not progress, mininterval=1.0
+    ) as bar:
         fixed = score_fixed(settings, {"action_set": "clamp"}, speeds, seeds, steps=steps, on_step=bar.update)
         sky = score_skyhook(SKYHOOK_GAINS, {"action_set": "active"}, speeds, seeds, steps=steps, on_step=bar.update)
-        lqr = score(LQRAgent({"action_set": "active"}), 1, {"action_set": "active"}, speeds, seeds, "A", steps, bar.update)
-        lqr_reward = score(LQRAgent({"action_set": "active"}, effort_weight="reward"), 1, {"action_set": "active"}, speeds, seeds, "A", steps, bar.update)
+        lqr = score(
+            LQRAgent({"action_set": "active"}), 1, {"action_set": "active"}, speeds, seeds, "A", steps, bar.update
+        )
+        lqr_reward = score(
+            LQRAgent({"action_set": "active"}, effort_weight="reward"),
+            1,
+            {"action_set": "active"},
+            speeds,
+            seeds,
+            "A",
+            steps,
+            bar.update,
+        )
         cradle = {"action_set": "active", "cradle": True}
         w_shipped = LQRAgent({"action_set": "active"}).effort_weight
         cradle_runs = [
             ("cradle: passive", "63/64°, 5 kN, no active force", FixedAgent(cradle, np.zeros(5))),
-            ("cradle: LQR", f"full state, effort weight {w_shipped:g} (as shipped)", LQRAgent(cradle, effort_weight=w_shipped)),
-            ("cradle: LQR", f"full state, effort weight {w_shipped / 10:g}", LQRAgent(cradle, effort_weight=w_shipped / 10)),
+            (
+                "cradle: LQR",
+                f"full state, effort weight {w_shipped:g} (as shipped)",
+                LQRAgent(cradle, effort_weight=w_shipped),
+            ),
+            (
+                "cradle: LQR",
+                f"full state, effort weight {w_shipped / 10:g}",
+                LQRAgent(cradle, effort_weight=w_shipped / 10),
+            ),
         ]
-        cradle_res = [(lever, setting, score(agent, 1, cradle, speeds, seeds, "A", steps, bar.update)) for lever, setting, agent in cradle_runs]
+        cradle_res = [
+            (lever, setting, score(agent, 1, cradle, speeds, seeds, "A", steps, bar.update))
+            for lever, setting, agent in cradle_runs
+        ]
     ref = {k: v[0] for k, v in fixed.items()}  # settings[0] is nominal: passive
     names = [describe_setting(FixedAgent({"action_set": "clamp"}, a)) for a in settings]
     rows_fixed = [lever_row("clamp (fixed)", names[i], fixed, i, ref) for i in range(len(settings))]
     for row, a in zip(rows_fixed, settings):
         row["action"] = a.tolist()
-    mean_d = {k: np.array([np.mean(r[k]["mean_pct"]) for r in rows_fixed]) for k in ("d_tractor", "d_nose", "d_objective")}
+    mean_d = {
+        k: np.array([np.mean(r[k]["mean_pct"]) for r in rows_fixed]) for k in ("d_tractor", "d_nose", "d_objective")
+    }
     pick = {
         "largest tractor-RMS reduction": int(np.argmin(mean_d["d_tractor"])),
         "largest nose-gear-RMS reduction": int(np.argmin(mean_d["d_nose"])),
@@ -155,9 +188,17 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     }
     rows_sky = [lever_row("active: skyhook", f"c = {g:.0e} N s/m", sky, i, ref) for i, g in enumerate(SKYHOOK_GAINS)]
     w = LQRAgent({"action_set": "active"}).effort_weight
-    row_lqr = lever_row("active: LQR (shipped)", f"full state, effort weight {w:g} (tuned on training roads)", lqr, 0, ref)
+    row_lqr = lever_row(
+        "active: LQR (shipped)", f"full state, effort weight {w:g} (tuned on training roads)", lqr, 0, ref
+    )
     w_reward = LQRAgent({"action_set": "active"}, effort_weight="reward").effort_weight
-    row_lqr_reward = lever_row("active: LQR, reward's weights", f"full state, effort weight {w_reward:g} (saturates ±10 kN)", lqr_reward, 0, ref)
+    row_lqr_reward = lever_row(
+        "active: LQR, reward's weights",
+        f"full state, effort weight {w_reward:g} (saturates ±10 kN)",
+        lqr_reward,
+        0,
+        ref,
+    )
     rows_cradle = [lever_row(lever, setting, r, 0, ref) for lever, setting, r in cradle_res]
     travel = cradle_travel(speeds, seeds, steps, w_shipped)
     best_t = min(min(r["d_tractor"]["mean_pct"]) for r in rows_fixed)
@@ -167,7 +208,10 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
         f"and the nose-gear RMS by at most {-best_n:.1f} % against passive."
     ]
     if -best_t < FEW_PERCENT:
-        verdict.append(f"The clamp levers alone cannot move the tractor RMS by more than a few percent (< {FEW_PERCENT:g} %).")
+        verdict.append(
+            f"The clamp levers alone cannot move the tractor RMS by more than a few percent (< {FEW_PERCENT:g} %)."
+        )
+
     def span(row: dict[str, Any], key: str) -> str:
         v = row[key]["mean_pct"]
         return f"{min(v):+.1f} to {max(v):+.1f} %"
@@ -187,7 +231,9 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
         f"{max(travel['travel_rms_mm']):.1f} mm RMS and {max(travel['travel_max_mm']):.1f} mm peak, and an active force of "
         f"{max(travel['force_rms_kN']):.1f} kN RMS and {max(travel['force_max_kN']):.1f} kN peak (worst speed)."
     )
-    paying = [r for r in rows_fixed + rows_sky + [row_lqr_reward, row_lqr] if np.mean(r["d_objective"]["mean_pct"]) < 0.0]
+    paying = [
+        r for r in rows_fixed + rows_sky + [row_lqr_reward, row_lqr] if np.mean(r["d_objective"]["mean_pct"]) < 0.0
+    ]
     if paying:
         top = min(paying, key=lambda r: np.mean(r["d_tractor"]["mean_pct"]))
         verdict.append(
@@ -195,12 +241,29 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
             f"({top['setting']}): {span(top, 'd_tractor')}."
         )
     return {
-        "config": {"speeds_kmh": list(speeds), "road_seeds": seeds, "road_split": "train", "road_class": "A", "steps": steps, "dt_s": ObsLayout({"action_set": "active"}).dt,
-                   "fixed_settings": len(settings), "skyhook_gains": list(SKYHOOK_GAINS)},
-        "passive": {"tractor_rms": ref["tractor_rms"].mean(axis=1).tolist(), "nose_rms": ref["nose_rms"].mean(axis=1).tolist(),
-                    "return": ref["return"].mean(axis=1).tolist()},
+        "config": {
+            "speeds_kmh": list(speeds),
+            "road_seeds": seeds,
+            "road_split": "train",
+            "road_class": "A",
+            "steps": steps,
+            "dt_s": ObsLayout({"action_set": "active"}).dt,
+            "fixed_settings": len(settings),
+            "skyhook_gains": list(SKYHOOK_GAINS),
+        },
+        "passive": {
+            "tractor_rms": ref["tractor_rms"].mean(axis=1).tolist(),
+            "nose_rms": ref["nose_rms"].mean(axis=1).tolist(),
+            "return": ref["return"].mean(axis=1).tolist(),
+        },
         "picks": {k: rows_fixed[i] for k, i in pick.items()},
-        "skyhook": rows_sky, "lqr": row_lqr, "lqr_reward_weights": row_lqr_reward, "cradle": rows_cradle, "cradle_travel": travel, "fixed": rows_fixed, "verdict": verdict,
+        "skyhook": rows_sky,
+        "lqr": row_lqr,
+        "lqr_reward_weights": row_lqr_reward,
+        "cradle": rows_cradle,
+        "cradle_travel": travel,
+        "fixed": rows_fixed,
+        "verdict": verdict,
         "runtime_s": round(time.perf_counter() - t0, 1),
     }
 
@@ -214,22 +277,30 @@ def markdown(res: dict[str, Any], command: str) -> str:
     cfg = res["config"]
     sp = " / ".join(f"{v:g}" for v in cfg["speeds_kmh"])
     lines = [
-        "# Control authority of the action sets", "",
-        f"Command: `{command}`", "",
+        "# Control authority of the action sets",
+        "",
+        f"Command: `{command}`",
+        "",
         f"Paired changes against passive (63/64 deg, 5/5 kN, no active force) on {len(cfg['road_seeds'])} training roads "
         f"(class {cfg['road_class']}, {cfg['steps']} control steps = {cfg['steps'] * cfg['dt_s']:g} s), at {sp} km/h, in % of passive's mean, "
         "mean ± 95 % t-interval half-width over roads. Objective = minus the mean return (the reward's weighted mean squares "
-        "plus effort; lower is better). Negative = reduction.", "",
+        "plus effort; lower is better). Negative = reduction.",
+        "",
         f"Passive RMS at {sp} km/h: tractor CG {' / '.join(f'{x:.3f}' for x in res['passive']['tractor_rms'])} m/s², "
-        f"nose gear {' / '.join(f'{x:.3f}' for x in res['passive']['nose_rms'])} m/s².", "",
+        f"nose gear {' / '.join(f'{x:.3f}' for x in res['passive']['nose_rms'])} m/s².",
+        "",
         f"| lever | setting | Δ tractor CG RMS (%), {sp} km/h | Δ nose-gear RMS (%) | Δ objective (%) |",
         "|---|---|---|---|---|",
     ]
     rows = [(f"clamp, {k} of {cfg['fixed_settings']} fixed settings", r) for k, r in res["picks"].items()]
-    rows += [(r["lever"], r) for r in res["skyhook"]] + [(res[k]["lever"], res[k]) for k in ("lqr_reward_weights", "lqr")]
+    rows += [(r["lever"], r) for r in res["skyhook"]] + [
+        (res[k]["lever"], res[k]) for k in ("lqr_reward_weights", "lqr")
+    ]
     rows += [(r["lever"], r) for r in res["cradle"]]
     for label, r in rows:
-        lines.append(f"| {label} | {r['setting']} | {_cell(r['d_tractor'])} | {_cell(r['d_nose'])} | {_cell(r['d_objective'])} |")
+        lines.append(
+            f"| {label} | {r['setting']} | {_cell(r['d_tractor'])} | {_cell(r['d_nose'])} | {_cell(r['d_objective'])} |"
+        )
     lines += [""] + [f"**{v}**" if "cannot" in v else v for v in res["verdict"]] + ["", "Figure: `tradeoff.png`.", ""]
     return "\n".join(lines)
 
@@ -241,18 +312,51 @@ def figure(res: dict[str, Any]) -> bytes:
     fig, axes = plt.subplots(1, len(speeds), figsize=(4.6 * len(speeds), 4.2), squeeze=False)
     for s, v in enumerate(speeds):
         ax = axes[0, s]
-        ax.scatter([r["nose_rms"][s] for r in res["fixed"]], [r["tractor_rms"][s] for r in res["fixed"]], s=10, c="tab:gray",
-                   alpha=0.6, label="clamp, fixed settings")
-        ax.plot([res["passive"]["nose_rms"][s]] + [r["nose_rms"][s] for r in res["skyhook"]],
-                [res["passive"]["tractor_rms"][s]] + [r["tractor_rms"][s] for r in res["skyhook"]], "o-", color="tab:blue", ms=4,
-                label="active, skyhook (gain rising)")
-        ax.plot(res["lqr"]["nose_rms"][s], res["lqr"]["tractor_rms"][s], "*", color="tab:red", ms=13, label="active, LQR (shipped)")
-        ax.plot(res["lqr_reward_weights"]["nose_rms"][s], res["lqr_reward_weights"]["tractor_rms"][s], "*", color="tab:orange", ms=11,
-                label="active, LQR (reward's effort weight)")
+        ax.scatter(
+            [r["nose_rms"][s] for r in res["fixed"]],
+            [r["tractor_rms"][s] for r in res["fixed"]],
+            s=10,
+            c="tab:gray",
+            alpha=0.6,
+            label="clamp, fixed settings",
+        )
+        ax.plot(
+            [res["passive"]["nose_rms"][s]] + [r["nose_rms"][s] for r in res["skyhook"]],
+            [res["passive"]["tractor_rms"][s]] + [r["tractor_rms"][s] for r in res["skyhook"]],
+            "o-",
+            color="tab:blue",
+            ms=4,
+            label="active, skyhook (gain rising)",
+        )
+        ax.plot(
+            res["lqr"]["nose_rms"][s],
+            res["lqr"]["tractor_rms"][s],
+            "*",
+            color="tab:red",
+            ms=13,
+            label="active, LQR (shipped)",
+        )
+        ax.plot(
+            res["lqr_reward_weights"]["nose_rms"][s],
+            res["lqr_reward_weights"]["tractor_rms"][s],
+            "*",
+            color="tab:orange",
+            ms=11,
+            label="active, LQR (reward's effort weight)",
+        )
         for r, marker, label in zip(res["cradle"], ("s", "P", "P"), ("cradle, passive", "cradle, LQR", None)):
-            ax.plot(r["nose_rms"][s], r["tractor_rms"][s], marker, color="tab:green", ms=9, mfc="none" if "passive" in r["lever"] else "tab:green",
-                    label=label)
-        ax.plot(res["passive"]["nose_rms"][s], res["passive"]["tractor_rms"][s], "kX", ms=10, label="passive 63/64°, 5 kN")
+            ax.plot(
+                r["nose_rms"][s],
+                r["tractor_rms"][s],
+                marker,
+                color="tab:green",
+                ms=9,
+                mfc="none" if "passive" in r["lever"] else "tab:green",
+                label=label,
+            )
+        ax.plot(
+            res["passive"]["nose_rms"][s], res["passive"]["tractor_rms"][s], "kX", ms=10, label="passive 63/64°, 5 kN"
+        )
         ax.set_title(f"{v:g} km/h")
         ax.set_xlabel("nose-gear RMS (m/s²)")
         ax.set_ylabel("tractor CG RMS (m/s²)")

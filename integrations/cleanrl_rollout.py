@@ -52,15 +52,22 @@ class Args:
     action_set: str = "clamp"
 
 
-def make_envs(mode: str, num_envs: int, gamma: float = 0.99, max_episode_steps: int = 1000, **env_kwargs: Any) -> gym.vector.VectorEnv:
+def make_envs(
+    mode: str, num_envs: int, gamma: float = 0.99, max_episode_steps: int = 1000, **env_kwargs: Any
+) -> gym.vector.VectorEnv:
     """``num_envs`` TowSlipOut-v0 envs as ``mode`` ("sync" or "native") under CleanRL's four wrappers."""
     if mode == "sync":
         envs = gym.vector.SyncVectorEnv(
             [lambda: gym.make(ENV_ID, max_episode_steps=max_episode_steps, **env_kwargs) for _ in range(num_envs)]
         )
     elif mode == "native":
-        envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                            max_episode_steps=max_episode_steps, **env_kwargs)
+        envs = gym.make_vec(
+            ENV_ID,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            max_episode_steps=max_episode_steps,
+            **env_kwargs,
+        )
     else:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     envs = RecordEpisodeStatistics(envs)
@@ -91,22 +98,45 @@ def rollout(envs: gym.vector.VectorEnv, steps: int, seed: int = 0) -> dict[str, 
             returns += [float(r) for r in info["episode"]["r"][done]]
             lengths += [int(n) for n in info["episode"]["l"][done]]
     elapsed = time.perf_counter() - t0
-    return {"episode_returns": returns, "episode_lengths": lengths, "obs": obs, "env_steps": steps * envs.num_envs,
-            "steps_per_s": steps * envs.num_envs / elapsed, "finite": finite}
+    return {
+        "episode_returns": returns,
+        "episode_lengths": lengths,
+        "obs": obs,
+        "env_steps": steps * envs.num_envs,
+        "steps_per_s": steps * envs.num_envs / elapsed,
+        "finite": finite,
+    }
 
 
 def parse_args(argv: Sequence[str] | None = None) -> Args:
     d = Args()
     p = argparse.ArgumentParser(prog="python -m integrations.cleanrl_rollout", description=__doc__.split("\n\n")[0])
-    p.add_argument("--mode", choices=(*MODES, "both"), default="both",
-                   help="sync: SyncVectorEnv of single envs (CleanRL's); native: the batched vector env; both (default)")
+    p.add_argument(
+        "--mode",
+        choices=(*MODES, "both"),
+        default="both",
+        help="sync: SyncVectorEnv of single envs (CleanRL's); native: the batched vector env; both (default)",
+    )
     p.add_argument("--num-envs", type=int, default=d.num_envs, help=f"envs in the vector env (default {d.num_envs})")
     p.add_argument("--steps", type=int, default=d.steps, help=f"vector steps of random actions (default {d.steps})")
-    p.add_argument("--max-episode-steps", type=int, default=d.max_episode_steps,
-                   help=f"TimeLimit of an episode, control steps (default {d.max_episode_steps} = 20 s)")
-    p.add_argument("--gamma", type=float, default=d.gamma, help=f"NormalizeReward's discount, in (0, 1] (default {d.gamma})")
-    p.add_argument("--seed", type=int, default=d.seed, help=f"seed of the resets and the random actions (default {d.seed})")
-    p.add_argument("--action-set", choices=tuple(ACTION_SETS), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
+    p.add_argument(
+        "--max-episode-steps",
+        type=int,
+        default=d.max_episode_steps,
+        help=f"TimeLimit of an episode, control steps (default {d.max_episode_steps} = 20 s)",
+    )
+    p.add_argument(
+        "--gamma", type=float, default=d.gamma, help=f"NormalizeReward's discount, in (0, 1] (default {d.gamma})"
+    )
+    p.add_argument(
+        "--seed", type=int, default=d.seed, help=f"seed of the resets and the random actions (default {d.seed})"
+    )
+    p.add_argument(
+        "--action-set",
+        choices=tuple(ACTION_SETS),
+        default=d.action_set,
+        help=f"TowSlipOut action set (default {d.action_set})",
+    )
     ns = p.parse_args(argv)
     for name in ("num_envs", "steps", "max_episode_steps"):
         if getattr(ns, name) < 1:
@@ -125,10 +155,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = rollout(envs, args.steps, args.seed)
         envs.close()
         n = len(out["episode_returns"])
-        print(json.dumps({"mode": mode, "num_envs": args.num_envs, "env_steps": out["env_steps"],
-                          "steps_per_s": round(out["steps_per_s"]), "episodes": n,
-                          "mean_return": float(np.mean(out["episode_returns"])) if n else None,
-                          "mean_length": float(np.mean(out["episode_lengths"])) if n else None}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "mode": mode,
+                    "num_envs": args.num_envs,
+                    "env_steps": out["env_steps"],
+                    "steps_per_s": round(out["steps_per_s"]),
+                    "episodes": n,
+                    "mean_return": float(np.mean(out["episode_returns"])) if n else None,
+                    "mean_length": float(np.mean(out["episode_lengths"])) if n else None,
+                }
+            ),
+            flush=True,
+        )
     return 0
 
 

@@ -36,7 +36,9 @@ def init(address: str | None = None, num_cpus: int | None = None, **kwargs: Any)
     """
     if address is None:
         if "ray" in sys.modules and os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") != "0":
-            raise RuntimeError("ray was imported before integrations.ray_setup.init: its local node would not be loopback-only")
+            raise RuntimeError(
+                "ray was imported before integrations.ray_setup.init: its local node would not be loopback-only"
+            )
         for key, value in LOCAL_ENV.items():
             os.environ.setdefault(key, value)
     import ray

@@ -98,7 +98,11 @@ def build_config(args: Args) -> Any:
             gamma=args.gamma,
             lambda_=args.lambda_,
         )
-        .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=list(args.hidden), fcnet_activation="tanh", vf_share_layers=False))
+        .rl_module(
+            model_config=DefaultModelConfig(
+                fcnet_hiddens=list(args.hidden), fcnet_activation="tanh", vf_share_layers=False
+            )
+        )
         .debugging(seed=args.seed)
     )
 
@@ -147,21 +151,65 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
     """``Args`` from the command line (``--env-kwargs`` is a JSON object of env arguments)."""
     d = Args()
     p = argparse.ArgumentParser(prog="python -m integrations.rllib_ppo", description=__doc__.split("\n\n")[0])
-    p.add_argument("--address", default=d.address, help="Ray cluster address (auto, HOST:6379); default: a local instance")
+    p.add_argument(
+        "--address", default=d.address, help="Ray cluster address (auto, HOST:6379); default: a local instance"
+    )
     p.add_argument("--num-cpus", type=int, default=d.num_cpus, help="CPUs of the local instance (default: all)")
-    p.add_argument("--iterations", type=int, default=d.iterations, help=f"PPO iterations, >= 1 (default {d.iterations})")
-    p.add_argument("--num-env-runners", type=int, default=d.num_env_runners, help=f"Ray actors that sample, one CPU each; 0: sample in the driver (default {d.num_env_runners})")
-    p.add_argument("--num-envs-per-env-runner", type=int, default=d.num_envs_per_env_runner, help=f"envs per runner, one native vector env (default {d.num_envs_per_env_runner})")
-    p.add_argument("--train-batch-size", type=int, default=d.train_batch_size, help=f"env steps per iteration (default {d.train_batch_size})")
-    p.add_argument("--minibatch-size", type=int, default=d.minibatch_size, help=f"SGD minibatch, at most the train batch (default {d.minibatch_size})")
-    p.add_argument("--num-epochs", type=int, default=d.num_epochs, help=f"SGD epochs per iteration (default {d.num_epochs})")
+    p.add_argument(
+        "--iterations", type=int, default=d.iterations, help=f"PPO iterations, >= 1 (default {d.iterations})"
+    )
+    p.add_argument(
+        "--num-env-runners",
+        type=int,
+        default=d.num_env_runners,
+        help=f"Ray actors that sample, one CPU each; 0: sample in the driver (default {d.num_env_runners})",
+    )
+    p.add_argument(
+        "--num-envs-per-env-runner",
+        type=int,
+        default=d.num_envs_per_env_runner,
+        help=f"envs per runner, one native vector env (default {d.num_envs_per_env_runner})",
+    )
+    p.add_argument(
+        "--train-batch-size",
+        type=int,
+        default=d.train_batch_size,
+        help=f"env steps per iteration (default {d.train_batch_size})",
+    )
+    p.add_argument(
+        "--minibatch-size",
+        type=int,
+        default=d.minibatch_size,
+        help=f"SGD minibatch, at most the train batch (default {d.minibatch_size})",
+    )
+    p.add_argument(
+        "--num-epochs", type=int, default=d.num_epochs, help=f"SGD epochs per iteration (default {d.num_epochs})"
+    )
     p.add_argument("--lr", type=float, default=d.lr, help=f"learning rate (default {d.lr:g})")
     p.add_argument("--gamma", type=float, default=d.gamma, help=f"discount, in (0, 1] (default {d.gamma})")
-    p.add_argument("--lambda", dest="lambda_", type=float, default=d.lambda_, help=f"GAE lambda, in [0, 1] (default {d.lambda_})")
-    p.add_argument("--hidden", type=int, nargs="+", default=list(d.hidden), help="hidden layer sizes of policy and value nets (default 64 64)")
+    p.add_argument(
+        "--lambda", dest="lambda_", type=float, default=d.lambda_, help=f"GAE lambda, in [0, 1] (default {d.lambda_})"
+    )
+    p.add_argument(
+        "--hidden",
+        type=int,
+        nargs="+",
+        default=list(d.hidden),
+        help="hidden layer sizes of policy and value nets (default 64 64)",
+    )
     p.add_argument("--seed", type=int, default=d.seed, help=f"RLlib's seed (default {d.seed})")
-    p.add_argument("--env-kwargs", type=json.loads, default=d.env_kwargs, help='TowSlipOut-v0 arguments as JSON, e.g. \'{"action_set": "active"}\'')
-    p.add_argument("--out", type=Path, default=d.out, help=f"output folder: args.json, metrics.jsonl, checkpoint/ (default {d.out})")
+    p.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default=d.env_kwargs,
+        help='TowSlipOut-v0 arguments as JSON, e.g. \'{"action_set": "active"}\'',
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=d.out,
+        help=f"output folder: args.json, metrics.jsonl, checkpoint/ (default {d.out})",
+    )
     ns = p.parse_args(argv)
     if not isinstance(ns.env_kwargs, dict):
         p.error("--env-kwargs must be a JSON object")

@@ -41,8 +41,19 @@ from tow_env.channels import ACTION_SETS
 from tow_env.files import atomic_write, output_dir_problem
 
 METRICS = ("val_return", "val_tractor_rms", "val_nose_rms", "val_terminated", "train_time_s", "env_steps")
-COLUMNS = ("trial_id", "status", "seed", "learning_rate", "n_steps", "gamma", "total_timesteps", "n_envs",
-           "action_set", *METRICS, "error")
+COLUMNS = (
+    "trial_id",
+    "status",
+    "seed",
+    "learning_rate",
+    "n_steps",
+    "gamma",
+    "total_timesteps",
+    "n_envs",
+    "action_set",
+    *METRICS,
+    "error",
+)
 
 
 @dataclass
@@ -72,7 +83,9 @@ class _NormalizedPolicy:
     def __init__(self, model: Any, vecnorm: Any) -> None:
         self.model, self.vecnorm = model, vecnorm
 
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> tuple[np.ndarray, Any]:
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
         return self.model.predict(self.vecnorm.normalize_obs(observation), state, episode_start, deterministic)
 
 
@@ -94,16 +107,32 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     env_kwargs = {"action_set": config["action_set"], "road_split": "train"}
     venv = TowSlipOutSB3VecEnv(num_envs=config["n_envs"], **env_kwargs)  # PPO(seed=...) seeds it
-    venv = VecNormalize(VecMonitor(venv), norm_obs=True, norm_reward=True, clip_obs=10.0, clip_reward=10.0, gamma=config["gamma"])
+    venv = VecNormalize(
+        VecMonitor(venv), norm_obs=True, norm_reward=True, clip_obs=10.0, clip_reward=10.0, gamma=config["gamma"]
+    )
     n_batch = config["n_steps"] * config["n_envs"]
-    model = PPO("MlpPolicy", venv, learning_rate=config["learning_rate"], n_steps=config["n_steps"],
-                batch_size=min(config["batch_size"], n_batch), n_epochs=config["n_epochs"], gamma=config["gamma"],
-                gae_lambda=0.95, seed=config["seed"], device="cpu", verbose=0)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        learning_rate=config["learning_rate"],
+        n_steps=config["n_steps"],
+        batch_size=min(config["batch_size"], n_batch),
+        n_epochs=config["n_epochs"],
+        gamma=config["gamma"],
+        gae_lambda=0.95,
+        seed=config["seed"],
+        device="cpu",
+        verbose=0,
+    )
     model.learn(total_timesteps=config["total_timesteps"])
     train_time = time.perf_counter() - t0
     venv.training = False
-    scores = rollout(_NormalizedPolicy(model, venv), validation_episodes(config["eval_episodes"]),
-                     {"action_set": config["action_set"], "road_split": "validation"}, steps=config["eval_steps"])
+    scores = rollout(
+        _NormalizedPolicy(model, venv),
+        validation_episodes(config["eval_episodes"]),
+        {"action_set": config["action_set"], "road_split": "validation"},
+        steps=config["eval_steps"],
+    )
     venv.close()
     return {
         "val_return": float(np.mean(scores["return"])),
@@ -122,7 +151,12 @@ def trainable(config: dict[str, Any]) -> None:
     tune.report(run_trial(config))
 
 
-SWEPT = {"seed": "seeds", "learning_rate": "learning_rates", "n_steps": "n_steps", "gamma": "gammas"}  # config key: Args field
+SWEPT = {
+    "seed": "seeds",
+    "learning_rate": "learning_rates",
+    "n_steps": "n_steps",
+    "gamma": "gammas",
+}  # config key: Args field
 FIXED = ("total_timesteps", "n_envs", "batch_size", "n_epochs", "action_set", "eval_episodes", "eval_steps")
 
 
@@ -130,8 +164,10 @@ def param_space(args: Args) -> dict[str, Any]:
     """Tune's search space: a grid over the ``SWEPT`` values, the ``FIXED`` settings as constants."""
     from ray import tune
 
-    return {**{key: tune.grid_search(list(getattr(args, field))) for key, field in SWEPT.items()},
-            **{key: getattr(args, key) for key in FIXED}}
+    return {
+        **{key: tune.grid_search(list(getattr(args, field))) for key, field in SWEPT.items()},
+        **{key: getattr(args, key) for key in FIXED},
+    }
 
 
 def n_trials(args: Args) -> int:
@@ -139,7 +175,9 @@ def n_trials(args: Args) -> int:
     return int(np.prod([len(getattr(args, field)) for field in SWEPT.values()]))
 
 
-def row(trial_id: str, config: dict[str, Any], metrics: dict[str, Any] | None, status: str, error: str = "") -> dict[str, Any]:
+def row(
+    trial_id: str, config: dict[str, Any], metrics: dict[str, Any] | None, status: str, error: str = ""
+) -> dict[str, Any]:
     """One result row (``COLUMNS``) of a trial."""
     metrics = metrics or {}
     out = {c: config.get(c, "") for c in COLUMNS}
@@ -189,14 +227,24 @@ def sweep(args: Args) -> list[dict[str, Any]]:
         tune.with_resources(trainable, {"cpu": args.cpus_per_trial}),
         param_space=param_space(args),
         tune_config=tune.TuneConfig(num_samples=1),
-        run_config=tune.RunConfig(name=args.name, storage_path=storage, callbacks=[_rows_callback(args.out)], verbose=1),
+        run_config=tune.RunConfig(
+            name=args.name, storage_path=storage, callbacks=[_rows_callback(args.out)], verbose=1
+        ),
     )
     results = tuner.fit()
     rows = []
     for result in results:
         trial_id = str((result.metrics or {}).get("trial_id", Path(result.path).name))
         status = "ERROR" if result.error else "TERMINATED"
-        rows.append(row(trial_id, result.config, result.metrics, status, "" if result.error is None else repr(result.error)[:500]))
+        rows.append(
+            row(
+                trial_id,
+                result.config,
+                result.metrics,
+                status,
+                "" if result.error is None else repr(result.error)[:500],
+            )
+        )
     write_rows(args.out, rows)
     return rows
 
@@ -205,22 +253,74 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
     """``Args`` from the command line."""
     d = Args()
     p = argparse.ArgumentParser(prog="python -m integrations.tune_sweep", description=__doc__.split("\n\n")[0])
-    p.add_argument("--address", default=d.address, help="Ray cluster address (auto, HOST:6379); default: a local instance")
+    p.add_argument(
+        "--address", default=d.address, help="Ray cluster address (auto, HOST:6379); default: a local instance"
+    )
     p.add_argument("--num-cpus", type=int, default=d.num_cpus, help="CPUs of the local instance (default: all)")
-    p.add_argument("--seeds", type=int, nargs="+", default=list(d.seeds), help="training seeds, >= 0 (swept; default 0 1 2)")
-    p.add_argument("--learning-rates", type=float, nargs="+", default=list(d.learning_rates), help="PPO learning rates (swept; default 3e-4)")
-    p.add_argument("--n-steps", type=int, nargs="+", default=list(d.n_steps), help="PPO rollout length per env (swept; default 512)")
-    p.add_argument("--gammas", type=float, nargs="+", default=list(d.gammas), help="discounts, in (0, 1] (swept; default 0.98)")
-    p.add_argument("--total-timesteps", type=int, default=d.total_timesteps, help=f"env steps per trial (default {d.total_timesteps})")
+    p.add_argument(
+        "--seeds", type=int, nargs="+", default=list(d.seeds), help="training seeds, >= 0 (swept; default 0 1 2)"
+    )
+    p.add_argument(
+        "--learning-rates",
+        type=float,
+        nargs="+",
+        default=list(d.learning_rates),
+        help="PPO learning rates (swept; default 3e-4)",
+    )
+    p.add_argument(
+        "--n-steps",
+        type=int,
+        nargs="+",
+        default=list(d.n_steps),
+        help="PPO rollout length per env (swept; default 512)",
+    )
+    p.add_argument(
+        "--gammas", type=float, nargs="+", default=list(d.gammas), help="discounts, in (0, 1] (swept; default 0.98)"
+    )
+    p.add_argument(
+        "--total-timesteps",
+        type=int,
+        default=d.total_timesteps,
+        help=f"env steps per trial (default {d.total_timesteps})",
+    )
     p.add_argument("--n-envs", type=int, default=d.n_envs, help=f"envs in a trial's vector env (default {d.n_envs})")
-    p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"PPO minibatch size, >= 2 (default {d.batch_size}; at most n_steps * n_envs)")
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=d.batch_size,
+        help=f"PPO minibatch size, >= 2 (default {d.batch_size}; at most n_steps * n_envs)",
+    )
     p.add_argument("--n-epochs", type=int, default=d.n_epochs, help=f"PPO epochs per rollout (default {d.n_epochs})")
-    p.add_argument("--action-set", choices=tuple(ACTION_SETS), default=d.action_set, help=f"TowSlipOut action set (default {d.action_set})")
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help=f"validation roads, the same for every trial (default {d.eval_episodes})")
-    p.add_argument("--eval-steps", type=int, default=d.eval_steps, help=f"control steps per validation episode (default {d.eval_steps} = 20 s)")
-    p.add_argument("--cpus-per-trial", type=float, default=d.cpus_per_trial, help=f"CPUs Tune reserves per trial (default {d.cpus_per_trial:g})")
+    p.add_argument(
+        "--action-set",
+        choices=tuple(ACTION_SETS),
+        default=d.action_set,
+        help=f"TowSlipOut action set (default {d.action_set})",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=d.eval_episodes,
+        help=f"validation roads, the same for every trial (default {d.eval_episodes})",
+    )
+    p.add_argument(
+        "--eval-steps",
+        type=int,
+        default=d.eval_steps,
+        help=f"control steps per validation episode (default {d.eval_steps} = 20 s)",
+    )
+    p.add_argument(
+        "--cpus-per-trial",
+        type=float,
+        default=d.cpus_per_trial,
+        help=f"CPUs Tune reserves per trial (default {d.cpus_per_trial:g})",
+    )
     p.add_argument("--out", type=Path, default=d.out, help=f"results CSV, with a .json next to it (default {d.out})")
-    p.add_argument("--storage", default=d.storage, help="Tune's storage path or URI (default: tune/ next to --out; a shared path on a cluster)")
+    p.add_argument(
+        "--storage",
+        default=d.storage,
+        help="Tune's storage path or URI (default: tune/ next to --out; a shared path on a cluster)",
+    )
     p.add_argument("--name", default=d.name, help=f"Tune experiment name (default {d.name})")
     ns = p.parse_args(argv)
     problem = check_args(ns)

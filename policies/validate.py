@@ -24,7 +24,6 @@ import sys
 import time
 from pathlib import Path
 
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.evaluation import interval, rollout  # noqa: E402
@@ -36,9 +35,21 @@ from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("policy_dir", type=Path, help="a policy folder (model.zip, vecnormalize.pkl, config.json), e.g. policies/ppo_clamp or runs/<run>/best")
-    ap.add_argument("--roads", type=int, default=24, help="validation roads per speed, at least 2 for the intervals (default 24)")
-    ap.add_argument("--speeds", type=float, nargs="+", default=[10.0, 20.0, 30.0, 40.0], help="km/h, within 10-40 (default 10 20 30 40)")
+    ap.add_argument(
+        "policy_dir",
+        type=Path,
+        help="a policy folder (model.zip, vecnormalize.pkl, config.json), e.g. policies/ppo_clamp or runs/<run>/best",
+    )
+    ap.add_argument(
+        "--roads", type=int, default=24, help="validation roads per speed, at least 2 for the intervals (default 24)"
+    )
+    ap.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        default=[10.0, 20.0, 30.0, 40.0],
+        help="km/h, within 10-40 (default 10 20 30 40)",
+    )
     args = ap.parse_args(argv)
     if args.roads < 2:
         ap.error(f"--roads must be at least 2 (for the confidence intervals), got {args.roads}")
@@ -52,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError, OSError) as exc:  # the message names the file
         ap.error(f"policy_dir: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
     except Exception as exc:  # SB3/zip/pickle errors of a corrupt file have many types (as agents.make_agent)
-        ap.error(f"policy_dir: cannot load the policy in {args.policy_dir} ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})")
+        ap.error(
+            f"policy_dir: cannot load the policy in {args.policy_dir} ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+        )
     action_set = ppo.env_kwargs["action_set"]
     base = {"action_set": action_set, "road_split": "validation"}
     agents = {"ppo": ppo, "passive": PassiveAgent(base)}
@@ -70,7 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     returns = {name: rollout(agent, episodes, base)["return"].reshape(shape) for name, agent in agents.items()}
     print(f"{args.policy_dir} ({action_set}, {ppo.model.num_timesteps} steps): {args.roads} validation roads per speed")
     refs = [n for n in agents if n != "ppo"]
-    print("speed  " + "  ".join(f"{n:>10}" for n in agents) + "  " + "  ".join(f"{'ppo-' + r + ' %':>24}" for r in refs))
+    print(
+        "speed  " + "  ".join(f"{n:>10}" for n in agents) + "  " + "  ".join(f"{'ppo-' + r + ' %':>24}" for r in refs)
+    )
     for k, v in enumerate(args.speeds):
         row = f"{v:5g}  " + "  ".join(f"{returns[n][k].mean():10.2f}" for n in agents)
         for r in refs:

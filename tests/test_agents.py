@@ -33,10 +33,16 @@ for _set in ("clamp", "active"):
         CASES.append(("ppo", {"action_set": _set}, {}))
 
 
-@pytest.mark.parametrize("name,cfg,kw", CASES, ids=[f"{c[0]}-{c[1]['action_set']}{'-state' if c[1].get('full_state') else ''}" for c in CASES])
+@pytest.mark.parametrize(
+    "name,cfg,kw",
+    CASES,
+    ids=[f"{c[0]}-{c[1]['action_set']}{'-state' if c[1].get('full_state') else ''}" for c in CASES],
+)
 def test_protocol_on_the_real_env(name, cfg, kw):
     agent = make_agent(name, cfg, **kw)
-    env = TowSlipOutVectorEnv(num_envs=3, max_episode_steps=50, **{k: v for k, v in agent.env_kwargs.items() if k in _env_keys()})
+    env = TowSlipOutVectorEnv(
+        num_envs=3, max_episode_steps=50, **{k: v for k, v in agent.env_kwargs.items() if k in _env_keys()}
+    )
     obs, _ = env.reset(seed=1)
     n_act = env.single_action_space.shape[0]
     state, start = None, np.ones(3, dtype=bool)
@@ -90,7 +96,12 @@ def test_passive_is_action_zero_at_the_papers_setting():
         action, state = agent.predict(np.zeros((4, agent.layout.n_obs), dtype=np.float32))
         assert state is None and np.array_equal(action, np.zeros_like(action))
         s = agent.setpoints()
-        assert (s["front_preload"], s["rear_preload"], s["front_angle"], s["rear_angle"]) == (5000.0, 5000.0, 63.0, 64.0)
+        assert (s["front_preload"], s["rear_preload"], s["front_angle"], s["rear_angle"]) == (
+            5000.0,
+            5000.0,
+            63.0,
+            64.0,
+        )
         assert s.get("active_force", 0.0) == 0.0
 
 
@@ -165,7 +176,9 @@ def test_van_loan_known_answer():
     """Integrator z' = u held over T: cost of z^2 is z0^2 T + z0 u T^2 + u^2 T^3 / 3."""
     T = 0.3
     ad, bd, qd, nd, rd = van_loan(np.zeros((1, 1)), np.ones((1, 1)), np.diag([1.0, 0.0]), T)
-    np.testing.assert_allclose([ad[0, 0], bd[0, 0], qd[0, 0], nd[0, 0], rd[0, 0]], [1.0, T, T, T**2 / 2, T**3 / 3], rtol=1e-12)
+    np.testing.assert_allclose(
+        [ad[0, 0], bd[0, 0], qd[0, 0], nd[0, 0], rd[0, 0]], [1.0, T, T, T**2 / 2, T**3 / 3], rtol=1e-12
+    )
 
 
 def test_lqr_stable_and_optimal_on_the_linear_model():
@@ -201,7 +214,10 @@ def test_shipped_lqr_is_stable_and_beats_passive_and_skyhook_on_the_linear_model
     reward = LQRAgent(ACTIVE, effort_weight="reward").design  # the reward's cost matrices
     k_sky = np.zeros_like(d.K)
     k_sky[0, 6] = -SkyhookAgent(ACTIVE).gain * STATE_SCALES[6] / d.f_max
-    cost = lambda k: np.trace(reward.closed_loop_cost(k))
+
+    def cost(k):
+        return np.trace(reward.closed_loop_cost(k))
+
     assert cost(d.K) < cost(np.zeros_like(d.K)) and cost(d.K) < cost(k_sky)
     with pytest.raises(ValueError, match="effort_weight"):
         LQRAgent(ACTIVE, effort_weight=-1.0)
@@ -226,7 +242,9 @@ def test_sb3_evaluate_policy_drives_the_agents():
     for agent in (make_agent("passive", ACTIVE), SkyhookAgent(ACTIVE, gain=3e4)):
         env = TowSlipOutSB3VecEnv(num_envs=2, max_episode_steps=30, action_set="active")
         env.seed(3)
-        rewards, lengths = evaluate_policy(agent, env, n_eval_episodes=2, deterministic=True, return_episode_rewards=True, warn=False)
+        rewards, lengths = evaluate_policy(
+            agent, env, n_eval_episodes=2, deterministic=True, return_episode_rewards=True, warn=False
+        )
         ref = TowSlipOutSB3VecEnv(num_envs=2, max_episode_steps=30, action_set="active")
         ref.seed(3)
         obs, state, start, total = ref.reset(), None, np.ones(2, dtype=bool), np.zeros(2)

@@ -44,7 +44,10 @@ def test_tiny_run_end_to_end(tmp_path, capsys):
     assert "effort weight 0.01" in data["lqr_reward_weights"]["setting"]
     assert [r["lever"] for r in data["cradle"]] == ["cradle: passive", "cradle: LQR", "cradle: LQR"]
     travel = data["cradle_travel"]
-    assert 0.0 < travel["travel_rms_mm"][0] <= travel["travel_max_mm"][0] and 0.0 < travel["force_rms_kN"][0] <= travel["force_max_kN"][0] <= 10.0
+    assert (
+        0.0 < travel["travel_rms_mm"][0] <= travel["travel_max_mm"][0]
+        and 0.0 < travel["force_rms_kN"][0] <= travel["force_max_kN"][0] <= 10.0
+    )
     text = (out / "authority.md").read_text()
     assert "| lever | setting |" in text and text in capsys.readouterr().out
     assert (out / "tradeoff.png").read_bytes()[:4] == b"\x89PNG"

@@ -36,6 +36,7 @@ def test_a_new_action_set_is_one_registry_entry(preloads_and_force):
 def test_the_new_set_drives_what_its_channels_name(preloads_and_force):
     """The angles are no channel of the set: the rods stay at the clamp's 63/64 deg; a full push of
     the active force lifts the wheel as in ``"active"``, and a preload change reaches the rod."""
+
     def run(action_set, action, steps=40):
         env = TowSlipOutEnv(action_set=action_set, speed_kmh=20.0)
         env.reset(seed=4)

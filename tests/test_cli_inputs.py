@@ -48,6 +48,7 @@ class _Parser(Exception):
 
 def parser_of(monkeypatch, fn) -> argparse.ArgumentParser:
     """The ``ArgumentParser`` that ``fn([])`` builds, captured at its ``parse_args`` (nothing runs)."""
+
     def capture(self, *args, **kwargs):
         raise _Parser(self)
 
@@ -63,6 +64,7 @@ def no_ray(*args, **kwargs):
 
 
 # --- policies/ship.py -------------------------------------------------------------------------
+
 
 @pytest.fixture
 def ship(tmp_path, monkeypatch):
@@ -104,7 +106,9 @@ def test_ship_without_best_needs_final(ship, tmp_path, capsys):
     config = json.loads((out / "config.json").read_text())
     assert config["shipped"] == {"model": "final", "run": "run", "timesteps": 1000}
     assert config["best_timesteps"] is None
-    assert sorted(p.name for p in out.iterdir()) == sorted([*ship.MODEL_FILES, *ship.OPTIONAL_FILES, "COMMAND.txt", "config.json"])
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [*ship.MODEL_FILES, *ship.OPTIONAL_FILES, "COMMAND.txt", "config.json"]
+    )
 
 
 def test_ship_corrupt_config_creates_nothing(ship, tmp_path, capsys):
@@ -129,13 +133,16 @@ def test_ship_replaces_an_old_policy_completely(ship, tmp_path):
     assert ship.main([str(fake_run(tmp_path / "old")), "ppo_x"]) == 0
     (out / "README.md").write_text("notes")  # not a file ship.py writes: kept
     assert ship.main([str(fake_run(tmp_path / "new", extras=False)), "ppo_x"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == sorted([*ship.MODEL_FILES, "COMMAND.txt", "config.json", "README.md"])
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [*ship.MODEL_FILES, "COMMAND.txt", "config.json", "README.md"]
+    )
     assert (out / "model.zip").read_bytes() == b"best model"
     assert json.loads((out / "config.json").read_text())["shipped"] == {"model": "best", "run": "new", "timesteps": 600}
     assert not list(out.glob(".*.tmp"))  # atomic_write left no temporary file
 
 
 # --- policies/validate.py ---------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def validate():
@@ -168,29 +175,36 @@ def test_validate_corrupt_vecnormalize(validate, policy_copy, capsys):
     rejects(capsys, validate.main, [str(policy_copy)], "policy_dir", "vecnormalize.pkl")
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["--speeds", "99"], "--speeds"),
-    (["--speeds", "20", "nan"], "--speeds"),
-    (["--speeds", "5"], "--speeds"),
-    (["--roads", "0"], "--roads"),
-    (["--roads", "-1"], "--roads"),
-])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--speeds", "99"], "--speeds"),
+        (["--speeds", "20", "nan"], "--speeds"),
+        (["--speeds", "5"], "--speeds"),
+        (["--roads", "0"], "--roads"),
+        (["--roads", "-1"], "--roads"),
+    ],
+)
 def test_validate_bad_options(validate, argv, name, capsys):
     rejects(capsys, validate.main, [str(ROOT / "policies" / "ppo_clamp"), *argv], name)
 
 
 # --- integrations ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("argv, name", [
-    (["--num-envs", "0"], "--num-envs"),
-    (["--num-envs", "-2"], "--num-envs"),
-    (["--max-episode-steps", "0"], "--max-episode-steps"),
-    (["--steps", "0"], "--steps"),
-    (["--gamma", "nan"], "--gamma"),
-    (["--gamma", "inf"], "--gamma"),
-    (["--gamma", "0"], "--gamma"),
-    (["--gamma", "1.01"], "--gamma"),
-])
+
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--num-envs", "0"], "--num-envs"),
+        (["--num-envs", "-2"], "--num-envs"),
+        (["--max-episode-steps", "0"], "--max-episode-steps"),
+        (["--steps", "0"], "--steps"),
+        (["--gamma", "nan"], "--gamma"),
+        (["--gamma", "inf"], "--gamma"),
+        (["--gamma", "0"], "--gamma"),
+        (["--gamma", "1.01"], "--gamma"),
+    ],
+)
 def test_cleanrl_rollout_bad_options(argv, name, capsys):
     from integrations import cleanrl_rollout
 
@@ -204,20 +218,23 @@ def test_cleanrl_rollout_accepts_edges():
     assert (args.num_envs, args.steps, args.max_episode_steps, args.gamma) == (1, 1, 1, 1.0)
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["--n-envs", "0"], "--n-envs"),
-    (["--n-steps", "64", "0"], "--n-steps"),
-    (["--total-timesteps", "0"], "--total-timesteps"),
-    (["--n-epochs", "0"], "--n-epochs"),
-    (["--eval-episodes", "0"], "--eval-episodes"),
-    (["--eval-steps", "-1"], "--eval-steps"),
-    (["--batch-size", "0"], "--batch-size"),
-    (["--cpus-per-trial", "0"], "--cpus-per-trial"),
-    (["--num-cpus", "0"], "--num-cpus"),
-    (["--gammas", "nan"], "--gammas"),
-    (["--learning-rates", "-1e-4"], "--learning-rates"),
-    (["--seeds", "-1"], "--seeds"),
-])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--n-envs", "0"], "--n-envs"),
+        (["--n-steps", "64", "0"], "--n-steps"),
+        (["--total-timesteps", "0"], "--total-timesteps"),
+        (["--n-epochs", "0"], "--n-epochs"),
+        (["--eval-episodes", "0"], "--eval-episodes"),
+        (["--eval-steps", "-1"], "--eval-steps"),
+        (["--batch-size", "0"], "--batch-size"),
+        (["--cpus-per-trial", "0"], "--cpus-per-trial"),
+        (["--num-cpus", "0"], "--num-cpus"),
+        (["--gammas", "nan"], "--gammas"),
+        (["--learning-rates", "-1e-4"], "--learning-rates"),
+        (["--seeds", "-1"], "--seeds"),
+    ],
+)
 def test_tune_sweep_bad_counts_before_ray(argv, name, tmp_path, monkeypatch, capsys):
     from integrations import tune_sweep
 
@@ -235,15 +252,18 @@ def test_tune_sweep_out_under_a_file(tmp_path, monkeypatch, capsys):
     rejects(capsys, tune_sweep.main, ["--out", str(tmp_path)], "--out")  # a folder, not a CSV path
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["--iterations", "0"], "--iterations"),
-    (["--iterations", "-1"], "--iterations"),
-    (["--num-envs-per-env-runner", "0"], "--num-envs-per-env-runner"),
-    (["--train-batch-size", "0"], "--train-batch-size"),
-    (["--gamma", "nan"], "--gamma"),
-    (["--lambda", "2"], "--lambda"),
-    (["--hidden", "64", "0"], "--hidden"),
-])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--iterations", "0"], "--iterations"),
+        (["--iterations", "-1"], "--iterations"),
+        (["--num-envs-per-env-runner", "0"], "--num-envs-per-env-runner"),
+        (["--train-batch-size", "0"], "--train-batch-size"),
+        (["--gamma", "nan"], "--gamma"),
+        (["--lambda", "2"], "--lambda"),
+        (["--hidden", "64", "0"], "--hidden"),
+    ],
+)
 def test_rllib_ppo_bad_options_before_ray(argv, name, tmp_path, monkeypatch, capsys):
     from integrations import rllib_ppo
 
@@ -266,6 +286,7 @@ def test_rllib_ppo_out_is_a_file(tmp_path, monkeypatch, capsys):
 
 # --- benchmarks --------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("option", ["--num-envs", "--repeats", "--single-steps", "--vector-steps"])
 @pytest.mark.parametrize("value", ["0", "-1"])
 def test_bench_env_bad_counts(option, value, capsys):
@@ -273,13 +294,16 @@ def test_bench_env_bad_counts(option, value, capsys):
     rejects(capsys, bench_env.main, [option, value], option)
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["--modes", "foo"], "--modes"),
-    (["--modes", "none", "both_ends"], "--modes"),
-    (["--speeds", "99"], "--speeds"),
-    (["--speeds", "40", "5"], "--speeds"),
-    (["--speeds", "nan"], "--speeds"),
-])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--modes", "foo"], "--modes"),
+        (["--modes", "none", "both_ends"], "--modes"),
+        (["--speeds", "99"], "--speeds"),
+        (["--speeds", "40", "5"], "--speeds"),
+        (["--speeds", "nan"], "--speeds"),
+    ],
+)
 def test_bench_integrator_bad_options(argv, name, tmp_path, capsys):
     bench_integrator = load("benchmarks/bench_integrator.py", "cli_bench_integrator")
     rejects(capsys, bench_integrator.main, [*argv, "--json", str(tmp_path / "new" / "out.json")], name)
@@ -296,14 +320,20 @@ def test_control_authority_out_is_a_file(tmp_path, capsys):
 
 # --- every option has a help text ----------------------------------------------------------------
 
+
 def _entry_points():
     from integrations import cleanrl_rollout, rllib_ppo, tune_sweep
 
     yield "cleanrl_rollout", cleanrl_rollout.parse_args
     yield "tune_sweep", tune_sweep.parse_args
     yield "rllib_ppo", rllib_ppo.parse_args
-    for rel in ("policies/ship.py", "policies/validate.py", "benchmarks/bench_env.py", "benchmarks/bench_integrator.py",
-                "benchmarks/control_authority.py"):
+    for rel in (
+        "policies/ship.py",
+        "policies/validate.py",
+        "benchmarks/bench_env.py",
+        "benchmarks/bench_integrator.py",
+        "benchmarks/control_authority.py",
+    ):
         yield rel, load(rel, "cli_help_" + Path(rel).stem).main
 
 

@@ -4,6 +4,7 @@ Expected values are derived here by hand: static loads from free-body diagrams w
 between clamp and tractor, the total energy from the element definitions, and the passive limit
 (an infinitely stiff, massless cradle is the paper's six-DOF model).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -24,8 +25,14 @@ P6 = TowingParams()
 CR = CradleParams()
 P7 = TowingParams(cradle=CR)
 FRONT, REAR, PLATFORM, FROD, RROD, NSTRUT, MSTRUT, MTYRE, CRADLE = range(9)
-DAMPINGS = ["tractor_front_tyre_damping", "tractor_rear_tyre_damping", "nose_tyre_damping",
-            "nose_gear_damping", "main_gear_damping", "main_tyre_damping"]
+DAMPINGS = [
+    "tractor_front_tyre_damping",
+    "tractor_rear_tyre_damping",
+    "nose_tyre_damping",
+    "nose_gear_damping",
+    "main_gear_damping",
+    "main_tyre_damping",
+]
 
 
 def model7(mode: str = "both-ends", p: TowingParams = P7):
@@ -155,7 +162,9 @@ def energy7(p: TowingParams, x: np.ndarray) -> np.ndarray:
     zt, tt, zn, za, ta, zr, zc = np.moveaxis(q, -1, 0)
     m = build_model(p, (63.0, 64.0), (5000.0, 5000.0), "both-ends")
     kinetic = 0.5 * (m.mass * v**2).sum(axis=-1)
-    gravity = p.gravity * (p.tractor_mass * zt + p.nose_wheel_mass * zn + p.aircraft_mass * za + p.main_gear_mass * zr + p.cradle.mass * zc)
+    gravity = p.gravity * (
+        p.tractor_mass * zt + p.nose_wheel_mass * zn + p.aircraft_mass * za + p.main_gear_mass * zr + p.cradle.mass * zc
+    )
     f0 = m.f0[0]
     linear = [
         (f0[FRONT], -(zt + 0.5 * tt), p.tractor_front_tyre_stiffness),
@@ -185,7 +194,9 @@ def _decay(p: TowingParams, duration: float = 4.0, dt: float = 0.002) -> np.ndar
 
 def test_energy_conserved_without_damping() -> None:
     """Linear tyre (n = 1), no damping anywhere: ETD2RK is exact, energy holds to roundoff."""
-    p = dataclasses.replace(P7, nose_tyre_exponent=1.0, cradle=dataclasses.replace(CR, damping=0.0), **{f: 0.0 for f in DAMPINGS})
+    p = dataclasses.replace(
+        P7, nose_tyre_exponent=1.0, cradle=dataclasses.replace(CR, damping=0.0), **{f: 0.0 for f in DAMPINGS}
+    )
     e = energy7(p, _decay(p))
     assert e[0] > 1.0
     assert np.abs(e - e[0]).max() <= 1e-10 * e[0]
@@ -226,7 +237,9 @@ def test_cradle_travel_sensor_reads_the_stroke() -> None:
     q, v = env.core.x[0, :7], env.core.x[0, 7:]
     travel, rate = (q[0] - 2.0 * q[1]) - q[6], (v[0] - 2.0 * v[1]) - v[6]
     assert abs(travel) > 1e-4  # the road and the 5 kN push move it
-    assert obs[5] == pytest.approx(travel / 0.004, rel=1e-5) and obs[6] == pytest.approx(rate / 0.05, rel=1e-5, abs=1e-6)
+    assert obs[5] == pytest.approx(travel / 0.004, rel=1e-5) and obs[6] == pytest.approx(
+        rate / 0.05, rel=1e-5, abs=1e-6
+    )
     assert "cradle_travel" not in tow_env.TowSlipOutEnv().interface.obs_names
 
 
@@ -261,7 +274,10 @@ def test_lqr_designs_on_the_cradle_model() -> None:
 
 
 # ------------------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("kwargs, match", [({"mass": 0.0}, "mass"), ({"stiffness": float("nan")}, "stiffness"), ({"damping": -1.0}, "damping")])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [({"mass": 0.0}, "mass"), ({"stiffness": float("nan")}, "stiffness"), ({"damping": -1.0}, "damping")],
+)
 def test_bad_cradle_params_raise(kwargs, match) -> None:
     with pytest.raises(ValueError, match=match):
         CradleParams(**kwargs)
@@ -273,7 +289,10 @@ def test_cradle_needs_a_physical_constraint_mode() -> None:
             model7(mode)
 
 
-@pytest.mark.parametrize("value, match", [("yes", "cradle"), ({"mass": 300.0, "bogus": 1.0}, "cradle"), ({"mass": -5.0}, "mass"), (3, "cradle")])
+@pytest.mark.parametrize(
+    "value, match",
+    [("yes", "cradle"), ({"mass": 300.0, "bogus": 1.0}, "cradle"), ({"mass": -5.0}, "mass"), (3, "cradle")],
+)
 def test_bad_env_cradle_raises(value, match) -> None:
     with pytest.raises(ValueError, match=match):
         tow_env.TowSlipOutEnv(cradle=value)

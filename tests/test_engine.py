@@ -29,7 +29,19 @@ def single_run(kwargs: dict, seed: int, actions: np.ndarray) -> dict[str, np.nda
         obs, reward, _, _, info = env.step(a)
         out["obs"].append(obs)
         out["reward"].append(reward)
-        out["info"].append([info[k] for k in ("tractor_acc_ms", "nose_gear_acc_ms", "nose_strut_force_max", "rod_force_max", "wheel_displacement_max", "cost_effort")])
+        out["info"].append(
+            [
+                info[k]
+                for k in (
+                    "tractor_acc_ms",
+                    "nose_gear_acc_ms",
+                    "nose_strut_force_max",
+                    "rod_force_max",
+                    "wheel_displacement_max",
+                    "cost_effort",
+                )
+            ]
+        )
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -41,18 +53,43 @@ def vector_run(kwargs: dict, n: int, seed: int, actions: np.ndarray, num_threads
         obs, reward, _, _, info = env.step(a)
         out["obs"].append(obs)
         out["reward"].append(reward)
-        out["info"].append(np.stack([info[k] for k in ("tractor_acc_ms", "nose_gear_acc_ms", "nose_strut_force_max", "rod_force_max", "wheel_displacement_max", "cost_effort")], axis=1))
+        out["info"].append(
+            np.stack(
+                [
+                    info[k]
+                    for k in (
+                        "tractor_acc_ms",
+                        "nose_gear_acc_ms",
+                        "nose_strut_force_max",
+                        "rod_force_max",
+                        "wheel_displacement_max",
+                        "cost_effort",
+                    )
+                ],
+                axis=1,
+            )
+        )
     return {k: np.array(v) for k, v in out.items()}
 
 
-@pytest.mark.parametrize("kwargs", [dict(), dict(action_set="active", preview_points=4, full_state=True, obs_noise=0.05, **RANDOMISED),
-                                    dict(action_set="active", cradle=True, road_class="C")], ids=["clamp", "active-randomised-noise", "cradle-C"])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(),
+        dict(action_set="active", preview_points=4, full_state=True, obs_noise=0.05, **RANDOMISED),
+        dict(action_set="active", cradle=True, road_class="C"),
+    ],
+    ids=["clamp", "active-randomised-noise", "cradle-C"],
+)
 def test_every_row_of_the_vector_env_is_the_single_env_bit_for_bit(kwargs):
     """70 envs: a full block of 64 lanes and a partial one; one thread and two; against 70 single envs."""
     n, steps, seed = 70, 40, 11
     probe = TowSlipOutEnv(**kwargs)
     actions = np.random.default_rng(5).uniform(-1.0, 1.0, size=(steps, n) + probe.action_space.shape).astype(np.float32)
-    runs = {threads: vector_run(kwargs, n, seed, actions, threads) for threads in (1, min(2, tow_env._jit.default_threads()))}
+    runs = {
+        threads: vector_run(kwargs, n, seed, actions, threads)
+        for threads in (1, min(2, tow_env._jit.default_threads()))
+    }
     for i in list(range(0, n, 9)) + [63, 64, n - 1]:
         ref = single_run(kwargs, seed + i, actions[:, i])
         for threads, vec in runs.items():
@@ -111,15 +148,29 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
     acc64, force64 = tow_env.model.accelerations(model, q, v, r, rr)
     one = lambda a: np.ascontiguousarray(a.T[None])  # noqa: E731  (rows as the lanes of one block)
     acc1, force1 = np.zeros((1, 6, 1)), np.zeros((1, 8, 1))
-    dynamics.evaluate_blocks(system_blocks(model, lanes=1), lane_states(1, 1), one(q), one(v), one(r), one(rr), np.zeros((1, 1)),
-                             acc1, force1, np.zeros(1, dynamics.work_dtype(1)))
+    dynamics.evaluate_blocks(
+        system_blocks(model, lanes=1),
+        lane_states(1, 1),
+        one(q),
+        one(v),
+        one(r),
+        one(rr),
+        np.zeros((1, 1)),
+        acc1,
+        force1,
+        np.zeros(1, dynamics.work_dtype(1)),
+    )
     assert np.array_equal(acc1[0, :, 0], acc64[0]) and np.array_equal(force1[0, :, 0], force64[0])
 
 
 # --------------------------------------------------------------------------- compilation
-def _python(code: str, env: dict[str, str] | None = None, cwd: Path = ROOT, timeout: float = 600) -> subprocess.CompletedProcess:
+def _python(
+    code: str, env: dict[str, str] | None = None, cwd: Path = ROOT, timeout: float = 600
+) -> subprocess.CompletedProcess:
     full = {**os.environ, **(env or {})}
-    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=full, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-c", code], cwd=cwd, env=full, capture_output=True, text=True, timeout=timeout
+    )
 
 
 EPISODE = """
@@ -152,7 +203,10 @@ def test_without_numba_import_says_what_to_do():
     assert res.returncode != 0
     last = res.stderr.strip().splitlines()[-1]
     assert "numba" in last and "NUMBA_DISABLE_JIT=1" in last
-    ok = _python("import sys; sys.modules['numba'] = None; import tow_env; print(tow_env._jit.DISABLE_JIT)", {"NUMBA_DISABLE_JIT": "1"})
+    ok = _python(
+        "import sys; sys.modules['numba'] = None; import tow_env; print(tow_env._jit.DISABLE_JIT)",
+        {"NUMBA_DISABLE_JIT": "1"},
+    )
     assert ok.returncode == 0 and ok.stdout.strip() == "True", ok.stderr
 
 

@@ -121,7 +121,9 @@ def test_same_seed_same_trajectory_and_pickle_round_trip():
     for dumps, loads in ((pickle.dumps, pickle.loads), (cloudpickle.dumps, cloudpickle.loads)):
         twin = loads(dumps(env))
         for a in actions[30:]:
-            assert [np.asarray(x).tolist() for x in env.step(a)[:4]] == [np.asarray(x).tolist() for x in twin.step(a)[:4]]
+            assert [np.asarray(x).tolist() for x in env.step(a)[:4]] == [
+                np.asarray(x).tolist() for x in twin.step(a)[:4]
+            ]
         env = twin
 
 
@@ -224,7 +226,9 @@ def test_passive_reward_maps_onto_rms():
     assert -rewards.mean() == pytest.approx(from_rms, rel=1e-10)
     ms = np.array([i["tractor_acc_ms"] for i in infos[1:]])
     np.testing.assert_allclose([i["cost_tractor"] for i in infos[1:]], 0.5 * ms / 4.0, rtol=1e-12)
-    assert all(i["cost_effort"] == 0.0 and i["cost_contact"] == 0.0 and i["termination_reason"] == "" for i in infos[1:])
+    assert all(
+        i["cost_effort"] == 0.0 and i["cost_contact"] == 0.0 and i["termination_reason"] == "" for i in infos[1:]
+    )
 
 
 def test_effort_cost():
@@ -326,8 +330,12 @@ def test_bad_arguments_raise(kwargs, match):
 @pytest.mark.parametrize(
     "options, match",
     [
-        ({"wind": 3}, "unknown reset option"), ({"speed_kmh": 100.0}, "speed_kmh"), ({"road_class": "Q"}, "road_class"),
-        ({"road_seed": -3}, "road_seed"), ({"road_split": ["test"]}, "road_split"), ({"tyre_stiffness_scale": 1e300}, "tyre_stiffness_scale"),
+        ({"wind": 3}, "unknown reset option"),
+        ({"speed_kmh": 100.0}, "speed_kmh"),
+        ({"road_class": "Q"}, "road_class"),
+        ({"road_seed": -3}, "road_seed"),
+        ({"road_split": ["test"]}, "road_split"),
+        ({"tyre_stiffness_scale": 1e300}, "tyre_stiffness_scale"),
     ],
 )
 def test_bad_reset_options_raise(options, match):
@@ -375,5 +383,7 @@ def test_passive_run_matches_simulate(fade):
     prof = env.road_profile
     faded = prof * fade_window(np.arange(len(prof)) * env.task.road.road_dx - env.task.start_position, fade)
     for dt, rtol in ((0.004, 5e-4), (0.002, 5e-3)):
-        res = simulate(speed_kmh=speed, duration=15.0, dt=dt, profile=faded, fade_in=0.0, settle_time=settle, record=False)
+        res = simulate(
+            speed_kmh=speed, duration=15.0, dt=dt, profile=faded, fade_in=0.0, settle_time=settle, record=False
+        )
         np.testing.assert_allclose(rms_env, [res.rms["tractor_cg_acc"], res.rms["nose_gear_acc"]], rtol=rtol)

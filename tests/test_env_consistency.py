@@ -29,9 +29,17 @@ def test_constant_clamp_action_matches_simulate_at_that_setting(action):
     rms_env = np.sqrt(np.mean(np.array(ms)[int(round(settle / env.dt)) :], axis=0))
     setting = env.unwrapped.core.state[0]  # actuators have long reached their setpoints
     prof = env.unwrapped.road_profile
-    faded = prof * fade_window(np.arange(len(prof)) * env.unwrapped.task.road.road_dx - env.unwrapped.task.start_position, fade)
+    faded = prof * fade_window(
+        np.arange(len(prof)) * env.unwrapped.task.road.road_dx - env.unwrapped.task.start_position, fade
+    )
     res = simulate(
-        speed_kmh=speed, duration=18.0, profile=faded, fade_in=0.0, settle_time=settle, record=False,
-        clamp_angles_deg=setting[2:4], clamp_preloads=setting[0:2],
+        speed_kmh=speed,
+        duration=18.0,
+        profile=faded,
+        fade_in=0.0,
+        settle_time=settle,
+        record=False,
+        clamp_angles_deg=setting[2:4],
+        clamp_preloads=setting[0:2],
     )
     np.testing.assert_allclose(rms_env, [res.rms["tractor_cg_acc"], res.rms["nose_gear_acc"]], rtol=5e-3)

@@ -84,7 +84,7 @@ def test_truncation_and_next_step_autoreset():
     venv = gym.make_vec(ENV_ID, num_envs=2, max_episode_steps=5)
     assert venv.max_episode_steps == 5
     venv.reset(seed=0)
-    for k in range(5):
+    for _ in range(5):
         obs, r, term, trunc, info = venv.step(np.zeros((2, 4), np.float32))
     assert trunc.all() and not term.any()
     obs, r, term, trunc, info = venv.step(np.ones((2, 4), np.float32))  # ignored: autoreset step
@@ -119,7 +119,9 @@ def test_vector_env_i_equals_single_env_seed_plus_i(kwargs, exact):
             if exact or key in ("terminated", "truncated"):
                 np.testing.assert_array_equal(vector[key][:, i], single[key], err_msg=key)
             else:
-                tol = dict(rtol=1e-10, atol=0.0) if key == "reward" else dict(rtol=1e-6, atol=1e-7)  # float32 obs: 1 ulp
+                tol = (
+                    dict(rtol=1e-10, atol=0.0) if key == "reward" else dict(rtol=1e-6, atol=1e-7)
+                )  # float32 obs: 1 ulp
                 np.testing.assert_allclose(vector[key][:, i], single[key], err_msg=key, **tol)
 
 

@@ -20,7 +20,11 @@ ACTIVE = {"action_set": "active"}
 
 
 def _small(seed=0):
-    agents = {"passive": make_agent("passive", ACTIVE), "skyhook": SkyhookAgent(ACTIVE, gain=3e4), "lqr": make_agent("lqr", ACTIVE)}
+    agents = {
+        "passive": make_agent("passive", ACTIVE),
+        "skyhook": SkyhookAgent(ACTIVE, gain=3e4),
+        "lqr": make_agent("lqr", ACTIVE),
+    }
     return evaluate(agents, ACTIVE, speeds=(10.0, 40.0), n_roads=3, seed=seed, steps=120)
 
 
@@ -31,7 +35,7 @@ def test_deterministic_paired_and_held_out():
             assert np.array_equal(value, b["episodes"][name][key]), (name, key)
     eps = a["episodes"]
     assert a["road_seeds"] == held_out_road_seeds(3, 0) == [0, 1, 2]
-    for name, e in eps.items():
+    for e in eps.values():
         assert set(e["road_split"].ravel()) == {"test"}
         assert np.array_equal(e["road_seed"][0], np.array([[0, 1, 2], [0, 1, 2]]))
         # the same road under every agent, even with another observation layout (lqr: full state)
@@ -79,21 +83,48 @@ def test_metrics_known_answers():
 def test_interval_and_paired_summary():
     mean, half = interval(np.array([1.0, 2.0, 3.0]))
     assert mean == 2.0 and half == pytest.approx(scipy.stats.t.ppf(0.975, 2) / np.sqrt(3))
-    ep = lambda x: {m: np.array(x, dtype=float).reshape(1, 1, -1) for m in ("return", "tractor_rms", "nose_rms")} | {"terminated": np.zeros((1, 1, 3), bool)}
-    res = {"road_classes": ["A"], "speeds": [10.0], "episodes": {"passive": ep([2.0, 4.0, 6.0]), "x": ep([1.0, 3.0, 5.0])}}
+
+    def ep(x):
+        return {m: np.array(x, dtype=float).reshape(1, 1, -1) for m in ("return", "tractor_rms", "nose_rms")} | {
+            "terminated": np.zeros((1, 1, 3), bool)
+        }
+
+    res = {
+        "road_classes": ["A"],
+        "speeds": [10.0],
+        "episodes": {"passive": ep([2.0, 4.0, 6.0]), "x": ep([1.0, 3.0, 5.0])},
+    }
     s = summarise(res)["A"]["10"]["x"]["paired"]["tractor_rms"]
     assert s["mean"] == -1.0 and s["ci95"] == [-1.0, -1.0]  # the same change on every road: zero width
     assert s["mean_pct"] == pytest.approx(-25.0)
 
 
 def _run(*args, timeout=300):
-    return subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "evaluate.py"), *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout
+    )
 
 
 def test_evaluate_cli_end_to_end(tmp_path):
     out = tmp_path / "ev"
-    r = _run("--agents", "passive", "best_fixed", "skyhook", "lqr", "--action-set", "active", "--speeds", "10", "--roads", "2",
-             "--steps", "60", "--out", str(out), "--no-progress")
+    r = _run(
+        "--agents",
+        "passive",
+        "best_fixed",
+        "skyhook",
+        "lqr",
+        "--action-set",
+        "active",
+        "--speeds",
+        "10",
+        "--roads",
+        "2",
+        "--steps",
+        "60",
+        "--out",
+        str(out),
+        "--no-progress",
+    )
     assert r.returncode == 0, r.stderr
     data = json.loads((out / "results.json").read_text())
     for key in ("command", "version", "config", "skipped", "agents", "summary", "episodes", "runtime_s"):
@@ -115,9 +146,13 @@ def _corrupt_policy(tmp_path: Path, what: str) -> Path:
     d = tmp_path / what
     d.mkdir()
     if what == "missing_model":
-        (d / "config.json").write_text(json.dumps({"settings": {"algo": "ppo", "env_kwargs": {"action_set": "active"}}}))
+        (d / "config.json").write_text(
+            json.dumps({"settings": {"algo": "ppo", "env_kwargs": {"action_set": "active"}}})
+        )
     elif what == "corrupt_model":
-        (d / "config.json").write_text(json.dumps({"settings": {"algo": "ppo", "env_kwargs": {"action_set": "active"}}}))
+        (d / "config.json").write_text(
+            json.dumps({"settings": {"algo": "ppo", "env_kwargs": {"action_set": "active"}}})
+        )
         (d / "model.zip").write_bytes(b"not a zip file")
         (d / "vecnormalize.pkl").write_bytes(b"not a pickle")
     else:
@@ -127,15 +162,18 @@ def _corrupt_policy(tmp_path: Path, what: str) -> Path:
     return d
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--agents", "passive", "nosuchagent"], "nosuchagent"),
-    (["--speeds", "50"], "50"),
-    (["--speeds", "5"], "5 km/h"),
-    (["--road-classes", "Z"], "'Z'"),
-    (["--agents", "ppo", "--action-set", "active", "--ppo-dir", "/nonexistent/ppo"], "/nonexistent/ppo"),
-    (["--agents", "lqr", "--action-set", "clamp"], "lqr"),
-    (["--speeds", "fast"], "fast"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--agents", "passive", "nosuchagent"], "nosuchagent"),
+        (["--speeds", "50"], "50"),
+        (["--speeds", "5"], "5 km/h"),
+        (["--road-classes", "Z"], "'Z'"),
+        (["--agents", "ppo", "--action-set", "active", "--ppo-dir", "/nonexistent/ppo"], "/nonexistent/ppo"),
+        (["--agents", "lqr", "--action-set", "clamp"], "lqr"),
+        (["--speeds", "fast"], "fast"),
+    ],
+)
 def test_evaluate_cli_bad_input(args, needle, tmp_path):
     r = _run(*args, "--out", str(tmp_path / "o"), "--roads", "2", "--steps", "5", "--no-progress", timeout=60)
     assert r.returncode == 2
@@ -147,9 +185,25 @@ def test_evaluate_cli_bad_input(args, needle, tmp_path):
 @pytest.mark.parametrize("what", ["missing_model", "corrupt_model", "corrupt_config"])
 def test_evaluate_cli_bad_policy_files(what, tmp_path):
     d = _corrupt_policy(tmp_path, what)
-    r = _run("--agents", "ppo", "--action-set", "active", "--ppo-dir", str(d), "--roads", "2", "--steps", "5", "--out", str(tmp_path / "o"),
-             "--no-progress", timeout=120)
+    r = _run(
+        "--agents",
+        "ppo",
+        "--action-set",
+        "active",
+        "--ppo-dir",
+        str(d),
+        "--roads",
+        "2",
+        "--steps",
+        "5",
+        "--out",
+        str(tmp_path / "o"),
+        "--no-progress",
+        timeout=120,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert {"missing_model": "model.zip", "corrupt_model": "model.zip", "corrupt_config": "config.json"}[what] in lines[0]
+    assert {"missing_model": "model.zip", "corrupt_model": "model.zip", "corrupt_config": "config.json"}[what] in lines[
+        0
+    ]

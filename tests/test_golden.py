@@ -34,7 +34,11 @@ def check(name: str, got: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> 
     for key, want in ref.items():
         have = np.asarray(got[key])
         assert have.shape == want.shape, f"{name}.{key}: shape {have.shape} != {want.shape}"
-        if want.dtype == bool or np.issubdtype(want.dtype, np.integer) or key in ("terminated", "truncated", "info_termination_reason", "actions"):
+        if (
+            want.dtype == bool
+            or np.issubdtype(want.dtype, np.integer)
+            or key in ("terminated", "truncated", "info_termination_reason", "actions")
+        ):
             np.testing.assert_array_equal(have, want, err_msg=f"{name}.{key}")
         elif want.dtype == np.float32:
             np.testing.assert_allclose(have, want, rtol=1.2e-7, atol=1e-7 * np.abs(want).max(), err_msg=f"{name}.{key}")
@@ -42,7 +46,9 @@ def check(name: str, got: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> 
             finite = np.isfinite(want)
             np.testing.assert_array_equal(np.isfinite(have), finite, err_msg=f"{name}.{key}: NaN pattern")
             scale = np.abs(want[finite]).max() if finite.any() else 0.0
-            np.testing.assert_allclose(have[finite], want[finite], rtol=0.0, atol=RTOL * scale + 1e-300, err_msg=f"{name}.{key}")
+            np.testing.assert_allclose(
+                have[finite], want[finite], rtol=0.0, atol=RTOL * scale + 1e-300, err_msg=f"{name}.{key}"
+            )
 
 
 @pytest.mark.parametrize("name", sorted(record.ENV_CASES))

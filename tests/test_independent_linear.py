@@ -22,20 +22,31 @@ def hand_state_space(p: TowingParams):
     cs, cm, ct = p.nose_gear_damping, p.main_gear_damping, p.main_tyre_damping
 
     def mats(kf, kr, kn, ks, km, kt):
-        K = np.array([
-            [kf + kr + kn, kf * a - kr * b - kn * c, -kn, 0, 0, 0],
-            [kf * a - kr * b - kn * c, kf * a**2 + kr * b**2 + kn * c**2, kn * c, 0, 0, 0],
-            [-kn, kn * c, kn + ks, -ks, -ks * ln, 0],
-            [0, 0, -ks, ks + km, ks * ln - km * lm, -km],
-            [0, 0, -ks * ln, ks * ln - km * lm, ks * ln**2 + km * lm**2, km * lm],
-            [0, 0, 0, -km, km * lm, km + kt],
-        ])
+        K = np.array(
+            [
+                [kf + kr + kn, kf * a - kr * b - kn * c, -kn, 0, 0, 0],
+                [kf * a - kr * b - kn * c, kf * a**2 + kr * b**2 + kn * c**2, kn * c, 0, 0, 0],
+                [-kn, kn * c, kn + ks, -ks, -ks * ln, 0],
+                [0, 0, -ks, ks + km, ks * ln - km * lm, -km],
+                [0, 0, -ks * ln, ks * ln - km * lm, ks * ln**2 + km * lm**2, km * lm],
+                [0, 0, 0, -km, km * lm, km + kt],
+            ]
+        )
         Kr = np.array([[kf, kr, 0], [kf * a, -kr * b, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, kt]])
         return K, Kr
 
     K, Kr = mats(kf, kr, kn, ks, km, kt)
     C, Cr = mats(cf, cr, cn, cs, cm, ct)
-    m = np.array([p.tractor_mass, p.tractor_pitch_inertia, p.nose_wheel_mass, p.aircraft_mass, p.aircraft_pitch_inertia, p.main_gear_mass])
+    m = np.array(
+        [
+            p.tractor_mass,
+            p.tractor_pitch_inertia,
+            p.nose_wheel_mass,
+            p.aircraft_mass,
+            p.aircraft_pitch_inertia,
+            p.main_gear_mass,
+        ]
+    )
     A = np.block([[np.zeros((6, 6)), np.eye(6)], [-K / m[:, None], -C / m[:, None]]])
     B = np.vstack([np.zeros((6, 6)), np.hstack([Kr, Cr]) / m[:, None]])
     return A, B

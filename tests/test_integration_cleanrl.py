@@ -30,8 +30,10 @@ def test_wrapper_stack_runs_a_random_rollout(mode):
 
 def test_sync_and_native_see_the_same_episodes():
     """Same seeds, same actions: SyncVectorEnv of single envs and the native engine agree."""
-    stats = [rollout(make_envs(mode, num_envs=2, max_episode_steps=30, action_set="active"), steps=70, seed=3)
-             for mode in ("sync", "native")]
+    stats = [
+        rollout(make_envs(mode, num_envs=2, max_episode_steps=30, action_set="active"), steps=70, seed=3)
+        for mode in ("sync", "native")
+    ]
     np.testing.assert_allclose(stats[0]["episode_returns"], stats[1]["episode_returns"], rtol=1e-9)
     np.testing.assert_allclose(stats[0]["obs"], stats[1]["obs"], rtol=1e-5, atol=1e-6)
 

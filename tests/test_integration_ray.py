@@ -46,8 +46,16 @@ def test_env_creator_gives_single_or_native_vector_env():
 
 
 def test_rllib_ppo_one_iteration(local_ray, tmp_path):
-    args = rllib_ppo.Args(iterations=1, num_env_runners=1, num_envs_per_env_runner=2, train_batch_size=400,
-                          minibatch_size=200, num_epochs=1, hidden=(16, 16), out=tmp_path)
+    args = rllib_ppo.Args(
+        iterations=1,
+        num_env_runners=1,
+        num_envs_per_env_runner=2,
+        train_batch_size=400,
+        minibatch_size=200,
+        num_epochs=1,
+        hidden=(16, 16),
+        out=tmp_path,
+    )
     config = rllib_ppo.build_config(args)
     assert config.enable_env_runner_and_connector_v2 and config.enable_rl_module_and_learner  # new API stack
     assert config.gym_env_vectorize_mode == "vector_entry_point"
@@ -60,15 +68,30 @@ def test_rllib_ppo_one_iteration(local_ray, tmp_path):
 
 def test_tune_sweep_writes_one_row_per_trial(local_ray, tmp_path):
     out = tmp_path / "results.csv"
-    args = tune_sweep.Args(seeds=(0, 1), learning_rates=(3e-4, 1e-3), n_steps=(32,), total_timesteps=128, n_envs=2,
-                           batch_size=64, n_epochs=1, eval_episodes=2, eval_steps=50, out=out)
+    args = tune_sweep.Args(
+        seeds=(0, 1),
+        learning_rates=(3e-4, 1e-3),
+        n_steps=(32,),
+        total_timesteps=128,
+        n_envs=2,
+        batch_size=64,
+        n_epochs=1,
+        eval_episodes=2,
+        eval_steps=50,
+        out=out,
+    )
     rows = tune_sweep.sweep(args)
     assert len(rows) == tune_sweep.n_trials(args) == 4
     with open(out, newline="") as f:
         table = list(csv.DictReader(f))
     assert json.loads(out.with_suffix(".json").read_text()) == rows
     assert len(table) == 4 and all(r["status"] == "TERMINATED" and r["error"] == "" for r in table)
-    assert sorted((int(r["seed"]), float(r["learning_rate"])) for r in table) == [(0, 3e-4), (0, 1e-3), (1, 3e-4), (1, 1e-3)]
+    assert sorted((int(r["seed"]), float(r["learning_rate"])) for r in table) == [
+        (0, 3e-4),
+        (0, 1e-3),
+        (1, 3e-4),
+        (1, 1e-3),
+    ]
     for r in table:
         assert int(r["env_steps"]) >= 128
         assert all(math.isfinite(float(r[m])) for m in ("val_return", "val_tractor_rms", "val_nose_rms"))

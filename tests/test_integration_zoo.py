@@ -31,12 +31,48 @@ def test_hyperparameter_file_names_the_env():
 
 def test_rl_zoo3_trains_and_evaluates_on_validation_roads(tmp_path):
     pytest.importorskip("rl_zoo3", reason="rl-zoo3 is an optional extra: pip install -e '.[zoo]'")
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "TowSlipOut-v0", "--gym-packages", "tow_env",
-           "--conf-file", str(HYPERPARAMS), "-n", "1024", "--hyperparams", "n_envs:2", "n_steps:256", "batch_size:256",
-           "n_epochs:1", "--eval-freq", "1024", "--eval-episodes", "1",
-           "--eval-env-kwargs", "action_set:'clamp'", "preview_points:10", "preview_distance:5.0", "road_split:'validation'",
-           "--log-folder", str(tmp_path), "--seed", "0", "--num-threads", "1", "--device", "cpu"]
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        "TowSlipOut-v0",
+        "--gym-packages",
+        "tow_env",
+        "--conf-file",
+        str(HYPERPARAMS),
+        "-n",
+        "1024",
+        "--hyperparams",
+        "n_envs:2",
+        "n_steps:256",
+        "batch_size:256",
+        "n_epochs:1",
+        "--eval-freq",
+        "1024",
+        "--eval-episodes",
+        "1",
+        "--eval-env-kwargs",
+        "action_set:'clamp'",
+        "preview_points:10",
+        "preview_distance:5.0",
+        "road_split:'validation'",
+        "--log-folder",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--num-threads",
+        "1",
+        "--device",
+        "cpu",
+    ]
+    env = {
+        **os.environ,
+        "HF_HUB_OFFLINE": "1",
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     run = tmp_path / "ppo" / "TowSlipOut-v0_1"

@@ -4,6 +4,7 @@ Every expected value is derived here independently of the package: static loads 
 diagrams, the stiffness matrix written out by hand from the lever arms, the nose-tyre law from its
 calibration rule, and the total energy from the element definitions.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -24,8 +25,14 @@ LN, LM = 15.0, 1.0  # aircraft: nose wheel and main gear to aircraft CG (m)
 FRONT, REAR, PLATFORM, FROD, RROD, NSTRUT, MSTRUT, MTYRE = range(8)
 ONE_SIDED = [FRONT, REAR, PLATFORM, FROD, RROD, MTYRE]
 CLAMP_SETTINGS = [((63.0, 64.0), (5000.0, 5000.0)), ((30.0, 80.0), (4000.0, 7000.0)), ((10.0, 45.0), (7000.0, 4000.0))]
-DAMPINGS = ["tractor_front_tyre_damping", "tractor_rear_tyre_damping", "nose_tyre_damping",
-            "nose_gear_damping", "main_gear_damping", "main_tyre_damping"]
+DAMPINGS = [
+    "tractor_front_tyre_damping",
+    "tractor_rear_tyre_damping",
+    "nose_tyre_damping",
+    "nose_gear_damping",
+    "main_gear_damping",
+    "main_tyre_damping",
+]
 
 
 def zeros(batch: int = 1, n: int = 6) -> np.ndarray:
@@ -62,11 +69,14 @@ def static_loads_by_hand(mode: str, angles, preloads) -> dict[str, float]:
     #   F_f + F_r = m_t g + P ;  0.5 F_f - 3.5 F_r + 2.0 P = 0
     lhs = np.array([[1.0, 1.0], [0.5, -3.5]])
     f_f, f_r = np.linalg.solve(lhs, [m_t * g + clamp_load, -2.0 * clamp_load])
-    return dict(front=f_f, rear=f_r, platform=platform, frod=f1, rrod=f2, nstrut=nose, mstrut=main,
-                mtyre=main + m_r * g)
+    return dict(
+        front=f_f, rear=f_r, platform=platform, frod=f1, rrod=f2, nstrut=nose, mstrut=main, mtyre=main + m_r * g
+    )
 
 
-def stiffness_by_hand(p: TowingParams, k_platform: float | None = None, k_rods=(0.0, 0.0), s_rods=(0.0, 0.0)) -> np.ndarray:
+def stiffness_by_hand(
+    p: TowingParams, k_platform: float | None = None, k_rods=(0.0, 0.0), s_rods=(0.0, 0.0)
+) -> np.ndarray:
     """6x6 stiffness matrix, bilateral contacts, written out term by term from the lever arms.
 
     Extensions: front tyre z_t + a th_t; rear tyre z_t - b th_t; platform z_n - z_t + c th_t;
@@ -98,8 +108,16 @@ def stiffness_by_hand(p: TowingParams, k_platform: float | None = None, k_rods=(
 
 
 def mass_by_hand(p: TowingParams) -> np.ndarray:
-    return np.diag([p.tractor_mass, p.tractor_pitch_inertia, p.nose_wheel_mass, p.aircraft_mass,
-                    p.aircraft_pitch_inertia, p.main_gear_mass])
+    return np.diag(
+        [
+            p.tractor_mass,
+            p.tractor_pitch_inertia,
+            p.nose_wheel_mass,
+            p.aircraft_mass,
+            p.aircraft_pitch_inertia,
+            p.main_gear_mass,
+        ]
+    )
 
 
 # --------------------------------------------------------------------------- equilibrium and loads
@@ -184,7 +202,9 @@ def test_linear_stiffness_both_ends_equals_hand_matrix(angles, preloads) -> None
     # local stiffness of F = C d^n at load F: n C^(1/n) F^((n-1)/n)
     k_of = lambda f: n * c_law ** (1 / n) * f ** ((n - 1) / n)  # noqa: E731
     K_hand = stiffness_by_hand(
-        P, k_platform=k_of(hand["platform"]), k_rods=(k_of(preloads[0]), k_of(preloads[1])),
+        P,
+        k_platform=k_of(hand["platform"]),
+        k_rods=(k_of(preloads[0]), k_of(preloads[1])),
         s_rods=(np.sin(np.radians(angles[0])), np.sin(np.radians(angles[1]))),
     )
     lin = linear_matrices(model_for("both-ends", angles, preloads))
@@ -215,7 +235,12 @@ def test_linear_matrices_equal_finite_difference_jacobian(mode, angles, preloads
     lin = linear_matrices(model)
     m_inv = 1.0 / lin.mass[:, None]
     j_q, j_v, j_r, j_rr = _fd_jacobians(model)
-    for fd, exact in ((j_q, -m_inv * lin.K[0]), (j_v, -m_inv * lin.C[0]), (j_r, m_inv * lin.K_r[0]), (j_rr, m_inv * lin.C_r[0])):
+    for fd, exact in (
+        (j_q, -m_inv * lin.K[0]),
+        (j_v, -m_inv * lin.C[0]),
+        (j_r, m_inv * lin.K_r[0]),
+        (j_rr, m_inv * lin.C_r[0]),
+    ):
         assert_allclose(fd, exact, rtol=1e-6, atol=1e-7 * np.abs(exact).max())
     # state-space form is the same Jacobian
     A_ss = lin.state_matrices()[0][0]
@@ -300,7 +325,9 @@ def test_main_tyre_opens_at_static_deflection(frac) -> None:
     hand = static_loads_by_hand("none", (63.0, 64.0), (5000.0, 5000.0))
     k = P.main_tyre_stiffness
     for dz in (frac * hand["mtyre"] / k, (2 - frac) * hand["mtyre"] / k):
-        assert _forces(model, [0, 0, 0, 0, 0, dz])[MTYRE] == pytest.approx(max(0.0, hand["mtyre"] - k * dz), rel=1e-12, abs=1e-9)
+        assert _forces(model, [0, 0, 0, 0, 0, dz])[MTYRE] == pytest.approx(
+            max(0.0, hand["mtyre"] - k * dz), rel=1e-12, abs=1e-9
+        )
 
 
 @pytest.mark.parametrize("mode", ["none", "both-ends"])
@@ -323,7 +350,9 @@ def test_platform_static_deflection_none_is_calibration_point() -> None:
     assert model_for("none").delta0[0, PLATFORM] == pytest.approx(1.5 * w / 2.0e6, rel=1e-12)
 
 
-@pytest.mark.parametrize("which,angle,preload", [(FROD, 63.0, 5000.0), (RROD, 64.0, 5000.0), (FROD, 30.0, 4000.0), (RROD, 80.0, 7000.0)])
+@pytest.mark.parametrize(
+    "which,angle,preload", [(FROD, 63.0, 5000.0), (RROD, 64.0, 5000.0), (FROD, 30.0, 4000.0), (RROD, 80.0, 7000.0)]
+)
 @pytest.mark.parametrize("frac", [0.0, 0.5, 0.999, 1.001, 1.5])
 def test_rod_leaves_tread_when_wheel_pushed_down(which, angle, preload, frac) -> None:
     angles = (angle, 64.0) if which == FROD else (63.0, angle)
@@ -417,7 +446,9 @@ def test_linear_nose_tyre_has_preload_independent_stiffness() -> None:
 # --------------------------------------------------------------------------- energy
 
 
-def energy_by_hand(p: TowingParams, mode: str, x: np.ndarray, angles=(63.0, 64.0), preloads=(5000.0, 5000.0)) -> np.ndarray:
+def energy_by_hand(
+    p: TowingParams, mode: str, x: np.ndarray, angles=(63.0, 64.0), preloads=(5000.0, 5000.0)
+) -> np.ndarray:
     """Total energy (J) about equilibrium: kinetic + element potentials + gravity, every contact closed.
 
     Linear element with static force f0 and compression change d: V = f0 d + k d^2 / 2. Nose-tyre

@@ -1,4 +1,5 @@
 """Known-answer tests for tow_env.params: Table 1 defaults, validation, derived geometry."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -33,14 +34,37 @@ TABLE_1 = {
     "main_gear_damping": 4.0e4,
 }
 
-MASSES = ["tractor_mass", "tractor_pitch_inertia", "nose_wheel_mass", "aircraft_mass",
-          "aircraft_pitch_inertia", "main_gear_mass"]
-LENGTHS = ["tractor_cg_to_front_axle", "tractor_cg_to_rear_axle", "tractor_cg_to_clamp",
-           "nose_wheel_to_aircraft_cg", "main_gear_to_aircraft_cg"]
-STIFFNESSES = ["tractor_front_tyre_stiffness", "tractor_rear_tyre_stiffness", "nose_tyre_stiffness",
-               "nose_gear_stiffness", "main_gear_stiffness", "main_tyre_stiffness"]
-DAMPINGS = ["tractor_front_tyre_damping", "tractor_rear_tyre_damping", "nose_tyre_damping",
-            "nose_gear_damping", "main_gear_damping", "main_tyre_damping"]
+MASSES = [
+    "tractor_mass",
+    "tractor_pitch_inertia",
+    "nose_wheel_mass",
+    "aircraft_mass",
+    "aircraft_pitch_inertia",
+    "main_gear_mass",
+]
+LENGTHS = [
+    "tractor_cg_to_front_axle",
+    "tractor_cg_to_rear_axle",
+    "tractor_cg_to_clamp",
+    "nose_wheel_to_aircraft_cg",
+    "main_gear_to_aircraft_cg",
+]
+STIFFNESSES = [
+    "tractor_front_tyre_stiffness",
+    "tractor_rear_tyre_stiffness",
+    "nose_tyre_stiffness",
+    "nose_gear_stiffness",
+    "main_gear_stiffness",
+    "main_tyre_stiffness",
+]
+DAMPINGS = [
+    "tractor_front_tyre_damping",
+    "tractor_rear_tyre_damping",
+    "nose_tyre_damping",
+    "nose_gear_damping",
+    "main_gear_damping",
+    "main_tyre_damping",
+]
 POSITIVE = MASSES + LENGTHS + STIFFNESSES + ["gravity", "nose_tyre_exponent"]
 NUMERIC = [f.name for f in dataclasses.fields(TowingParams) if f.name not in ("clamp", "cradle")]
 
@@ -92,7 +116,9 @@ def test_exponent_below_one_raises() -> None:
     assert TowingParams(nose_tyre_exponent=1.0).nose_tyre_exponent == 1.0
 
 
-@pytest.mark.parametrize("changes", [{"nose_tyre_stiffness": 1e300}, {"nose_tyre_stiffness": 1e-300}, {"nose_tyre_exponent": 1e3}])
+@pytest.mark.parametrize(
+    "changes", [{"nose_tyre_stiffness": 1e300}, {"nose_tyre_stiffness": 1e-300}, {"nose_tyre_exponent": 1e3}]
+)
 def test_unrepresentable_nose_tyre_law_raises(changes: dict) -> None:
     """Finite, positive, but so extreme that C of F = C delta^n over- or underflows."""
     with pytest.raises(ValueError, match="nose_tyre_stiffness=.*nose_tyre_exponent="):

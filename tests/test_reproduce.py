@@ -29,8 +29,15 @@ def test_outputs_exist_and_are_valid(quick_run):
 def test_every_quantity_has_the_paper_value_and_a_spread(quick_run):
     _, res = quick_run
     ids = {q["id"] for q in res["quantities"]}
-    for needed in ("tractor_rms_10kmh_constrained", "tractor_rms_40kmh_unconstrained", "nose_rms_40kmh_ratio",
-                   "tractor_peak_hz_10kmh", "nose_peak_hz_40kmh_6_10", "fig10_range_both-ends", "fig8_min_angles_both-ends"):
+    for needed in (
+        "tractor_rms_10kmh_constrained",
+        "tractor_rms_40kmh_unconstrained",
+        "nose_rms_40kmh_ratio",
+        "tractor_peak_hz_10kmh",
+        "nose_peak_hz_40kmh_6_10",
+        "fig10_range_both-ends",
+        "fig8_min_angles_both-ends",
+    ):
         assert needed in ids
     paper = {q["id"]: q["paper"] for q in res["quantities"]}
     assert paper["tractor_rms_10kmh_constrained"] == 1.13 and paper["nose_rms_40kmh_unconstrained"] == 4.63
@@ -66,6 +73,8 @@ def test_out_that_is_a_file_fails_before_the_run(tmp_path, capsys):
 
 def test_sweep_seeds_are_not_capped_by_seeds(monkeypatch, tmp_path):
     """--sweep-seeds beyond --seeds is honoured (it used to be cut to --seeds silently)."""
-    cfg = reproduce.Config(seeds=2, psd_seeds=2, sweep_seeds=3, duration=11.0, sweep_duration=10.0, angles_deg=(63.0,), preloads=(5000.0,))
+    cfg = reproduce.Config(
+        seeds=2, psd_seeds=2, sweep_seeds=3, duration=11.0, sweep_duration=10.0, angles_deg=(63.0,), preloads=(5000.0,)
+    )
     res = reproduce.run(cfg, progress=False)
     assert res["angle_sweep"]["seeds"] == [cfg.first_seed + i for i in range(3)]

@@ -1,4 +1,5 @@
 """Known-answer tests for tow_env.road (ISO 8608 synthesis, events, CSV, wheel delays)."""
+
 from __future__ import annotations
 
 import math
@@ -11,12 +12,26 @@ from scipy.signal import welch
 
 from tow_env import road
 from tow_env.road import (
-    N0, N_MAX, N_MIN, ROAD_CLASSES, Bump, Joint, Trench, add_events, iso8608_harmonics,
-    iso8608_profile, iso8608_psd, load_profile_csv, profile_variance, resample_profile,
-    temporal_psd, validate_road_class, wheel_heights,
+    N0,
+    N_MAX,
+    N_MIN,
+    ROAD_CLASSES,
+    Bump,
+    Joint,
+    Trench,
+    add_events,
+    iso8608_harmonics,
+    iso8608_profile,
+    iso8608_psd,
+    load_profile_csv,
+    profile_variance,
+    resample_profile,
+    temporal_psd,
+    validate_road_class,
+    wheel_heights,
 )
 
-DX = 0.05          # m; Nyquist 10 cycle/m, well above N_MAX = 2.83
+DX = 0.05  # m; Nyquist 10 cycle/m, well above N_MAX = 2.83
 LENGTH = 20_000.0  # m; 400 001 points, N_fft = 2**19
 SEEDS = range(16)
 # nperseg = 8192 -> 409.6 m segments, bin width df = 1/(8192*0.05) = 2.44e-3 cycle/m.
@@ -110,8 +125,8 @@ def test_determinism() -> None:
 
 def test_wheel_delay_integer_shift() -> None:
     prof = iso8608_profile("C", 100.0, 0.02, np.random.default_rng(1))
-    v, dt = 2.0, 0.01                    # 0.02 m per step
-    offsets = [0.0, 1.0, 2.5]            # delays 0.5 s, 1.25 s = 50, 125 samples
+    v, dt = 2.0, 0.01  # 0.02 m per step
+    offsets = [0.0, 1.0, 2.5]  # delays 0.5 s, 1.25 s = 50, 125 samples
     t = np.arange(4000) * dt
     front = 5.0 + v * t
     h = wheel_heights(prof, 0.02, front, offsets)
@@ -125,7 +140,7 @@ def test_wheel_delay_non_integer_and_batch() -> None:
     dx = 0.02
     prof = iso8608_profile("C", 100.0, dx, np.random.default_rng(1))
     grid = np.arange(prof.size) * dx
-    v, off = 3.0, 0.737                  # delay 0.2457 s: not a whole number of steps
+    v, off = 3.0, 0.737  # delay 0.2457 s: not a whole number of steps
     t = np.arange(0, 20, 0.01)
     front = 2.0 + v * t
     h = wheel_heights(prof, dx, front, [0.0, off])
@@ -162,12 +177,15 @@ def test_events_shape_and_support() -> None:
     assert_allclose(out, hb + ht + hj)
 
 
-@pytest.mark.parametrize("cls, kwargs, name", [
-    (Bump, dict(position=1.0, length=-1.0, height=0.1), "length"),
-    (Bump, dict(position=math.nan, length=1.0, height=0.1), "position"),
-    (Trench, dict(position=1.0, length=1.0, depth=0.0), "depth"),
-    (Joint, dict(position=1.0, width=math.inf, depth=0.1), "width"),
-])
+@pytest.mark.parametrize(
+    "cls, kwargs, name",
+    [
+        (Bump, dict(position=1.0, length=-1.0, height=0.1), "length"),
+        (Bump, dict(position=math.nan, length=1.0, height=0.1), "position"),
+        (Trench, dict(position=1.0, length=1.0, depth=0.0), "depth"),
+        (Joint, dict(position=1.0, width=math.inf, depth=0.1), "width"),
+    ],
+)
 def test_event_validation(cls, kwargs, name: str) -> None:
     with pytest.raises(ValueError, match=name):
         cls(**kwargs)
@@ -177,13 +195,13 @@ def test_csv_round_trip_and_resample(tmp_path: Path) -> None:
     x = np.array([0.0, 0.5, 1.0, 2.0])
     q = np.array([0.0, 0.01, -0.02, 0.04])
     path = tmp_path / "road.csv"
-    np.savetxt(path, np.column_stack([x, q]), fmt="%.17g", delimiter=",",
-               header="distance_m,height_m", comments="")
+    np.savetxt(path, np.column_stack([x, q]), fmt="%.17g", delimiter=",", header="distance_m,height_m", comments="")
     xr, qr = load_profile_csv(path)
     assert_array_equal(xr, x)
     assert_array_equal(qr, q)
-    assert_allclose(resample_profile(xr, qr, 0.25), [0, .005, .01, -.005, -.02, -.005, .01,
-                                                     .025, .04], atol=1e-15)
+    assert_allclose(
+        resample_profile(xr, qr, 0.25), [0, 0.005, 0.01, -0.005, -0.02, -0.005, 0.01, 0.025, 0.04], atol=1e-15
+    )
     with pytest.raises(ValueError, match="strictly increasing"):
         resample_profile(x[::-1], q, 0.25)
     with pytest.raises(ValueError, match="dx"):
@@ -192,13 +210,16 @@ def test_csv_round_trip_and_resample(tmp_path: Path) -> None:
         resample_profile(x, q[:3], 0.25)
 
 
-@pytest.mark.parametrize("text, problem", [
-    ("x,q\n0,0\n", "at least 2"),
-    ("0,0\n1,abc\n", "non-numeric"),
-    ("0,0\n1,nan\n", "non-finite"),
-    ("0,0\n1,1\n1,2\n", "strictly increasing"),
-    ("0,0,0\n1,1,1\n", "2 columns"),
-])
+@pytest.mark.parametrize(
+    "text, problem",
+    [
+        ("x,q\n0,0\n", "at least 2"),
+        ("0,0\n1,abc\n", "non-numeric"),
+        ("0,0\n1,nan\n", "non-finite"),
+        ("0,0\n1,1\n1,2\n", "strictly increasing"),
+        ("0,0,0\n1,1,1\n", "2 columns"),
+    ],
+)
 def test_bad_csv(tmp_path: Path, text: str, problem: str) -> None:
     path = tmp_path / "bad.csv"
     path.write_text(text)
@@ -212,18 +233,21 @@ def test_missing_csv(tmp_path: Path) -> None:
         load_profile_csv(tmp_path / "nope.csv")
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(road_class="Z"), "road_class"),
-    (dict(road_class=3), "road_class"),
-    (dict(length=-1.0), "length"),
-    (dict(length=math.nan), "length"),
-    (dict(dx=math.nan), "dx"),
-    (dict(dx=-0.1), "dx"),
-    (dict(dx=0.25), "dx"),            # Nyquist 2 cycle/m < N_MAX
-    (dict(rng=np.random.RandomState(0)), "rng"),
-    (dict(rng=0), "rng"),
-    (dict(n_min=3.0), "n_min"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(road_class="Z"), "road_class"),
+        (dict(road_class=3), "road_class"),
+        (dict(length=-1.0), "length"),
+        (dict(length=math.nan), "length"),
+        (dict(dx=math.nan), "dx"),
+        (dict(dx=-0.1), "dx"),
+        (dict(dx=0.25), "dx"),  # Nyquist 2 cycle/m < N_MAX
+        (dict(rng=np.random.RandomState(0)), "rng"),
+        (dict(rng=0), "rng"),
+        (dict(n_min=3.0), "n_min"),
+    ],
+)
 def test_profile_bad_input(kwargs: dict, name: str) -> None:
     args = dict(road_class="A", length=10.0, dx=0.05, rng=np.random.default_rng(0)) | kwargs
     with pytest.raises(ValueError, match=name):

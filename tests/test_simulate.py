@@ -1,5 +1,6 @@
 """Known-answer tests for tow_env.simulate: rest, wheel delays, fast vs reference, contact loss,
 batching, input validation, RMS bookkeeping."""
+
 from __future__ import annotations
 
 import math
@@ -10,8 +11,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from tow_env import RMS_KEYS, simulate
 from tow_env.model import ONE_SIDED
-from tow_env.road import Bump, iso8608_profile
-from tow_env.road import fade_window
+from tow_env.road import Bump, fade_window, iso8608_profile
 
 DX = 0.02  # simulate's default road_dx
 DT = 0.002  # simulate's default dt
@@ -94,7 +94,15 @@ def test_wheel_delays_at_40_kmh_smooth_road() -> None:
 
 
 def _fast_vs_reference(speed_kmh: float, mode: str, duration: float, settle: float, fade: float) -> None:
-    kw = dict(speed_kmh=speed_kmh, duration=duration, settle_time=settle, fade_in=fade, constraint=mode, road_class="A", seed=3)
+    kw = dict(
+        speed_kmh=speed_kmh,
+        duration=duration,
+        settle_time=settle,
+        fade_in=fade,
+        constraint=mode,
+        road_class="A",
+        seed=3,
+    )
     fast = simulate(method="fast", **kw)
     ref = simulate(method="reference", **kw)
     assert_array_equal(fast.road, ref.road)
@@ -118,8 +126,14 @@ def test_fast_matches_reference(speed_kmh, mode) -> None:
 def test_bump_opens_contacts_and_flags_follow_forces(mode) -> None:
     # 15 cm raised-cosine bump, 1 m long, 5 m ahead of the tractor's front axle
     duration = 3.0
-    res = simulate(speed_kmh=40.0, duration=duration, settle_time=0.5, profile=flat(profile_length(40, duration)),
-                   events=[Bump(START + 5.0, 1.0, 0.15)], constraint=mode)
+    res = simulate(
+        speed_kmh=40.0,
+        duration=duration,
+        settle_time=0.5,
+        profile=flat(profile_length(40, duration)),
+        events=[Bump(START + 5.0, 1.0, 0.15)],
+        constraint=mode,
+    )
     f, contact, t = res.forces, res.contact, res.t
     one = f[:, ONE_SIDED]
     assert (one >= 0).all()  # a tyre or rod never pulls

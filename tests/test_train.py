@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from stable_baselines3.common.callbacks import BaseCallback
 
 import train
 from agents.ppo import PPOAgent
+from agents.training import read_episode_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -26,7 +28,10 @@ TINY = {
     "eval_episodes": 2,
     "eval_envs": 2,
     "hyperparams": {
-        "n_steps": 64, "batch_size": 64, "n_epochs": 2, "learning_rate": "lin_3e-4",
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 2,
+        "learning_rate": "lin_3e-4",
         "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0, "activation_fn": "tanh"},
     },
     "env_kwargs": {"preview_points": 3},
@@ -42,8 +47,25 @@ def _tiny_config(folder: Path, **changes) -> Path:
 def _train(folder: Path, *extra: str, seed: int = 0, callbacks=()):
     """A 256-step run (2 envs) in ``folder/runs``; returns (model, run dir)."""
     cfg = _tiny_config(folder)
-    argv = ["--action-set", "active", "--n-envs", "2", "--total-timesteps", "256", "--seed", str(seed), "--config", str(cfg),
-            "--run-dir", str(folder / "runs"), "--eval-freq", "128", "--checkpoint-freq", "128", *extra]
+    argv = [
+        "--action-set",
+        "active",
+        "--n-envs",
+        "2",
+        "--total-timesteps",
+        "256",
+        "--seed",
+        str(seed),
+        "--config",
+        str(cfg),
+        "--run-dir",
+        str(folder / "runs"),
+        "--eval-freq",
+        "128",
+        "--checkpoint-freq",
+        "128",
+        *extra,
+    ]
     before = set((folder / "runs").glob("*")) if (folder / "runs").is_dir() else set()
     model = train.main(argv, extra_callbacks=callbacks)
     (run_dir,) = set((folder / "runs").glob("*")) - before
@@ -66,9 +88,20 @@ def test_end_to_end_writes_a_loadable_policy(run):
     model, run_dir, _ = run
     assert model.num_timesteps == 256
     assert run_dir.name.startswith("TowSlipOut-v0__active__ppo__seed0__")
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "COMMAND.txt", "evaluations.npz", "training_curve.png",
-                 "train_episodes.csv", "best/model.zip", "best/vecnormalize.pkl", "checkpoints/model_128.zip",
-                 "checkpoints/vecnormalize_128.pkl", "checkpoints/model_256.zip"):
+    for name in (
+        "model.zip",
+        "vecnormalize.pkl",
+        "config.json",
+        "COMMAND.txt",
+        "evaluations.npz",
+        "training_curve.png",
+        "train_episodes.csv",
+        "best/model.zip",
+        "best/vecnormalize.pkl",
+        "checkpoints/model_128.zip",
+        "checkpoints/vecnormalize_128.pkl",
+        "checkpoints/model_256.zip",
+    ):
         assert (run_dir / name).is_file(), name
     assert list((run_dir / "tb").rglob("events.out.tfevents.*"))
     assert not list(run_dir.rglob("*.tmp"))  # atomic writes leave no temp files
@@ -78,7 +111,10 @@ def test_end_to_end_writes_a_loadable_policy(run):
     assert record["algo_kwargs"]["n_steps"] == 64 and record["algo_kwargs"]["gae_lambda"] == 0.95
     assert record["eval_road_split"] == "validation" and record["train_road_split"] == "train"
     assert {"numpy", "torch", "stable-baselines3", "gymnasium"} <= set(record["versions"])
-    assert "--total-timesteps 256" in record["command"] and (run_dir / "COMMAND.txt").read_text().strip() == record["command"]
+    assert (
+        "--total-timesteps 256" in record["command"]
+        and (run_dir / "COMMAND.txt").read_text().strip() == record["command"]
+    )
     with np.load(run_dir / "evaluations.npz") as d:
         assert d["timesteps"].tolist() == [128, 256] and d["results"].shape == (2, 2)
 
@@ -119,7 +155,7 @@ def test_resume_continues_from_the_last_checkpoint(run, tmp_path):
 
     seen = {}
 
-    class Spy(train.BaseCallback):
+    class Spy(BaseCallback):
         def _on_training_start(self) -> None:
             seen["steps"] = self.model.num_timesteps
             seen["params"] = [p.detach().clone() for p in self.model.policy.parameters()]
@@ -128,7 +164,9 @@ def test_resume_continues_from_the_last_checkpoint(run, tmp_path):
         def _on_step(self) -> bool:
             return True
 
-    model = train.main(["--resume", str(resumed), "--total-timesteps", "384", "--no-progress-bar"], extra_callbacks=[Spy()])
+    model = train.main(
+        ["--resume", str(resumed), "--total-timesteps", "384", "--no-progress-bar"], extra_callbacks=[Spy()]
+    )
     ckpt = train.PPO.load(resumed / "checkpoints" / "model_128.zip", device="cpu")
     assert seen["steps"] == 128
     for p, q in zip(seen["params"], ckpt.policy.parameters()):
@@ -162,7 +200,6 @@ def test_resume_continues_from_the_last_checkpoint(run, tmp_path):
         (["--resume", "{corrupt_run}"], "corrupt checkpoint vecnormalize_64.pkl"),
         (["--config", "{cfg_float_batch}"], "'hyperparams.batch_size' in"),
         (["--config", "{cfg_str_gamma}"], "'hyperparams.gamma' in"),
-        (["--config", "{cfg_yaml_string_lr}"], "'hyperparams.learning_rate' in"),
         (["--config", "{cfg_str_clip}"], "'normalize.clip_obs' in"),
         (["--config", "{cfg_neg_steps}"], "bad hyperparams"),
     ],
@@ -174,20 +211,32 @@ def test_bad_input_is_one_line_and_nonzero(argv, message, tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     corrupt = tmp_path / "corrupt"
     (corrupt / "checkpoints").mkdir(parents=True)
-    settings = {**train.DEFAULTS, "hyperparams": {}, "env_kwargs": {"action_set": "clamp"}, "normalize": train.NORMALIZE_DEFAULTS}
+    settings = {
+        **train.DEFAULTS,
+        "hyperparams": {},
+        "env_kwargs": {"action_set": "clamp"},
+        "normalize": train.NORMALIZE_DEFAULTS,
+    }
     (corrupt / "config.json").write_text(json.dumps({"settings": settings, "command": "python train.py"}))
     (corrupt / "checkpoints" / "model_64.zip").write_bytes(b"not a zip")
     (corrupt / "checkpoints" / "vecnormalize_64.pkl").write_bytes(b"not a pickle")
     configs = {
-        "cfg_float_batch": "hyperparams:\n  batch_size: 7.5\n", "cfg_str_gamma": "hyperparams:\n  gamma: x\n",
-        "cfg_yaml_string_lr": "hyperparams:\n  learning_rate: 3e-4\n",  # YAML 1.1 reads 3e-4 as a string
-        "cfg_str_clip": "normalize:\n  clip_obs: x\n", "cfg_neg_steps": "hyperparams:\n  n_steps: -5\n",
+        "cfg_float_batch": "hyperparams:\n  batch_size: 7.5\n",
+        "cfg_str_gamma": "hyperparams:\n  gamma: x\n",
+        "cfg_str_clip": "normalize:\n  clip_obs: x\n",
+        "cfg_neg_steps": "hyperparams:\n  n_steps: -5\n",
     }
     for key, text in configs.items():
         (tmp_path / f"{key}.yaml").write_text(text)
-    names = {"cfg_bad_key": tmp_path / "bad_key.yaml", "cfg_bad_nested": tmp_path / "bad_nested.yaml",
-             "cfg_bad_env": tmp_path / "bad_env.json", "missing": tmp_path / "nope.yaml", "empty_dir": tmp_path / "empty",
-             "corrupt_run": corrupt, **{key: tmp_path / f"{key}.yaml" for key in configs}}
+    names = {
+        "cfg_bad_key": tmp_path / "bad_key.yaml",
+        "cfg_bad_nested": tmp_path / "bad_nested.yaml",
+        "cfg_bad_env": tmp_path / "bad_env.json",
+        "missing": tmp_path / "nope.yaml",
+        "empty_dir": tmp_path / "empty",
+        "corrupt_run": corrupt,
+        **{key: tmp_path / f"{key}.yaml" for key in configs},
+    }
     argv = [a.format(**names) for a in argv] + ["--run-dir", str(tmp_path / "runs")]
     assert train.cli(argv) == 2
     err = capsys.readouterr().err
@@ -206,7 +255,10 @@ def test_unusable_run_dir_is_one_line(tmp_path, capsys):
 
 def test_resume_names_the_damaged_file(run, tmp_path, capsys):
     _, run_dir, _ = run
-    for damage, message in (("vecnormalize_256.pkl", "corrupt checkpoint vecnormalize_256.pkl"), ("evaluations.npz", "corrupt evaluations.npz")):
+    for damage, message in (
+        ("vecnormalize_256.pkl", "corrupt checkpoint vecnormalize_256.pkl"),
+        ("evaluations.npz", "corrupt evaluations.npz"),
+    ):
         copy = tmp_path / damage / run_dir.name
         shutil.copytree(run_dir, copy)
         target = copy / "checkpoints" / damage if damage.startswith("vecnorm") else copy / damage
@@ -222,10 +274,10 @@ def test_resume_survives_a_torn_episode_log(run, tmp_path):
     copy = tmp_path / run_dir.name
     shutil.copytree(run_dir, copy)
     log = copy / "train_episodes.csv"
-    kept = train.read_episode_rows(log)
+    kept = read_episode_rows(log)
     log.write_text(log.read_text() + "4")
     train.main(["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"])
-    rows = train.read_episode_rows(log)
+    rows = read_episode_rows(log)
     assert rows[: len(kept)] == kept and all(len(r) == 3 for r in rows)
     assert (copy / "training_curve.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -233,10 +285,17 @@ def test_resume_survives_a_torn_episode_log(run, tmp_path):
 def test_command_line_error_has_no_traceback(tmp_path):
     cfg = tmp_path / "bad.yaml"
     cfg.write_text("hyperparams:\n  learning_rate: 3e-4\nbogus_key: 1\n")
-    proc = subprocess.run([sys.executable, "train.py", "--config", str(cfg), "--run-dir", str(tmp_path)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "train.py", "--config", str(cfg), "--run-dir", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
-    assert proc.stderr.strip().splitlines() == [f"train.py: error: unknown config key 'bogus_key' in {cfg} (allowed: {', '.join(list(train.DEFAULTS) + list(train.SECTIONS))})"]
+    assert proc.stderr.strip().splitlines() == [
+        f"train.py: error: unknown config key 'bogus_key' in {cfg} (allowed: {', '.join(list(train.DEFAULTS) + list(train.SECTIONS))})"
+    ]
     assert "Traceback" not in proc.stderr
 
 
@@ -263,3 +322,14 @@ def test_ppo_agent_load_errors_name_the_file(run, tmp_path):
         PPOAgent.load(broken)
     with pytest.raises(ValueError, match="observation must have shape"):
         PPOAgent.load(run_dir).predict(np.zeros((2, 3)))
+
+
+def test_yaml_reads_exponent_numbers_as_numbers(tmp_path):
+    """YAML 1.1 reads ``3e-4`` as a string; the config loader reads it as the number it is."""
+    cfg = tmp_path / "lr.yaml"
+    cfg.write_text("hyperparams:\n  learning_rate: 3e-4\n  gamma: 9.8e-1\nnormalize:\n  clip_obs: 1e1\n")
+    s = train.resolve_settings(train.parse_args(["--config", str(cfg)]))
+    assert s["hyperparams"] == {"learning_rate": 3e-4, "gamma": 0.98} and s["normalize"]["clip_obs"] == 10.0
+    cfg.write_text("hyperparams:\n  learning_rate: 3e-x\n")
+    with pytest.raises(train.UsageError, match="'hyperparams.learning_rate' in"):
+        train.resolve_settings(train.parse_args(["--config", str(cfg)]))

@@ -5,11 +5,11 @@ scipy only; see ``docs/model.md`` for every equation and parameter source.
 """
 
 from . import road
+from .envs import TowSlipOutEnv, TowSlipOutVectorEnv
 from .linear import ACTION_INPUTS, LinearModel, StateSpace, linear_matrices, linearize, modal_frequencies
 from .model import DOF_NAMES, ELEMENT_NAMES, ROAD_WHEELS, build_model
 from .params import CONSTRAINT_MODES, ClampParams, CradleParams, TowingParams
 from .simulate import RMS_KEYS, SimulationResult, simulate
-from .envs import TowSlipOutEnv, TowSlipOutVectorEnv
 
 __version__ = "0.1.0"
 

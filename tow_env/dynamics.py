@@ -113,9 +113,20 @@ def state_fields(lanes: int) -> list:
 def work_fields(lanes: int) -> list:
     """Scratch of one thread (allocated once per kernel call, not per block or step)."""
     L = lanes
-    names = (("a", MAX_STATE), ("x_new", MAX_STATE), ("acc_a", MAX_DOF), ("g_a", MAX_DOF),
-             ("force_a", MAX_ELEM), ("gq", MAX_ELEM), ("gv", MAX_ELEM), ("d", MAX_ELEM), ("d_rate", MAX_ELEM))
-    return [(name, np.float64, (n, L)) for name, n in names] + [("zero", np.float64, (L,))]  # zero: a lane-sized scratch vector
+    names = (
+        ("a", MAX_STATE),
+        ("x_new", MAX_STATE),
+        ("acc_a", MAX_DOF),
+        ("g_a", MAX_DOF),
+        ("force_a", MAX_ELEM),
+        ("gq", MAX_ELEM),
+        ("gv", MAX_ELEM),
+        ("d", MAX_ELEM),
+        ("d_rate", MAX_ELEM),
+    )
+    return [(name, np.float64, (n, L)) for name, n in names] + [
+        ("zero", np.float64, (L,))
+    ]  # zero: a lane-sized scratch vector
 
 
 @functools.lru_cache(maxsize=None)
@@ -139,7 +150,9 @@ def work_dtype(lanes: int = LANES) -> np.dtype:
 def lane_fields(dtype: np.dtype) -> tuple[str, ...]:
     """Fields of a ``SYSTEM`` dtype with a lane axis (the others, sizes and the link pattern, are the block's)."""
     lanes = dtype["tyre_c"].shape[0]
-    return tuple(name for name in dtype.names if dtype[name].shape[-1:] == (lanes,) and name not in ("road_elem", "road_wheel"))
+    return tuple(
+        name for name in dtype.names if dtype[name].shape[-1:] == (lanes,) and name not in ("road_elem", "road_wheel")
+    )
 
 
 assert LANES not in (MAX_DOF, MAX_ELEM, MAX_STATE, MAX_LINKS, N_ROAD)  # so that a trailing LANES marks a lane axis
@@ -370,7 +383,9 @@ def evaluate_blocks(systems, states, q, v, r, r_rate, f_active, acc, force, work
 
 
 @jit_parallel
-def integrate_blocks(systems, states, road, dt, f_active, window, record, xs, accs, forces, sum_sq, n_open, bad_step, work, k0, k1):
+def integrate_blocks(
+    systems, states, road, dt, f_active, window, record, xs, accs, forces, sum_sq, n_open, bad_step, work, k0, k1
+):
     """ETD2RK over road samples ``road`` (n_blocks, n_t, 3, L) for every block: ``integrate_fast``.
 
     Covers samples ``k0 <= k < k1`` (so a caller can report progress between calls): at each,
@@ -394,7 +409,19 @@ def integrate_blocks(systems, states, road, dt, f_active, window, record, xs, ac
             for j in range(N_ROAD):
                 for t in range(nl):
                     rate[j, t] = (road[b, kr + 1, j, t] - road[b, kr, j, t]) / dt if n_t > 1 else 0.0
-            accelerations(sys, st, st.x[:n_dof], st.x[n_dof : 2 * n_dof], road[b, k], rate, f_active[b, k], st.acc, st.g, st.force, w)
+            accelerations(
+                sys,
+                st,
+                st.x[:n_dof],
+                st.x[n_dof : 2 * n_dof],
+                road[b, k],
+                rate,
+                f_active[b, k],
+                st.acc,
+                st.g,
+                st.force,
+                w,
+            )
             if record:
                 for i in range(2 * n_dof):
                     for t in range(nl):

@@ -49,7 +49,11 @@ def output_dir_problem(path: str | os.PathLike[str]) -> str | None:
             break
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
-        return f"{probe} is a file, not a folder" if probe == path else f"{probe} (a parent of {path}) is a file, not a folder"
+        return (
+            f"{probe} is a file, not a folder"
+            if probe == path
+            else f"{probe} (a parent of {path}) is a file, not a folder"
+        )
     if not os.access(probe, os.W_OK | os.X_OK):
         return f"{probe} is not writable"
     return None

@@ -131,23 +131,48 @@ def integrate_fast(
         states[name][:, :n_elem] = to_lanes(getattr(model, name), nb)
     if x0 is not None:
         states["x"][:, : 2 * n] = to_lanes(np.broadcast_to(np.asarray(x0, dtype=float), (batch, 2 * n)), nb)
-    fa = np.zeros((batch, n_t)) if f_active is None else np.broadcast_to(np.asarray(f_active, dtype=float), (batch, n_t))
+    fa = (
+        np.zeros((batch, n_t)) if f_active is None else np.broadcast_to(np.asarray(f_active, dtype=float), (batch, n_t))
+    )
     window = np.ones(n_t, dtype=bool) if window is None else np.ascontiguousarray(window, dtype=bool)
     shape = (nb, n_t) if record else (0, 0)
     xs, accs, forces = (np.zeros(shape + (k, dynamics.LANES)) for k in (2 * n, n, n_elem))
     sum_sq, n_open = np.zeros((nb, n, dynamics.LANES)), np.zeros((nb, n_elem, dynamics.LANES))
     bad = np.full((nb, dynamics.LANES), -1, dtype=np.int64)
-    systems, states_r, work = records(system_blocks(model, disc)), records(states), records(np.zeros(nb, dynamics.work_dtype()))
+    systems, states_r, work = (
+        records(system_blocks(model, disc)),
+        records(states),
+        records(np.zeros(nb, dynamics.work_dtype())),
+    )
     road_l, fa_l = to_lanes(road, nb), to_lanes(fa, nb)
     for k0 in range(0, n_t, PROGRESS_SAMPLES):
         k1 = min(k0 + PROGRESS_SAMPLES, n_t)
-        dynamics.integrate_blocks(systems, states_r, road_l, float(dt), fa_l, window, bool(record), xs, accs, forces, sum_sq, n_open, bad, work, k0, k1)
+        dynamics.integrate_blocks(
+            systems,
+            states_r,
+            road_l,
+            float(dt),
+            fa_l,
+            window,
+            bool(record),
+            xs,
+            accs,
+            forces,
+            sum_sq,
+            n_open,
+            bad,
+            work,
+            k0,
+            k1,
+        )
         if progress is not None:
             progress(k1)
     bad = from_lanes(bad, batch)
     if (bad >= 0).any():
         members = np.flatnonzero(bad >= 0)
-        raise FloatingPointError(f"state became non-finite at t = {bad[members].min() * dt:.4f} s in batch members {members.tolist()}")
+        raise FloatingPointError(
+            f"state became non-finite at t = {bad[members].min() * dt:.4f} s in batch members {members.tolist()}"
+        )
     final = from_lanes(states["x"][:, : 2 * n], batch)
     if record:
         xs, accs, forces = (from_lanes(a, batch) for a in (xs, accs, forces))
@@ -189,14 +214,16 @@ def integrate_reference(
             r0, rk = road[b, k], rate[b, k]
             rr[0, :, 0] = rk
 
-            def rhs(tau: float, y: np.ndarray, r0: np.ndarray = r0, rk: np.ndarray = rk) -> np.ndarray:
+            def rhs(tau: float, y: np.ndarray, r0: np.ndarray = r0, rk: np.ndarray = rk, system=system) -> np.ndarray:
                 q[0, :, 0], v[0, :, 0], r[0, :, 0] = y[:m], y[m:], r0 + tau * rk
                 dynamics.evaluate_blocks(system, states, q, v, r, rr, zero, acc, force, work)
                 return np.concatenate([y[m:], acc[0, :, 0]])
 
             sol = scipy.integrate.solve_ivp(rhs, (0.0, dt), x, method=method, rtol=rtol, atol=atol)
             if not sol.success:
-                raise FloatingPointError(f"reference integration failed for batch member {b} at t = {k * dt:.4f} s: {sol.message}")
+                raise FloatingPointError(
+                    f"reference integration failed for batch member {b} at t = {k * dt:.4f} s: {sol.message}"
+                )
             x = sol.y[:, -1]
             out[b, k + 1] = x
     return out

@@ -124,7 +124,14 @@ def _cradle_geometry(p: TowingParams) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 def mass_vector(p: TowingParams) -> np.ndarray:
     """Diagonal of the mass matrix (kg, kg m^2) in DOF order (``dof_names(p)``)."""
-    masses = [p.tractor_mass, p.tractor_pitch_inertia, p.nose_wheel_mass, p.aircraft_mass, p.aircraft_pitch_inertia, p.main_gear_mass]
+    masses = [
+        p.tractor_mass,
+        p.tractor_pitch_inertia,
+        p.nose_wheel_mass,
+        p.aircraft_mass,
+        p.aircraft_pitch_inertia,
+        p.main_gear_mass,
+    ]
     if p.cradle is not None:
         masses.append(p.cradle.mass)
     return np.array(masses)
@@ -204,7 +211,16 @@ def static_loads(p: TowingParams, angles_deg: np.ndarray, preloads: np.ndarray, 
     f_f = (b * p.tractor_mass * g + (b - c) * clamp_load) / (a + b)
     f_r = (a * p.tractor_mass * g + (a + c) * clamp_load) / (a + b)
     ones = np.ones_like(f_p)
-    loads = [f_f, f_r, f_p, preloads[..., 0], preloads[..., 1], f_ns * ones, f_ms * ones, (f_ms + p.main_gear_mass * g) * ones]
+    loads = [
+        f_f,
+        f_r,
+        f_p,
+        preloads[..., 0],
+        preloads[..., 1],
+        f_ns * ones,
+        f_ms * ones,
+        (f_ms + p.main_gear_mass * g) * ones,
+    ]
     if p.cradle is not None:
         loads.append(clamp_load)
     return np.stack(loads, axis=-1)
@@ -250,8 +266,26 @@ def build_model(
     s = np.ones((batch, n_elem))
     s[:, ROD_IDX] = np.sin(np.deg2rad(angles_deg)) * rods_on[:, None]
 
-    k_lin = [p.tractor_front_tyre_stiffness, p.tractor_rear_tyre_stiffness, 0.0, 0.0, 0.0, p.nose_gear_stiffness, p.main_gear_stiffness, p.main_tyre_stiffness]
-    c_lin = [p.tractor_front_tyre_damping, p.tractor_rear_tyre_damping, 0.0, 0.0, 0.0, p.nose_gear_damping, p.main_gear_damping, p.main_tyre_damping]
+    k_lin = [
+        p.tractor_front_tyre_stiffness,
+        p.tractor_rear_tyre_stiffness,
+        0.0,
+        0.0,
+        0.0,
+        p.nose_gear_stiffness,
+        p.main_gear_stiffness,
+        p.main_tyre_stiffness,
+    ]
+    c_lin = [
+        p.tractor_front_tyre_damping,
+        p.tractor_rear_tyre_damping,
+        0.0,
+        0.0,
+        0.0,
+        p.nose_gear_damping,
+        p.main_gear_damping,
+        p.main_tyre_damping,
+    ]
     if p.cradle is not None:
         k_lin.append(p.cradle.stiffness)
         c_lin.append(p.cradle.damping)
@@ -260,7 +294,9 @@ def build_model(
     delta0 = np.zeros((batch, n_elem))
     loaded = power_law[None, :] & (f0 > 0.0)  # an absent rod (no load) has no compression, stiffness or damping
     if loaded.any():
-        delta0[loaded], k[loaded], c[loaded] = dynamics.power_law_tangent(np.ascontiguousarray(f0[loaded]), tyre_c, n, eta)
+        delta0[loaded], k[loaded], c[loaded] = dynamics.power_law_tangent(
+            np.ascontiguousarray(f0[loaded]), tyre_c, n, eta
+        )
     unloaded = power_law[None, :] & ~loaded
     k[unloaded] = c[unloaded] = 0.0
     g = p.gravity
@@ -275,7 +311,9 @@ def _law_codes(model: Model) -> np.ndarray:
     if model.linear:
         return np.full(n_elem, dynamics.LAW_BILATERAL)
     power = np.concatenate([POWER_LAW, np.zeros(n_elem - N_ELEM, dtype=bool)])
-    return np.where(power, dynamics.LAW_POWER, np.where(model.one_sided, dynamics.LAW_ONE_SIDED, dynamics.LAW_BILATERAL))
+    return np.where(
+        power, dynamics.LAW_POWER, np.where(model.one_sided, dynamics.LAW_ONE_SIDED, dynamics.LAW_BILATERAL)
+    )
 
 
 def effective_rows(model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -378,15 +416,26 @@ def _evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.n
         raise ValueError(f"the model has {model.batch} batch members, the inputs {batch}")
     q, v, r, r_rate = (np.broadcast_to(a, (batch, a.shape[-1])) for a in arrays)
     if q.shape[1] != n_dof or v.shape[1] != n_dof or r.shape[1] != N_ROAD or r_rate.shape[1] != N_ROAD:
-        raise ValueError(f"q and v must be (B, {n_dof}), r and r_rate (B, {N_ROAD}); got {q.shape}, {v.shape}, {r.shape}, {r_rate.shape}")
+        raise ValueError(
+            f"q and v must be (B, {n_dof}), r and r_rate (B, {N_ROAD}); got {q.shape}, {v.shape}, {r.shape}, {r_rate.shape}"
+        )
     fa = np.broadcast_to(np.asarray(f_active, dtype=float), (batch,))[:, None]
     if model.batch != batch:
         model = _repeat(model, batch)
     nb = n_blocks(batch)
     acc, force = np.zeros((nb, n_dof, dynamics.LANES)), np.zeros((nb, n_elem, dynamics.LANES))
-    dynamics.evaluate_blocks(records(system_blocks(model)), records(lane_states(batch)),
-                             to_lanes(q, nb), to_lanes(v, nb), to_lanes(r, nb), to_lanes(r_rate, nb), to_lanes(fa, nb)[:, 0],
-                             acc, force, records(np.zeros(1, dynamics.work_dtype())))
+    dynamics.evaluate_blocks(
+        records(system_blocks(model)),
+        records(lane_states(batch)),
+        to_lanes(q, nb),
+        to_lanes(v, nb),
+        to_lanes(r, nb),
+        to_lanes(r_rate, nb),
+        to_lanes(fa, nb)[:, 0],
+        acc,
+        force,
+        records(np.zeros(1, dynamics.work_dtype())),
+    )
     return from_lanes(acc, batch), from_lanes(force, batch)
 
 
@@ -445,7 +494,9 @@ def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Mod
     preloads = np.broadcast_to(np.asarray(preloads, dtype=float), (model.batch, 2))
     present = model.present[:, _RODS]
     eta = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
-    rod_delta0, k_rod, c_rod = dynamics.power_law_tangent(np.ascontiguousarray(preloads), model.tyre_c, model.tyre_n, eta)
+    rod_delta0, k_rod, c_rod = dynamics.power_law_tangent(
+        np.ascontiguousarray(preloads), model.tyre_c, model.tyre_n, eta
+    )
     rod_delta0, k_rod, c_rod = (np.where(present > 0.0, v, 0.0) for v in (rod_delta0, k_rod, c_rod))
     moved = copy.copy(model)  # a shallow copy: no __post_init__, the derived fields stay valid
     for name, value in (

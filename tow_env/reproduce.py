@@ -61,7 +61,13 @@ class Config:
 def stats(values: np.ndarray) -> dict[str, float]:
     """Mean, standard deviation, min and max over road seeds."""
     v = np.asarray(values, dtype=float)
-    return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0, "min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+        "min": float(v.min()),
+        "max": float(v.max()),
+        "n": int(v.size),
+    }
 
 
 def psd_peak(f: np.ndarray, pxx: np.ndarray, lo: float, hi: float) -> float:
@@ -74,37 +80,79 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
     """Run every simulation of the reproduction and return the results as a JSON-ready dict."""
     p = TowingParams() if params is None else params
     seeds = list(range(cfg.first_seed, cfg.first_seed + cfg.seeds))
-    out: dict[str, Any] = {"config": dataclasses.asdict(cfg), "params": dataclasses.asdict(p), "modes_hz": modal_frequencies(p).tolist()}
+    out: dict[str, Any] = {
+        "config": dataclasses.asdict(cfg),
+        "params": dataclasses.asdict(p),
+        "modes_hz": modal_frequencies(p).tolist(),
+    }
     t_start = time.perf_counter()
 
     # Tables 2 and 3: every speed x mode x seed in one batch, RMS only.
     combos = [(v, m, s) for v in SPEEDS for m in MODES for s in seeds]
     res = simulate(
-        p, speed_kmh=[c[0] for c in combos], constraint=[c[1] for c in combos], seed=[c[2] for c in combos],
-        duration=cfg.duration, settle_time=cfg.settle_time, dt=cfg.dt, record=False, progress=progress and "tables 2-3",
+        p,
+        speed_kmh=[c[0] for c in combos],
+        constraint=[c[1] for c in combos],
+        seed=[c[2] for c in combos],
+        duration=cfg.duration,
+        settle_time=cfg.settle_time,
+        dt=cfg.dt,
+        record=False,
+        progress=progress and "tables 2-3",
     )
     rms = {}
     for key, name in (("tractor_rms", "tractor_cg_acc"), ("nose_rms", "nose_gear_acc")):
         arr = res.rms[name].reshape(len(SPEEDS), len(MODES), len(seeds))
         rms[key] = {v: {m: arr[i, j] for j, m in enumerate(MODES)} for i, v in enumerate(SPEEDS)}
     quantities = []
-    for key, label in (("tractor_rms", "Table 2: tractor CG vertical acceleration RMS"), ("nose_rms", "Table 3: nose-gear vertical acceleration RMS")):
+    for key, label in (
+        ("tractor_rms", "Table 2: tractor CG vertical acceleration RMS"),
+        ("nose_rms", "Table 3: nose-gear vertical acceleration RMS"),
+    ):
         for v in SPEEDS:
             vals = rms[key][v]
-            quantities.append({"id": f"{key}_{int(v)}kmh_unconstrained", "label": f"{label}, {int(v)} km/h, unconstrained", "unit": "m/s^2",
-                               "paper": PAPER[key][int(v)]["none"], "model": {"none": stats(vals["none"])}})
-            quantities.append({"id": f"{key}_{int(v)}kmh_constrained", "label": f"{label}, {int(v)} km/h, constrained", "unit": "m/s^2",
-                               "paper": PAPER[key][int(v)]["constrained"], "model": {m: stats(vals[m]) for m in CONSTRAINED}})
+            quantities.append(
+                {
+                    "id": f"{key}_{int(v)}kmh_unconstrained",
+                    "label": f"{label}, {int(v)} km/h, unconstrained",
+                    "unit": "m/s^2",
+                    "paper": PAPER[key][int(v)]["none"],
+                    "model": {"none": stats(vals["none"])},
+                }
+            )
+            quantities.append(
+                {
+                    "id": f"{key}_{int(v)}kmh_constrained",
+                    "label": f"{label}, {int(v)} km/h, constrained",
+                    "unit": "m/s^2",
+                    "paper": PAPER[key][int(v)]["constrained"],
+                    "model": {m: stats(vals[m]) for m in CONSTRAINED},
+                }
+            )
             paper_ratio = 100.0 * PAPER[key][int(v)]["constrained"] / PAPER[key][int(v)]["none"]
-            quantities.append({"id": f"{key}_{int(v)}kmh_ratio", "label": f"{label}, {int(v)} km/h, constrained / unconstrained (paired by road)", "unit": "%",
-                               "paper": round(paper_ratio, 1), "model": {m: stats(100.0 * vals[m] / vals["none"]) for m in CONSTRAINED}})
+            quantities.append(
+                {
+                    "id": f"{key}_{int(v)}kmh_ratio",
+                    "label": f"{label}, {int(v)} km/h, constrained / unconstrained (paired by road)",
+                    "unit": "%",
+                    "paper": round(paper_ratio, 1),
+                    "model": {m: stats(100.0 * vals[m] / vals["none"]) for m in CONSTRAINED},
+                }
+            )
 
     # PSD peaks and time histories: fewer seeds, recorded in full.
     psd_seeds = seeds[: cfg.psd_seeds]
     rec_combos = [(v, m, s) for v in SPEEDS for m in MODES for s in psd_seeds]
     rec = simulate(
-        p, speed_kmh=[c[0] for c in rec_combos], constraint=[c[1] for c in rec_combos], seed=[c[2] for c in rec_combos],
-        duration=cfg.duration, settle_time=cfg.settle_time, dt=cfg.dt, record=True, progress=progress and "PSDs",
+        p,
+        speed_kmh=[c[0] for c in rec_combos],
+        constraint=[c[1] for c in rec_combos],
+        seed=[c[2] for c in rec_combos],
+        duration=cfg.duration,
+        settle_time=cfg.settle_time,
+        dt=cfg.dt,
+        record=True,
+        progress=progress and "PSDs",
     )
     window = rec.t >= cfg.settle_time
     acc = rec.acceleration[:, window][..., [0, 2]].reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 2)
@@ -115,71 +163,155 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
         "nose_peak_hz_40kmh_1_6": [(m, 1.0, 6.0, pxx[1, j, :, :, 1]) for j, m in enumerate(MODES)],
         "nose_peak_hz_40kmh_6_10": [(m, 6.0, 10.0, pxx[1, j, :, :, 1]) for j, m in enumerate(MODES)],
     }
-    paper_peak = {"tractor_peak_hz_10kmh": PAPER["tractor_peak_hz_10kmh_constrained"], "nose_peak_hz_40kmh_1_6": PAPER["nose_peak_hz_40kmh"][0],
-                  "nose_peak_hz_40kmh_6_10": PAPER["nose_peak_hz_40kmh"][1]}
-    labels = {"tractor_peak_hz_10kmh": "Fig. 4: tractor PSD peak, 10 km/h (paper: constrained)",
-              "nose_peak_hz_40kmh_1_6": "Fig. 7: nose-gear PSD peak in 1-6 Hz, 40 km/h",
-              "nose_peak_hz_40kmh_6_10": "Fig. 7: nose-gear PSD peak in 6-10 Hz, 40 km/h"}
+    paper_peak = {
+        "tractor_peak_hz_10kmh": PAPER["tractor_peak_hz_10kmh_constrained"],
+        "nose_peak_hz_40kmh_1_6": PAPER["nose_peak_hz_40kmh"][0],
+        "nose_peak_hz_40kmh_6_10": PAPER["nose_peak_hz_40kmh"][1],
+    }
+    labels = {
+        "tractor_peak_hz_10kmh": "Fig. 4: tractor PSD peak, 10 km/h (paper: constrained)",
+        "nose_peak_hz_40kmh_1_6": "Fig. 7: nose-gear PSD peak in 1-6 Hz, 40 km/h",
+        "nose_peak_hz_40kmh_6_10": "Fig. 7: nose-gear PSD peak in 6-10 Hz, 40 km/h",
+    }
     for key, items in peaks.items():
-        quantities.append({"id": key, "label": labels[key], "unit": "Hz", "paper": paper_peak[key],
-                           "model": {m: {**stats([psd_peak(f, px, lo, hi) for px in pxs]), "of_mean_psd": psd_peak(f, pxs.mean(axis=0), lo, hi)}
-                                     for m, lo, hi, pxs in items}})
+        quantities.append(
+            {
+                "id": key,
+                "label": labels[key],
+                "unit": "Hz",
+                "paper": paper_peak[key],
+                "model": {
+                    m: {
+                        **stats([psd_peak(f, px, lo, hi) for px in pxs]),
+                        "of_mean_psd": psd_peak(f, pxs.mean(axis=0), lo, hi),
+                    }
+                    for m, lo, hi, pxs in items
+                },
+            }
+        )
 
     # Fig. 10: clamp-force sweep at 63/64 deg, 40 km/h, F1 = F2.
     f_combos = [(m, F, s) for m in CONSTRAINED for F in cfg.preloads for s in seeds]
     fres = simulate(
-        p, speed_kmh=40.0, constraint=[c[0] for c in f_combos], clamp_preloads=[(c[1], c[1]) for c in f_combos], clamp_angles_deg=(63.0, 64.0),
-        seed=[c[2] for c in f_combos], duration=cfg.duration, settle_time=cfg.settle_time, dt=cfg.sweep_dt, record=False,
+        p,
+        speed_kmh=40.0,
+        constraint=[c[0] for c in f_combos],
+        clamp_preloads=[(c[1], c[1]) for c in f_combos],
+        clamp_angles_deg=(63.0, 64.0),
+        seed=[c[2] for c in f_combos],
+        duration=cfg.duration,
+        settle_time=cfg.settle_time,
+        dt=cfg.sweep_dt,
+        record=False,
         progress=progress and "force sweep",
     )
     ft = fres.rms["tractor_cg_acc"].reshape(len(CONSTRAINED), len(cfg.preloads), len(seeds))
     force_sweep = {"preloads_n": list(cfg.preloads), "speed_kmh": 40.0, "angles_deg": [63.0, 64.0], "tractor_rms": {}}
     for j, m in enumerate(CONSTRAINED):
         rel = 100.0 * (ft[j] / ft[j][cfg.preloads.index(5000.0) if 5000.0 in cfg.preloads else 0] - 1.0)
-        force_sweep["tractor_rms"][m] = {"mean": ft[j].mean(axis=1).tolist(), "std": ft[j].std(axis=1, ddof=1).tolist(),
-                                         "paired_change_pct_mean": rel.mean(axis=1).tolist(), "paired_change_pct_std": rel.std(axis=1, ddof=1).tolist()}
-        quantities.append({"id": f"fig10_range_{m}", "label": "Fig. 10: tractor RMS range over 4000-7000 N at 63/64 deg, 40 km/h", "unit": "m/s^2",
-                           "paper": list(PAPER["fig10_tractor_rms_range"]),
-                           "model": {m: {"min_of_means": float(ft[j].mean(axis=1).min()), "max_of_means": float(ft[j].mean(axis=1).max()),
-                                         "spread_between_seeds": float(ft[j].mean(axis=0).std(ddof=1))}}})
+        force_sweep["tractor_rms"][m] = {
+            "mean": ft[j].mean(axis=1).tolist(),
+            "std": ft[j].std(axis=1, ddof=1).tolist(),
+            "paired_change_pct_mean": rel.mean(axis=1).tolist(),
+            "paired_change_pct_std": rel.std(axis=1, ddof=1).tolist(),
+        }
+        quantities.append(
+            {
+                "id": f"fig10_range_{m}",
+                "label": "Fig. 10: tractor RMS range over 4000-7000 N at 63/64 deg, 40 km/h",
+                "unit": "m/s^2",
+                "paper": list(PAPER["fig10_tractor_rms_range"]),
+                "model": {
+                    m: {
+                        "min_of_means": float(ft[j].mean(axis=1).min()),
+                        "max_of_means": float(ft[j].mean(axis=1).max()),
+                        "spread_between_seeds": float(ft[j].mean(axis=0).std(ddof=1)),
+                    }
+                },
+            }
+        )
 
     # Fig. 8: clamp-angle sweep at 40 km/h on a grid (plus 63/64), default preloads.
     grid = [(a1, a2) for a1 in cfg.angles_deg for a2 in cfg.angles_deg] + [PAPER["fig8_min_angles_deg"]]
     sweep_seeds = list(range(cfg.first_seed, cfg.first_seed + cfg.sweep_seeds))  # as many as asked, even beyond --seeds
     a_combos = [(m, g, s) for m in CONSTRAINED for g in grid for s in sweep_seeds]
     ares = simulate(
-        p, speed_kmh=40.0, constraint=[c[0] for c in a_combos], clamp_angles_deg=[c[1] for c in a_combos], seed=[c[2] for c in a_combos],
-        duration=cfg.sweep_duration, settle_time=cfg.settle_time, dt=cfg.sweep_dt, record=False, progress=progress and "angle sweep",
+        p,
+        speed_kmh=40.0,
+        constraint=[c[0] for c in a_combos],
+        clamp_angles_deg=[c[1] for c in a_combos],
+        seed=[c[2] for c in a_combos],
+        duration=cfg.sweep_duration,
+        settle_time=cfg.settle_time,
+        dt=cfg.sweep_dt,
+        record=False,
+        progress=progress and "angle sweep",
     )
     at = ares.rms["tractor_cg_acc"].reshape(len(CONSTRAINED), len(grid), len(sweep_seeds))
-    angle_sweep = {"angles_deg": list(cfg.angles_deg), "speed_kmh": 40.0, "preloads_n": list(p.clamp.preloads), "seeds": sweep_seeds, "tractor_rms": {}}
+    angle_sweep = {
+        "angles_deg": list(cfg.angles_deg),
+        "speed_kmh": 40.0,
+        "preloads_n": list(p.clamp.preloads),
+        "seeds": sweep_seeds,
+        "tractor_rms": {},
+    }
     n_a = len(cfg.angles_deg)
     for j, m in enumerate(CONSTRAINED):
         mean = at[j].mean(axis=1)
         rel = 100.0 * (at[j] / at[j][-1] - 1.0)  # paired change against 63/64 on the same roads
         best = int(np.argmin(mean[:-1]))
-        angle_sweep["tractor_rms"][m] = {"mean_grid": mean[:-1].reshape(n_a, n_a).tolist(), "at_63_64": float(mean[-1]),
-                                         "paired_change_pct_grid": rel[:-1].mean(axis=1).reshape(n_a, n_a).tolist(),
-                                         "argmin_deg": list(grid[best]), "min": float(mean[best])}
-        quantities.append({"id": f"fig8_min_angles_{m}", "label": "Fig. 8: clamp angles (front, rear) of minimum tractor RMS, 40 km/h", "unit": "deg",
-                           "paper": list(PAPER["fig8_min_angles_deg"]), "model": {m: {"argmin_deg": list(grid[best])}}})
-        quantities.append({"id": f"fig8_min_rms_{m}", "label": "Fig. 8: minimum tractor RMS over the angle grid, 40 km/h", "unit": "m/s^2",
-                           "paper": PAPER["fig8_min_tractor_rms"], "model": {m: {"min_of_means": float(mean[best]), "at_63_64": float(mean[-1]),
-                                                                             "grid_range_pct": float(100.0 * (mean[:-1].max() - mean[:-1].min()) / mean[-1]),
-                                                                             "spread_between_seeds": float(at[j][-1].std(ddof=1))}}})
+        angle_sweep["tractor_rms"][m] = {
+            "mean_grid": mean[:-1].reshape(n_a, n_a).tolist(),
+            "at_63_64": float(mean[-1]),
+            "paired_change_pct_grid": rel[:-1].mean(axis=1).reshape(n_a, n_a).tolist(),
+            "argmin_deg": list(grid[best]),
+            "min": float(mean[best]),
+        }
+        quantities.append(
+            {
+                "id": f"fig8_min_angles_{m}",
+                "label": "Fig. 8: clamp angles (front, rear) of minimum tractor RMS, 40 km/h",
+                "unit": "deg",
+                "paper": list(PAPER["fig8_min_angles_deg"]),
+                "model": {m: {"argmin_deg": list(grid[best])}},
+            }
+        )
+        quantities.append(
+            {
+                "id": f"fig8_min_rms_{m}",
+                "label": "Fig. 8: minimum tractor RMS over the angle grid, 40 km/h",
+                "unit": "m/s^2",
+                "paper": PAPER["fig8_min_tractor_rms"],
+                "model": {
+                    m: {
+                        "min_of_means": float(mean[best]),
+                        "at_63_64": float(mean[-1]),
+                        "grid_range_pct": float(100.0 * (mean[:-1].max() - mean[:-1].min()) / mean[-1]),
+                        "spread_between_seeds": float(at[j][-1].std(ddof=1)),
+                    }
+                },
+            }
+        )
 
     out["checks"] = sensitivity_checks(p, seeds[: cfg.psd_seeds], min(cfg.duration, 30.0), cfg.settle_time, progress)
     out["quantities"] = quantities
     out["force_sweep"] = force_sweep
     out["angle_sweep"] = angle_sweep
     out["elapsed_s"] = time.perf_counter() - t_start
-    out["_series"] = {"t": rec.t, "acc": rec.acceleration[..., [0, 2]].reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 2),
-                      "road": rec.road.reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 3)[:, 0],
-                      "f": f, "pxx": pxx.mean(axis=2), "window": window}
+    out["_series"] = {
+        "t": rec.t,
+        "acc": rec.acceleration[..., [0, 2]].reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 2),
+        "road": rec.road.reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 3)[:, 0],
+        "f": f,
+        "pxx": pxx.mean(axis=2),
+        "window": window,
+    }
     return out
 
 
-def sensitivity_checks(p: TowingParams, seeds: list[int], duration: float, settle_time: float, progress: bool) -> dict[str, Any]:
+def sensitivity_checks(
+    p: TowingParams, seeds: list[int], duration: float, settle_time: float, progress: bool
+) -> dict[str, Any]:
     """Paired RMS changes (%) for the modelling choices the docs quote: integration step, main tyre.
 
     Each entry: max over seeds and speeds (10, 40 km/h) of |RMS / RMS_ref - 1| in %, for the
@@ -216,7 +348,9 @@ def _fmt(model: dict[str, Any]) -> str:
         elif "argmin_deg" in s:
             parts.append(f"{mode}: {s['argmin_deg'][0]:.0f}/{s['argmin_deg'][1]:.0f}")
         elif "grid_range_pct" in s:
-            parts.append(f"{mode}: min {s['min_of_means']:.3g} (63/64: {s['at_63_64']:.3g}; grid range {s['grid_range_pct']:.2g} %)")
+            parts.append(
+                f"{mode}: min {s['min_of_means']:.3g} (63/64: {s['at_63_64']:.3g}; grid range {s['grid_range_pct']:.2g} %)"
+            )
         else:
             parts.append(f"{mode}: {s['min_of_means']:.3g} to {s['max_of_means']:.3g}")
     return "<br>".join(parts)
@@ -244,9 +378,14 @@ def markdown(res: dict[str, Any], command: str) -> str:
         paper_txt = "/".join(f"{x:g}" for x in paper) if isinstance(paper, (list, tuple)) else f"{paper:g}"
         lines.append(f"| {q['label']} | {q['unit']} | {paper_txt} | {_fmt(q['model'])} |")
     checks = res["checks"]
-    lines += ["", f"Sensitivity checks (`both-ends`, {len(checks['seeds'])} roads, {checks['duration']:.0f} s, 10 and 40 km/h; "
-              "largest paired RMS change, tractor / nose gear): "
-              + "; ".join(f"{k}: {v['tractor_pct']:.2f} % / {v['nose_pct']:.2f} %" for k, v in checks.items() if isinstance(v, dict))]
+    lines += [
+        "",
+        f"Sensitivity checks (`both-ends`, {len(checks['seeds'])} roads, {checks['duration']:.0f} s, 10 and 40 km/h; "
+        "largest paired RMS change, tractor / nose gear): "
+        + "; ".join(
+            f"{k}: {v['tractor_pct']:.2f} % / {v['nose_pct']:.2f} %" for k, v in checks.items() if isinstance(v, dict)
+        ),
+    ]
     lines += ["", "Figures: `time_domain.png`, `psd.png`, `angle_sweep.png`, `force_sweep.png`, `road.png`.", ""]
     return "\n".join(lines)
 
@@ -260,18 +399,39 @@ def write_outputs(res: dict[str, Any], out_dir: Path, command: str) -> None:
     public["command"] = command
     atomic_write(out_dir / "reproduce.json", (json.dumps(public, indent=2) + "\n").encode())
     atomic_write(out_dir / "reproduce.md", markdown(res, command).encode())
-    for name, png in reproduction_figures(res).items():
+    for name, png in reproduction_figures(res, MODES, SPEEDS, PAPER).items():
         atomic_write(out_dir / name, png)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(prog="python -m tow_env.reproduce", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("out/reproduce"), help="output folder (default: out/reproduce)")
-    parser.add_argument("--seeds", type=int, default=Config.seeds, help=f"road seeds for tables and force sweep (default {Config.seeds})")
-    parser.add_argument("--sweep-seeds", type=int, default=Config.sweep_seeds, help=f"road seeds for the angle grid (default {Config.sweep_seeds})")
-    parser.add_argument("--duration", type=float, default=Config.duration, help=f"simulated seconds per run (default {Config.duration:g})")
-    parser.add_argument("--quick", action="store_true", help="a small, fast run (for smoke tests); its numbers are not the reference ones")
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/reproduce"), help="output folder (default: out/reproduce)"
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=Config.seeds,
+        help=f"road seeds for tables and force sweep (default {Config.seeds})",
+    )
+    parser.add_argument(
+        "--sweep-seeds",
+        type=int,
+        default=Config.sweep_seeds,
+        help=f"road seeds for the angle grid (default {Config.sweep_seeds})",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=Config.duration,
+        help=f"simulated seconds per run (default {Config.duration:g})",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a small, fast run (for smoke tests); its numbers are not the reference ones",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
     args = parser.parse_args(argv)
     if args.seeds < 2 or args.sweep_seeds < 2:
@@ -282,10 +442,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     if problem:
         parser.error(f"--out: {problem}")
     if args.quick:
-        cfg = Config(seeds=2, psd_seeds=2, sweep_seeds=2, duration=12.0, sweep_duration=10.0, angles_deg=(40.0, 63.0, 80.0), preloads=(4000.0, 5000.0, 7000.0))
+        cfg = Config(
+            seeds=2,
+            psd_seeds=2,
+            sweep_seeds=2,
+            duration=12.0,
+            sweep_duration=10.0,
+            angles_deg=(40.0, 63.0, 80.0),
+            preloads=(4000.0, 5000.0, 7000.0),
+        )
     else:
-        cfg = Config(seeds=args.seeds, psd_seeds=min(Config.psd_seeds, args.seeds), sweep_seeds=args.sweep_seeds, duration=args.duration,
-                     sweep_duration=min(Config.sweep_duration, args.duration))
+        cfg = Config(
+            seeds=args.seeds,
+            psd_seeds=min(Config.psd_seeds, args.seeds),
+            sweep_seeds=args.sweep_seeds,
+            duration=args.duration,
+            sweep_duration=min(Config.sweep_duration, args.duration),
+        )
     command = "python -m tow_env.reproduce " + " ".join(argv if argv is not None else sys.argv[1:])
     res = run(cfg, progress=not args.no_progress)
     write_outputs(res, args.out, command.strip())

@@ -6,6 +6,7 @@ Conventions (shared with the rest of ``tow_env``):
   * spatial frequency ``n`` in cycle/m, one-sided PSDs.
 All bad input raises ``ValueError`` whose message names the offending argument.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -18,10 +19,28 @@ from typing import Sequence, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["N0", "WAVINESS", "N_MIN", "N_MAX", "ROAD_CLASSES", "validate_road_class",
-           "iso8608_psd", "iso8608_harmonics", "iso8608_profile", "temporal_psd",
-           "profile_variance", "load_profile_csv", "resample_profile", "Bump", "Trench",
-           "Joint", "add_events", "wheel_heights", "fade_window", "episode_profile"]
+__all__ = [
+    "N0",
+    "WAVINESS",
+    "N_MIN",
+    "N_MAX",
+    "ROAD_CLASSES",
+    "validate_road_class",
+    "iso8608_psd",
+    "iso8608_harmonics",
+    "iso8608_profile",
+    "temporal_psd",
+    "profile_variance",
+    "load_profile_csv",
+    "resample_profile",
+    "Bump",
+    "Trench",
+    "Joint",
+    "add_events",
+    "wheel_heights",
+    "fade_window",
+    "episode_profile",
+]
 
 N0: float = 0.1  # ISO 8608 reference spatial frequency, cycle/m
 WAVINESS: float = 2.0  # ISO 8608 exponent w of the simplified (straight-line) PSD
@@ -90,8 +109,7 @@ def _synthesis_grid(length: float, dx: float, n_min: float, n_max: float) -> tup
     length, dx = _finite_positive(length, "length"), _finite_positive(dx, "dx")
     n_min, n_max = _band(n_min, n_max)
     if n_max > 0.5 / dx * (1 + _REL_TOL):
-        raise ValueError(f"dx={dx} too coarse: Nyquist 1/(2*dx)={0.5 / dx:.6g} cycle/m "
-                         f"is below n_max={n_max}")
+        raise ValueError(f"dx={dx} too coarse: Nyquist 1/(2*dx)={0.5 / dx:.6g} cycle/m is below n_max={n_max}")
     n_points = int(round(length / dx)) + 1
     if n_points < 2:
         raise ValueError(f"length={length} must be at least dx={dx}")
@@ -101,9 +119,9 @@ def _synthesis_grid(length: float, dx: float, n_min: float, n_max: float) -> tup
     return n_points, n_fft
 
 
-def iso8608_harmonics(road_class: str, length: float, dx: float, rng: np.random.Generator, *,
-                      n_min: float = N_MIN, n_max: float = N_MAX
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def iso8608_harmonics(
+    road_class: str, length: float, dx: float, rng: np.random.Generator, *, n_min: float = N_MIN, n_max: float = N_MAX
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Harmonics ``(n_i, A_i, phi_i)`` used by :func:`iso8608_profile` (same arguments).
 
     Harmonic superposition (Shinozuka & Jan 1972, J. Sound Vib. 25(1):111-128):
@@ -127,8 +145,9 @@ def iso8608_harmonics(road_class: str, length: float, dx: float, rng: np.random.
     return freqs, amps, phases
 
 
-def iso8608_profile(road_class: str, length: float, dx: float, rng: np.random.Generator, *,
-                    n_min: float = N_MIN, n_max: float = N_MAX) -> np.ndarray:
+def iso8608_profile(
+    road_class: str, length: float, dx: float, rng: np.random.Generator, *, n_min: float = N_MIN, n_max: float = N_MAX
+) -> np.ndarray:
     """Random road heights (m) at ``x_k = k dx``, ``k = 0..round(length/dx)``, ISO 8608 class.
 
     ``q(x) = sum_i A_i sin(2 pi n_i x + phi_i)`` with the harmonics of
@@ -137,8 +156,7 @@ def iso8608_profile(road_class: str, length: float, dx: float, rng: np.random.Ge
     ``sin(theta + phi) = Re(-1j e^{i phi} e^{i theta})``.  Requires ``n_max <= 1/(2 dx)``.
     """
     n_points, n_fft = _synthesis_grid(length, dx, n_min, n_max)
-    freqs, amps, phases = iso8608_harmonics(road_class, length, dx, rng, n_min=n_min,
-                                            n_max=n_max)
+    freqs, amps, phases = iso8608_harmonics(road_class, length, dx, rng, n_min=n_min, n_max=n_max)
     idx = np.rint(freqs * n_fft * dx).astype(np.int64)
     spec = np.zeros(n_fft // 2 + 1, dtype=complex)
     # irfft(norm="forward"): x_k = X_0 + 2 Re sum X_i e^{2 pi i ik/N} + Re(X_{N/2}) (-1)^k, so an
@@ -220,8 +238,7 @@ def resample_profile(x: ArrayLike, q: ArrayLike, dx: float) -> np.ndarray:
     dx = _finite_positive(dx, "dx")
     x_arr, q_arr = _finite_array(x, "x"), _finite_array(q, "q")
     if x_arr.ndim != 1 or x_arr.shape != q_arr.shape or x_arr.size < 2:
-        raise ValueError(f"x and q must be 1-D with the same shape (>= 2 points), got "
-                         f"{x_arr.shape} and {q_arr.shape}")
+        raise ValueError(f"x and q must be 1-D with the same shape (>= 2 points), got {x_arr.shape} and {q_arr.shape}")
     if np.any(np.diff(x_arr) <= 0):
         raise ValueError("x must be strictly increasing")
     # Tiny slack so that a span that is a whole number of dx keeps its last point.
@@ -296,13 +313,11 @@ class Joint:
         """``-depth`` on the half-open ``[position - width/2, position + width/2)``, else 0."""
         x_arr = _finite_array(x, "x")
         # Half-open so abutting joints never double-count a grid point.
-        inside = (x_arr >= self.position - 0.5 * self.width) & \
-                 (x_arr < self.position + 0.5 * self.width)
+        inside = (x_arr >= self.position - 0.5 * self.width) & (x_arr < self.position + 0.5 * self.width)
         return np.where(inside, -self.depth, 0.0)
 
 
-def add_events(profile: ArrayLike, dx: float,
-               events: Sequence[Union[Bump, Trench, Joint]]) -> np.ndarray:
+def add_events(profile: ArrayLike, dx: float, events: Sequence[Union[Bump, Trench, Joint]]) -> np.ndarray:
     """Return ``profile + sum(e.height_at(x_k))`` with ``x_k = k dx`` along the last axis.
 
     Events superpose linearly on the surface; the input array is not modified.
@@ -315,14 +330,12 @@ def add_events(profile: ArrayLike, dx: float,
     x = np.arange(prof.shape[-1]) * dx
     for k, event in enumerate(events):
         if not isinstance(event, (Bump, Trench, Joint)):
-            raise ValueError(f"events[{k}] must be a Bump, Trench or Joint, got "
-                             f"{type(event).__name__}")
+            raise ValueError(f"events[{k}] must be a Bump, Trench or Joint, got {type(event).__name__}")
         out = out + event.height_at(x)
     return out
 
 
-def wheel_heights(profile: ArrayLike, dx: float, front_position: ArrayLike,
-                  offsets: Sequence[float]) -> np.ndarray:
+def wheel_heights(profile: ArrayLike, dx: float, front_position: ArrayLike, offsets: Sequence[float]) -> np.ndarray:
     """Road height under each wheel: ``q(front_position - offsets[j])``, linear interpolation.
 
     ``offsets[j] >= 0`` is how far wheel j is behind the most forward wheel.  At constant speed
@@ -339,17 +352,16 @@ def wheel_heights(profile: ArrayLike, dx: float, front_position: ArrayLike,
     if off.ndim != 1 or off.size == 0 or np.any(off < 0):
         raise ValueError("offsets must be a non-empty 1-D sequence of values >= 0")
     if prof.ndim not in (1, 2) or prof.shape[-1] < 2:
-        raise ValueError(f"profile must be (n_points,) or (batch, n_points), n_points >= 2, "
-                         f"got shape {prof.shape}")
+        raise ValueError(f"profile must be (n_points,) or (batch, n_points), n_points >= 2, got shape {prof.shape}")
     if prof.ndim == 2 and (fp.ndim < 1 or fp.shape[0] != prof.shape[0]):
-        raise ValueError(f"front_position must have shape (batch, ...) with batch="
-                         f"{prof.shape[0]} for a 2-D profile, got {fp.shape}")
+        raise ValueError(
+            f"front_position must have shape (batch, ...) with batch={prof.shape[0]} for a 2-D profile, got {fp.shape}"
+        )
     n_points = prof.shape[-1]
     x_end = (n_points - 1) * dx
     pos = fp[..., None] - off  # (..., n_wheels)
     if np.any(pos < 0) or np.any(pos > x_end):
-        raise ValueError(f"front_position - offsets must lie within [0, {x_end}] m "
-                         f"(got {pos.min()} .. {pos.max()})")
+        raise ValueError(f"front_position - offsets must lie within [0, {x_end}] m (got {pos.min()} .. {pos.max()})")
     u = pos / dx
     # Clip so the last grid point interpolates from the final cell (frac = 1).
     i0 = np.clip(np.floor(u).astype(np.intp), 0, n_points - 2)
@@ -386,8 +398,17 @@ def fade_window(t: np.ndarray, fade_in: float) -> np.ndarray:
     return np.where(t < fade_in, 0.5 * (1.0 - np.cos(np.pi * np.clip(t / fade_in, 0.0, 1.0))), 1.0)
 
 
-def episode_profile(road_class: str, split: int, seed: int, dx: float, points: int, start: float, speed_kmh: float,
-                    events: Sequence[Union[Bump, Trench, Joint]] = (), random_events: int = 0) -> np.ndarray:
+def episode_profile(
+    road_class: str,
+    split: int,
+    seed: int,
+    dx: float,
+    points: int,
+    start: float,
+    speed_kmh: float,
+    events: Sequence[Union[Bump, Trench, Joint]] = (),
+    random_events: int = 0,
+) -> np.ndarray:
     """One period (``points`` samples at ``dx``) of an env episode's road, events added.
 
     The generator is ``default_rng([split, seed])`` (the env's three splits are disjoint streams

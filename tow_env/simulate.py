@@ -203,7 +203,14 @@ def simulate(
             from tqdm.auto import tqdm  # imported here: the physics does not need it otherwise
 
             bar = tqdm(total=n_t, desc=progress if isinstance(progress, str) else "simulate", unit="step", leave=False)
-        traj = integrate_fast(model, heights, dt, record=record, window=window, progress=None if bar is None else lambda k: bar.update(k - bar.n))
+        traj = integrate_fast(
+            model,
+            heights,
+            dt,
+            record=record,
+            window=window,
+            progress=None if bar is None else lambda k: bar.update(k - bar.n),
+        )
         if bar is not None:
             bar.close()
         sq, n_open = traj.sum_sq, traj.n_open
@@ -216,7 +223,9 @@ def simulate(
         acc_all = np.empty((batch, n_t, n_dof))
         f_all = np.empty((batch, n_t, n_elem))
         for k in range(n_t):
-            acc_all[:, k], f_all[:, k] = accelerations(model, x_ref[:, k, :n_dof], x_ref[:, k, n_dof:], heights[:, k], rate[:, k])
+            acc_all[:, k], f_all[:, k] = accelerations(
+                model, x_ref[:, k, :n_dof], x_ref[:, k, n_dof:], heights[:, k], rate[:, k]
+            )
         sq = (acc_all[:, window] ** 2).sum(axis=1)
         n_open = (f_all[:, window] <= 0.0).sum(axis=1).astype(float)
         if record:
@@ -226,28 +235,49 @@ def simulate(
     n_open[:, ~model.one_sided] = 0.0
     n_open[model.s == 0.0] = 0.0  # an absent rod (constraint "none") is not an open contact
     settings = dict(
-        speed_kmh=speeds.tolist(), duration=duration, road_class=road_class, seed=seeds.tolist(),
-        clamp_angles_deg=angles.tolist(), clamp_preloads=preloads.tolist(), constraint=modes,
-        dt=dt, road_dx=road_dx, settle_time=settle_time, fade_in=fade_in, method=method, linear=linear,
-        start_position=start, wheel_offsets=offsets,
+        speed_kmh=speeds.tolist(),
+        duration=duration,
+        road_class=road_class,
+        seed=seeds.tolist(),
+        clamp_angles_deg=angles.tolist(),
+        clamp_preloads=preloads.tolist(),
+        constraint=modes,
+        dt=dt,
+        road_dx=road_dx,
+        settle_time=settle_time,
+        fade_in=fade_in,
+        method=method,
+        linear=linear,
+        start_position=start,
+        wheel_offsets=offsets,
     )
     batched = (
-        np.ndim(seed) > 0 or np.ndim(speed_kmh) > 0 or not isinstance(constraint, str)
-        or np.ndim(clamp_angles_deg) > 1 or np.ndim(clamp_preloads) > 1
+        np.ndim(seed) > 0
+        or np.ndim(speed_kmh) > 0
+        or not isinstance(constraint, str)
+        or np.ndim(clamp_angles_deg) > 1
+        or np.ndim(clamp_preloads) > 1
     )
     pick = (lambda a: a) if batched else (lambda a: a[0])
     if record:
         contact = fs > 0.0
         contact[..., ~model.one_sided] = True
         series = dict(
-            road=pick(heights), displacement=pick(xs[..., :n_dof]), velocity=pick(xs[..., n_dof:]),
-            acceleration=pick(accs), forces=pick(fs), contact=pick(contact),
+            road=pick(heights),
+            displacement=pick(xs[..., :n_dof]),
+            velocity=pick(xs[..., n_dof:]),
+            acceleration=pick(accs),
+            forces=pick(fs),
+            contact=pick(contact),
         )
     else:
         series = dict(road=None, displacement=None, velocity=None, acceleration=None, forces=None, contact=None)
     return SimulationResult(
-        t=t, **series, rms={k: pick(val) for k, val in rms.items()},
-        contact_open_fraction=pick(n_open / n_win), settings=settings,
+        t=t,
+        **series,
+        rms={k: pick(val) for k, val in rms.items()},
+        contact_open_fraction=pick(n_open / n_win),
+        settings=settings,
     )
 
 

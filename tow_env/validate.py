@@ -56,7 +56,9 @@ def choice(name: str, value: Any, options: Sequence[Any]) -> Any:
     return value
 
 
-def number_or_range(name: str, value: Any, low: float | None = None, high: float | None = None, strict: bool = False) -> tuple[float, float] | None:
+def number_or_range(
+    name: str, value: Any, low: float | None = None, high: float | None = None, strict: bool = False
+) -> tuple[float, float] | None:
     """None, a number ``v`` (as ``(v, v)``) or a ``(low, high)`` pair with low <= high, all in bounds."""
     if value is None:
         return None

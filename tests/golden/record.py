@@ -28,26 +28,42 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 ENV_CASES = {
     "env_clamp": (dict(), 0, 300),
-    "env_active_preview": (dict(action_set="active", preview_points=5, full_state=True, obs_noise=0.05, speed_kmh=35.0), 1, 300),
+    "env_active_preview": (
+        dict(action_set="active", preview_points=5, full_state=True, obs_noise=0.05, speed_kmh=35.0),
+        1,
+        300,
+    ),
     "env_cradle": (dict(action_set="active", cradle=True, full_state=True), 2, 300),
     "env_none": (dict(action_set="active", constraint="none"), 3, 300),
     "env_events_profile": (
-        dict(events=(road.Bump(20.0, 0.5, 0.02), road.Trench(40.0, 1.0, 0.02), road.Joint(60.0, 0.04, 0.01)),
-             random_events=2, speed_profile=(3.0, 10.0, 4.0), speed_kmh=30.0),
-        4, 1000,
+        dict(
+            events=(road.Bump(20.0, 0.5, 0.02), road.Trench(40.0, 1.0, 0.02), road.Joint(60.0, 0.04, 0.01)),
+            random_events=2,
+            speed_profile=(3.0, 10.0, 4.0),
+            speed_kmh=30.0,
+        ),
+        4,
+        1000,
     ),
     "env_class_d": (dict(road_class="D", speed_kmh=40.0, action_set="active"), 5, 300),
 }
 """name -> (env kwargs, seed, steps); actions uniform in [-1, 1] from default_rng(seed)."""
 
 VECTOR_CASE = dict(
-    num_envs=3, max_episode_steps=100, action_set="active", road_class=("A", "B"),
-    aircraft_mass=(50000.0, 70000.0), aircraft_cg=(14.0, 15.5), tyre_stiffness_scale=(0.8, 1.2),
+    num_envs=3,
+    max_episode_steps=100,
+    action_set="active",
+    road_class=("A", "B"),
+    aircraft_mass=(50000.0, 70000.0),
+    aircraft_cg=(14.0, 15.5),
+    tyre_stiffness_scale=(0.8, 1.2),
 )
 VECTOR_SEED, VECTOR_STEPS = 7, 250
 
 SIM_CASES = {
-    "sim_modes": dict(speed_kmh=[10.0, 40.0, 25.0, 40.0], seed=[0, 1, 2, 3], constraint=["none", "both-ends", "unreacted", "grounded"]),
+    "sim_modes": dict(
+        speed_kmh=[10.0, 40.0, 25.0, 40.0], seed=[0, 1, 2, 3], constraint=["none", "both-ends", "unreacted", "grounded"]
+    ),
     "sim_linear": dict(seed=4, linear=True, clamp_angles_deg=(45.0, 70.0), clamp_preloads=(3000.0, 8000.0)),
     "sim_cradle": dict(params=TowingParams(cradle=CradleParams()), seed=5, speed_kmh=30.0),
     "sim_class_d": dict(road_class="D", speed_kmh=40.0, seed=6),
@@ -105,7 +121,14 @@ def record_vector() -> dict[str, np.ndarray]:
         rows["reward"].append(reward)
         rows["terminated"].append(terminated)
         rows["truncated"].append(truncated)
-        for k in ("cost_tractor", "cost_nose", "tractor_acc_rms", "nose_gear_acc_rms", "nose_strut_force_max", "wheel_displacement_max"):
+        for k in (
+            "cost_tractor",
+            "cost_nose",
+            "tractor_acc_rms",
+            "nose_gear_acc_rms",
+            "nose_strut_force_max",
+            "wheel_displacement_max",
+        ):
             rows.setdefault("info_" + k, []).append(np.where(info["_" + k], info[k], np.nan))
     out = {k: np.array(v) for k, v in rows.items()}
     out["actions"] = actions

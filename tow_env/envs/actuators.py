@@ -27,8 +27,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..params import check_finite
 from ..channels import ACTION_SETS, CHANNELS
+from ..params import check_finite
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,9 @@ import numpy as np
 
 from .. import road as roads
 from .. import validate
+from ..channels import ACTION_SETS
 from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec
-from ..channels import ACTION_SETS
 from .step import MAX_PREVIEW
 
 SPEED_RANGE_KMH = (10.0, 40.0)  # supported towing speeds (the paper's 10 and 40 km/h bracket it)
@@ -54,9 +54,17 @@ class RoadConfig:
     """m of road at least (rounded up to a power-of-two number of samples; the road repeats after it)."""
 
     def __post_init__(self) -> None:
-        classes = (self.road_class,) if isinstance(self.road_class, str) else tuple(self.road_class) if isinstance(self.road_class, (tuple, list)) else None
+        classes = (
+            (self.road_class,)
+            if isinstance(self.road_class, str)
+            else tuple(self.road_class)
+            if isinstance(self.road_class, (tuple, list))
+            else None
+        )
         if not classes:
-            raise ValueError(f"road_class must be a class letter A..H or a non-empty sequence of them, got {self.road_class!r}")
+            raise ValueError(
+                f"road_class must be a class letter A..H or a non-empty sequence of them, got {self.road_class!r}"
+            )
         _set(self, "road_class", tuple(roads.validate_road_class(c) for c in classes))
         validate.choice("road_split", self.road_split, tuple(ROAD_SPLITS))
         if not isinstance(self.events, (tuple, list)):
@@ -65,7 +73,9 @@ class RoadConfig:
             if not isinstance(e, (roads.Bump, roads.Trench, roads.Joint)):
                 raise ValueError(f"events[{k}] must be a road.Bump, road.Trench or road.Joint, got {type(e).__name__}")
             if e.position < 0.0:
-                raise ValueError(f"events[{k}].position must be >= 0 m ahead of the front axle's start, got {e.position}")
+                raise ValueError(
+                    f"events[{k}].position must be >= 0 m ahead of the front axle's start, got {e.position}"
+                )
         _set(self, "events", tuple(self.events))
         _set(self, "random_events", validate.integer("random_events", self.random_events, 0))
         _set(self, "fade_distance", validate.number("fade_distance", self.fade_distance, 0.0))
@@ -100,7 +110,9 @@ class EpisodeConfig:
         _set(self, "speed_kmh", speed)
         if self.speed_profile is not None:
             if not isinstance(self.speed_profile, (tuple, list)) or len(self.speed_profile) != 3:
-                raise ValueError(f"speed_profile must be None or (accelerate_s, cruise_s, decelerate_s), got {self.speed_profile!r}")
+                raise ValueError(
+                    f"speed_profile must be None or (accelerate_s, cruise_s, decelerate_s), got {self.speed_profile!r}"
+                )
             _set(self, "speed_profile", tuple(validate.number("speed_profile", v, 0.0) for v in self.speed_profile))
 
 
@@ -118,12 +130,18 @@ class RandomisationConfig:
     def __post_init__(self) -> None:
         _set(self, "aircraft_mass", validate.number_or_range("aircraft_mass", self.aircraft_mass, 0.0, strict=True))
         _set(self, "aircraft_cg", validate.number_or_range("aircraft_cg", self.aircraft_cg, 0.0, strict=True))
-        _set(self, "tyre_stiffness_scale", validate.number_or_range("tyre_stiffness_scale", self.tyre_stiffness_scale, 0.0, strict=True))
+        _set(
+            self,
+            "tyre_stiffness_scale",
+            validate.number_or_range("tyre_stiffness_scale", self.tyre_stiffness_scale, 0.0, strict=True),
+        )
 
     @property
     def randomised(self) -> bool:
         """True if any range is drawn (then envs have parameters of their own)."""
-        return any(r is not None and r[0] != r[1] for r in (self.aircraft_mass, self.aircraft_cg, self.tyre_stiffness_scale))
+        return any(
+            r is not None and r[0] != r[1] for r in (self.aircraft_mass, self.aircraft_cg, self.tyre_stiffness_scale)
+        )
 
 
 @dataclass(frozen=True)
@@ -141,7 +159,9 @@ class ObservationConfig:
 
     def __post_init__(self) -> None:
         _set(self, "preview_points", validate.integer("preview_points", self.preview_points, 0, MAX_PREVIEW))
-        _set(self, "preview_distance", validate.number("preview_distance", self.preview_distance, 0.0, 50.0, strict=True))
+        _set(
+            self, "preview_distance", validate.number("preview_distance", self.preview_distance, 0.0, 50.0, strict=True)
+        )
         _set(self, "full_state", validate.flag("full_state", self.full_state))
         _set(self, "obs_noise", validate.number("obs_noise", self.obs_noise, 0.0))
 
@@ -184,12 +204,26 @@ class TerminationConfig:
 
 
 GROUPS = {
-    "road": RoadConfig, "episode": EpisodeConfig, "randomisation": RandomisationConfig,
-    "observation": ObservationConfig, "reward": RewardConfig, "termination": TerminationConfig,
+    "road": RoadConfig,
+    "episode": EpisodeConfig,
+    "randomisation": RandomisationConfig,
+    "observation": ObservationConfig,
+    "reward": RewardConfig,
+    "termination": TerminationConfig,
 }
 EPISODE_GROUPS = ("road", "episode", "randomisation")
-EPISODE_OPTIONS = ("road_class", "road_split", "road_seed", "speed_kmh", "speed_profile", "events", "random_events",
-                   "aircraft_mass", "aircraft_cg", "tyre_stiffness_scale")
+EPISODE_OPTIONS = (
+    "road_class",
+    "road_split",
+    "road_seed",
+    "speed_kmh",
+    "speed_profile",
+    "events",
+    "random_events",
+    "aircraft_mass",
+    "aircraft_cg",
+    "tyre_stiffness_scale",
+)
 """Keys accepted by ``reset(options=...)``: each overrides its argument for one episode; ``road_seed``
 (an int) picks that exact road of the split."""
 
@@ -220,13 +254,17 @@ class TaskConfig:
     def __post_init__(self) -> None:
         validate.choice("action_set", self.action_set, tuple(ACTION_SETS))
         if self.constraint not in ENV_CONSTRAINTS:
-            raise ValueError(f"constraint must be one of {ENV_CONSTRAINTS} (hypothesis modes are not offered), got {self.constraint!r}")
+            raise ValueError(
+                f"constraint must be one of {ENV_CONSTRAINTS} (hypothesis modes are not offered), got {self.constraint!r}"
+            )
         if not isinstance(self.params, TowingParams):
             raise ValueError(f"params must be a TowingParams, got {type(self.params).__name__}")
         _set(self, "control_hz", validate.number("control_hz", self.control_hz, 0.0, 1000.0, strict=True))
         _set(self, "substeps", validate.integer("substeps", self.substeps, 1))
         if self.physics_dt > 0.01:
-            raise ValueError(f"control_hz * substeps must give a physics step <= 0.01 s (the road reaches ~30 Hz), got {self.physics_dt:.4g} s")
+            raise ValueError(
+                f"control_hz * substeps must give a physics step <= 0.01 s (the road reaches ~30 Hz), got {self.physics_dt:.4g} s"
+            )
         for name, kind in GROUPS.items():
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
@@ -236,7 +274,9 @@ class TaskConfig:
         """Checks that need more than one group: the road is long enough, every randomised draw valid."""
         start = self.start_position
         if start + SPEED_RANGE_KMH[1] / 3.6 * 20.0 + self.observation.preview_distance > self.road.period:
-            raise ValueError(f"road_length={self.road.road_length} m is too short: the road would repeat within a 20 s episode at 40 km/h")
+            raise ValueError(
+                f"road_length={self.road.road_length} m is too short: the road would repeat within a 20 s episode at 40 km/h"
+            )
         for k, e in enumerate(self.road.events):
             if start + e.position > self.road.period:
                 raise ValueError(f"events[{k}].position must be <= {self.road.period - start:.1f} m, got {e.position}")
@@ -350,7 +390,9 @@ def _cradle(value: Any, params: TowingParams) -> TowingParams:
         except TypeError as exc:
             raise ValueError(f"cradle: {exc}") from None
     else:
-        raise ValueError(f"cradle must be None, a bool, a CradleParams or a dict of its fields, got {type(value).__name__}")
+        raise ValueError(
+            f"cradle must be None, a bool, a CradleParams or a dict of its fields, got {type(value).__name__}"
+        )
     return dataclasses.replace(params, cradle=cradle)
 
 
@@ -363,7 +405,9 @@ def _actuator_overrides(value: Any) -> tuple[tuple[str, ActuatorSpec], ...]:
     if isinstance(value, tuple) and all(isinstance(v, tuple) and len(v) == 2 for v in value):
         value = dict(value)
     if not isinstance(value, Mapping):
-        raise ValueError(f"actuators must be None or a dict of kind -> ActuatorSpec or dict, got {type(value).__name__}")
+        raise ValueError(
+            f"actuators must be None or a dict of kind -> ActuatorSpec or dict, got {type(value).__name__}"
+        )
     out = []
     for kind, spec in value.items():
         if kind not in DEFAULT_ACTUATORS:
@@ -379,7 +423,12 @@ def _actuator_overrides(value: Any) -> tuple[tuple[str, ActuatorSpec], ...]:
     return tuple(out)
 
 
-_TYRE_FIELDS = ("tractor_front_tyre_stiffness", "tractor_rear_tyre_stiffness", "nose_tyre_stiffness", "main_tyre_stiffness")
+_TYRE_FIELDS = (
+    "tractor_front_tyre_stiffness",
+    "tractor_rear_tyre_stiffness",
+    "nose_tyre_stiffness",
+    "main_tyre_stiffness",
+)
 
 
 def episode_params(p: TowingParams, mass: float | None, cg: float | None, scale: float | None) -> TowingParams:

@@ -23,12 +23,12 @@ import numpy as np
 
 from .. import _jit, dynamics
 from .._jit import records
+from ..channels import ACTION_SETS, CHANNELS, channel_index
 from ..integrate import discretize
 from ..model import build_model, from_lanes, n_blocks, system_blocks, to_lanes
 from ..params import TowingParams
 from . import step as kernels
 from .actuators import Actuators
-from ..channels import ACTION_SETS, CHANNELS, channel_index
 from .interface import OBS_CLIP, PREVIEW_SCALE, Interface
 from .task import Episode, Task
 
@@ -41,27 +41,58 @@ def task_record(task: Task, interface: Interface) -> np.ndarray:
     if n_act > kernels.MAX_ACT:
         raise ValueError(f"an action set may have at most {kernels.MAX_ACT} channels, got {n_act}")
     aset = task.action_set
-    rod_channels = [i for i, name in enumerate(ACTION_SETS[aset]) if CHANNELS[name].drives in ("rod_preload", "rod_angle")]
+    rod_channels = [
+        i for i, name in enumerate(ACTION_SETS[aset]) if CHANNELS[name].drives in ("rod_preload", "rod_angle")
+    ]
     rw, tm = task.config.reward, task.config.termination
     values = dict(
-        substeps=task.substeps, h=task.physics_dt, start=task.start_position, fade=task.road.fade_distance,
-        road_dx=task.road.road_dx, inv_dx=1.0 / task.road.road_dx, period=task.road.period, n_points=task.road.points + 1,
-        offsets=task.params.wheel_offsets, n_act=n_act, rods=task.constraint != "none", active_index=channel_index(aset, "active_force"),
+        substeps=task.substeps,
+        h=task.physics_dt,
+        start=task.start_position,
+        fade=task.road.fade_distance,
+        road_dx=task.road.road_dx,
+        inv_dx=1.0 / task.road.road_dx,
+        period=task.road.period,
+        n_points=task.road.points + 1,
+        offsets=task.params.wheel_offsets,
+        n_act=n_act,
+        rods=task.constraint != "none",
+        active_index=channel_index(aset, "active_force"),
         rod_preload_channel=[channel_index(aset, "rod_preload", r) for r in (0, 1)],
         rod_angle_channel=[channel_index(aset, "rod_angle", r) for r in (0, 1)],
-        rod_nominal_preload=task.params.clamp.preloads, rod_nominal_angle=task.params.clamp.angles_deg,
-        n_rod_channels=len(rod_channels), rod_channels=rod_channels + [-1] * (4 - len(rod_channels)),
-        w_tractor=rw.w_tractor, w_nose=rw.w_nose, a_ref_tractor=rw.a_ref_tractor, a_ref_nose=rw.a_ref_nose,
-        w_effort=rw.w_effort, w_contact=rw.w_contact, termination_penalty=rw.termination_penalty,
-        wheel_displacement_limit=tm.wheel_displacement_limit, nose_strut_force_limit=tm.nose_strut_force_limit,
-        rod_force_limit=tm.rod_force_limit, n_sensors=len(interface.sensors), preview_points=task.observation.preview_points,
-        preview_distance=task.observation.preview_distance, preview_scale=PREVIEW_SCALE, full_state=task.observation.full_state,
-        obs_clip=OBS_CLIP, obs_noise=task.observation.obs_noise,
+        rod_nominal_preload=task.params.clamp.preloads,
+        rod_nominal_angle=task.params.clamp.angles_deg,
+        n_rod_channels=len(rod_channels),
+        rod_channels=rod_channels + [-1] * (4 - len(rod_channels)),
+        w_tractor=rw.w_tractor,
+        w_nose=rw.w_nose,
+        a_ref_tractor=rw.a_ref_tractor,
+        a_ref_nose=rw.a_ref_nose,
+        w_effort=rw.w_effort,
+        w_contact=rw.w_contact,
+        termination_penalty=rw.termination_penalty,
+        wheel_displacement_limit=tm.wheel_displacement_limit,
+        nose_strut_force_limit=tm.nose_strut_force_limit,
+        rod_force_limit=tm.rod_force_limit,
+        n_sensors=len(interface.sensors),
+        preview_points=task.observation.preview_points,
+        preview_distance=task.observation.preview_distance,
+        preview_scale=PREVIEW_SCALE,
+        full_state=task.observation.full_state,
+        obs_clip=OBS_CLIP,
+        obs_noise=task.observation.obs_noise,
     )
     for key, value in values.items():
         rec[key] = value
-    for key, arr in (("act_low", act.low), ("act_high", act.high), ("act_nominal", act.nominal), ("act_up", act.up),
-                     ("act_down", act.down), ("act_gain", act.gain), ("act_max_step", act.max_step)):
+    for key, arr in (
+        ("act_low", act.low),
+        ("act_high", act.high),
+        ("act_nominal", act.nominal),
+        ("act_up", act.up),
+        ("act_down", act.down),
+        ("act_gain", act.gain),
+        ("act_max_step", act.max_step),
+    ):
         rec[key][0, :n_act] = arr
     rec["sensor_scale"][0, : len(interface.sensor_scale)] = interface.sensor_scale
     rec["state_scale"][0, : len(interface.state_scales)] = interface.state_scales
@@ -88,7 +119,9 @@ class TowingCore:
         self.lanes = lanes = 1 if batch == 1 else dynamics.LANES
         self.n_blocks = n_blocks(batch, lanes)
         self.tasks = records(task_record(task, interface))
-        self._blocks = np.zeros(self.n_blocks, dtype=kernels.env_dtype(lanes, max(kernels.HEIGHT_ROWS, task.substeps + 2)))
+        self._blocks = np.zeros(
+            self.n_blocks, dtype=kernels.env_dtype(lanes, max(kernels.HEIGHT_ROWS, task.substeps + 2))
+        )
         self._blocks["lanes"] = np.minimum(lanes, batch - lanes * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
@@ -129,7 +162,9 @@ class TowingCore:
         own["shared"] = 0  # its lanes may now differ: the products read the per-lane matrices
 
     # ---------------------------------------------------------------------------------- episodes
-    def reset(self, idx: Sequence[int] | np.ndarray, episodes: list[Episode], rngs: Sequence[np.random.Generator] = ()) -> None:
+    def reset(
+        self, idx: Sequence[int] | np.ndarray, episodes: list[Episode], rngs: Sequence[np.random.Generator] = ()
+    ) -> None:
         """Start new episodes for envs ``idx`` (static equilibrium, actuators nominal) and observe them.
 
         ``rngs``: the envs' generators, for the observation noise (one draw per env, in order).
@@ -149,7 +184,9 @@ class TowingCore:
                 self._set_params(int(i), ep.params)
             self.params[i] = ep.params
         self._draw_noise(idx, rngs)
-        self._call(kernels.reset_rows, self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.work)
+        self._call(
+            kernels.reset_rows, self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.work
+        )
 
     def _draw_noise(self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """One standard-normal draw per noisy channel for each of ``rows``, from its env's generator."""
@@ -178,7 +215,18 @@ class TowingCore:
         self._draw_noise(rows, rngs)
         if self._step is kernels.step_parallel:
             _jit.set_threads(self.num_threads)
-        return self._call(self._step, self.tasks, self.systems, self.envs, self.profile, self.actions, self.noise, self.obs, self.out, self.work)
+        return self._call(
+            self._step,
+            self.tasks,
+            self.systems,
+            self.envs,
+            self.profile,
+            self.actions,
+            self.noise,
+            self.obs,
+            self.out,
+            self.work,
+        )
 
     # ------------------------------------------------------------------------------ observables
     def _rows(self, name: str, width: int) -> np.ndarray:
@@ -228,7 +276,12 @@ def threads(num_threads: int | None) -> int:
     """A validated thread count: None is numba's default."""
     if num_threads is None:
         return _jit.default_threads()
-    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or not 1 <= num_threads <= _jit.default_threads():
-        raise ValueError(f"num_threads must be an integer in [1, {_jit.default_threads()}] (NUMBA_NUM_THREADS) or None, got {num_threads!r}")
+    if (
+        isinstance(num_threads, bool)
+        or not isinstance(num_threads, (int, np.integer))
+        or not 1 <= num_threads <= _jit.default_threads()
+    ):
+        raise ValueError(
+            f"num_threads must be an integer in [1, {_jit.default_threads()}] (NUMBA_NUM_THREADS) or None, got {num_threads!r}"
+        )
     return int(num_threads)
-

@@ -8,7 +8,7 @@ describe both.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -118,8 +118,11 @@ def _as_array(action: Any) -> np.ndarray:
 def episode_info(ep: Episode) -> dict[str, Any]:
     """The ``reset`` info of one episode: what was drawn."""
     return {
-        "road_class": ep.road_class, "road_split": ep.road_split, "road_seed": ep.road_seed,
-        "speed_kmh": ep.speed_kmh, "aircraft_mass": ep.params.aircraft_mass,
+        "road_class": ep.road_class,
+        "road_split": ep.road_split,
+        "road_seed": ep.road_seed,
+        "speed_kmh": ep.speed_kmh,
+        "aircraft_mass": ep.params.aircraft_mass,
         "aircraft_cg": ep.params.nose_wheel_to_aircraft_cg,
         "nose_tyre_stiffness": ep.params.nose_tyre_stiffness,
     }

@@ -17,7 +17,13 @@ EXAGGERATION = 30.0
 X_RANGE = (-19.5, 2.0)  # m, relative to the tractor CG (forward to the right)
 Y_RANGE = (-0.5, 5.5)  # m
 SKY, GROUND, TRACTOR, WHEEL, AIRCRAFT, ROD, STRUT = (
-    (235, 242, 250), (120, 110, 100), (230, 160, 20), (40, 40, 40), (200, 205, 215), (200, 30, 30), (90, 90, 110),
+    (235, 242, 250),
+    (120, 110, 100),
+    (230, 160, 20),
+    (40, 40, 40),
+    (200, 205, 215),
+    (200, 30, 30),
+    (90, 90, 110),
 )
 
 
@@ -36,7 +42,9 @@ class _Canvas:
     def paint(self, mask: np.ndarray, color: tuple[int, int, int]) -> None:
         self.img[mask] = color
 
-    def quad(self, centre: tuple[float, float], half: tuple[float, float], angle: float, color: tuple[int, int, int]) -> None:
+    def quad(
+        self, centre: tuple[float, float], half: tuple[float, float], angle: float, color: tuple[int, int, int]
+    ) -> None:
         """Filled rectangle of half sizes ``half`` rotated by ``angle`` (rad, nose-up positive)."""
         c, s = np.cos(angle), np.sin(angle)
         dx, dy = self.X - centre[0], self.Y - centre[1]

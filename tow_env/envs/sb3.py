@@ -91,7 +91,9 @@ class TowSlipOutSB3VecEnv(VecEnv):
         """Set an attribute of the vector env (shared by all envs, whatever ``indices``)."""
         setattr(self.venv, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         """Call a vector-env method once; its result is returned for each requested env."""
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result] * len(list(self._get_indices(indices)))

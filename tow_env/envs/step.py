@@ -29,8 +29,18 @@ import numpy as np
 
 from .. import dynamics
 from .._jit import jit, jit_parallel, prange
-from ..dynamics import LANES
-from ..dynamics import MAX_STATE, N_ROAD, accelerations, lanes_in_use, accept_step, actuator_step, etd2_step, load_tables, set_rods
+from ..dynamics import (
+    LANES,
+    MAX_STATE,
+    N_ROAD,
+    accelerations,
+    accept_step,
+    actuator_step,
+    etd2_step,
+    lanes_in_use,
+    load_tables,
+    set_rods,
+)
 
 MAX_ACT = 8  # actuator channels an action set may have
 MAX_SENSORS = 8
@@ -41,10 +51,21 @@ PLATFORM, FRONT_ROD, REAR_ROD, NOSE_STRUT = 2, 3, 4, 5  # element indices (model
 TERMINATION_REASONS = ("numerical_failure", "wheel_disengaged", "wheel_displacement", "nose_strut_force", "rod_force")
 """Termination codes 0.. in order of precedence (-1: running)."""
 INFO_KEYS = (
-    "cost_tractor", "cost_nose", "cost_effort", "cost_contact", "cost_termination",
-    "tractor_acc_ms", "nose_gear_acc_ms", "tractor_acc_rms", "nose_gear_acc_rms",
-    "contact_open_fraction", "wheel_displacement_max", "nose_strut_force_max", "rod_force_max",
-    "speed_kmh", "time",
+    "cost_tractor",
+    "cost_nose",
+    "cost_effort",
+    "cost_contact",
+    "cost_termination",
+    "tractor_acc_ms",
+    "nose_gear_acc_ms",
+    "tractor_acc_rms",
+    "nose_gear_acc_rms",
+    "contact_open_fraction",
+    "wheel_displacement_max",
+    "nose_strut_force_max",
+    "rod_force_max",
+    "speed_kmh",
+    "time",
 )
 """Numeric ``info`` entries, in the order of ``out[2:]``."""
 OUT_REWARD, OUT_REASON, OUT_INFO = 0, 1, 2
@@ -126,7 +147,11 @@ def env_dtype(lanes: int = LANES, rows: int = HEIGHT_ROWS) -> np.dtype:
             ("sys", np.int64),  # the block's SYSTEM record
             ("n_sub", np.int64, (L,)),  # physics steps since the episode began: the road is a function of it
             ("speed", np.float64, (L,)),  # cruise speed (m/s)
-            ("knots", np.float64, (4, L)),  # speed-profile knot times (s): start, cruise from, cruise to, back at 10 km/h
+            (
+                "knots",
+                np.float64,
+                (4, L),
+            ),  # speed-profile knot times (s): start, cruise from, cruise to, back at 10 km/h
             ("has_profile", np.int64, (L,)),
             ("sum_sq", np.float64, (2, L)),  # running sums of tractor and nose-gear acceleration^2 (samples)
             ("n_samples", np.int64, (L,)),
@@ -141,11 +166,22 @@ def env_dtype(lanes: int = LANES, rows: int = HEIGHT_ROWS) -> np.dtype:
 def step_work_dtype(lanes: int = LANES) -> np.dtype:
     """Scratch of one thread: the physics's (``dynamics.work_fields``) plus the step's own."""
     L = lanes
-    own = (("action", MAX_ACT), ("setpoint", MAX_ACT), ("r_prev", N_ROAD), ("r_now", N_ROAD), ("r_next", N_ROAD),
-           ("rate", N_ROAD), ("rate_next", N_ROAD), ("summary", 8), ("rod_preload", 2), ("rod_angle", 2))
+    own = (
+        ("action", MAX_ACT),
+        ("setpoint", MAX_ACT),
+        ("r_prev", N_ROAD),
+        ("r_now", N_ROAD),
+        ("r_next", N_ROAD),
+        ("rate", N_ROAD),
+        ("rate_next", N_ROAD),
+        ("summary", 8),
+        ("rod_preload", 2),
+        ("rod_angle", 2),
+    )
     vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")
     return np.dtype(
-        dynamics.work_fields(L) + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
+        dynamics.work_fields(L)
+        + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
         + [(name, np.float64, (L,)) for name in vectors],
         align=True,
     )
@@ -409,7 +445,19 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
             for t in range(nl):
                 if w.moved[t] != 0.0:
                     move_rods(task, sys, env, t, w)
-        accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], r_now, w.rate_next, w.f_active, env.acc, env.g, env.force, w)
+        accelerations(
+            sys,
+            env,
+            env.x[:n_dof],
+            env.x[n_dof : 2 * n_dof],
+            r_now,
+            w.rate_next,
+            w.f_active,
+            env.acc,
+            env.g,
+            env.force,
+            w,
+        )
         # the summary of the step: what reward, termination and info read
         f = env.force
         for t in range(nl):
@@ -612,7 +660,9 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
             w.f_active[u] = env.act[task.active_index, u] if task.active_index >= 0 else 0.0
         n_dof = sys.n_dof
         # the whole block is evaluated into scratch; only lane t is taken
-        accelerations(sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], w.r_now, w.rate, w.f_active, w.acc_a, w.g_a, w.force_a, w)
+        accelerations(
+            sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], w.r_now, w.rate, w.f_active, w.acc_a, w.g_a, w.force_a, w
+        )
         for m in range(n_dof):
             env.acc[m, t] = w.acc_a[m, t]
             env.g[m, t] = w.g_a[m, t]

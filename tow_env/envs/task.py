@@ -84,12 +84,27 @@ class Task:
         rnd = config.randomisation
         mass, cg, scale = (draw(r) for r in (rnd.aircraft_mass, rnd.aircraft_cg, rnd.tyre_stiffness_scale))
         p = episode_params(self.params, mass, cg, scale)
-        return Episode(p, road_class, config.road.road_split, road_seed, speed, config.episode.speed_profile,
-                       config.road.events, config.road.random_events)
+        return Episode(
+            p,
+            road_class,
+            config.road.road_split,
+            road_seed,
+            speed,
+            config.episode.speed_profile,
+            config.road.events,
+            config.road.random_events,
+        )
 
     def road_profile(self, episode: Episode) -> np.ndarray:
         """One period of the episode's road (m): ``road.episode_profile`` for this task's road."""
         return roads.episode_profile(
-            episode.road_class, ROAD_SPLITS[episode.road_split], episode.road_seed, self.road.road_dx, self.road.points,
-            self.start_position, episode.speed_kmh, episode.events, episode.random_events,
+            episode.road_class,
+            ROAD_SPLITS[episode.road_split],
+            episode.road_seed,
+            self.road.road_dx,
+            self.road.points,
+            self.start_position,
+            episode.speed_kmh,
+            episode.events,
+            episode.random_events,
         )

@@ -186,7 +186,9 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         self.episode = None
         self._noise = self.task.observation.obs_noise > 0.0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see Starting State); ``options`` as in the class docstring."""
         settings = self.task.episode_config(options)  # first: a rejected reset changes nothing, not even the seed
         super().reset(seed=seed)

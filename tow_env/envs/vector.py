@@ -56,11 +56,20 @@ class TowSlipOutVectorEnv(VectorEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
-        self, num_envs: int = 1, max_episode_steps: int | None = 1000, render_mode: str | None = None, num_threads: int | None = None, **kwargs: Any
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 1000,
+        render_mode: str | None = None,
+        num_threads: int | None = None,
+        **kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -86,7 +95,9 @@ class TowSlipOutVectorEnv(VectorEnv):
         self.episodes: list[Any] = [None] * n
 
     # ------------------------------------------------------------------------------------ reset
-    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset all envs (or those of ``options["reset_mask"]``); see the class docstring."""
         n = self.num_envs
         if seed is None:
@@ -104,7 +115,9 @@ class TowSlipOutVectorEnv(VectorEnv):
         else:
             mask = np.asarray(mask)
             if mask.shape != (n,) or mask.dtype != bool or not mask.any():
-                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) with a True value, got {mask!r}")
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({n},) with a True value, got {mask!r}"
+                )
             if not self._started:
                 raise ValueError("options['reset_mask'] needs a full reset() first")
             idx = np.flatnonzero(mask)
@@ -136,7 +149,15 @@ class TowSlipOutVectorEnv(VectorEnv):
             self.episodes[i] = ep
         self._steps[idx] = 0
         drawn = [episode_info(ep) for ep in episodes]
-        _merge(infos, {k: np.array([d[k] for d in drawn], dtype=object if isinstance(drawn[0][k], str) else None) for k in drawn[0]}, idx, self.num_envs)
+        _merge(
+            infos,
+            {
+                k: np.array([d[k] for d in drawn], dtype=object if isinstance(drawn[0][k], str) else None)
+                for k in drawn[0]
+            },
+            idx,
+            self.num_envs,
+        )
 
     # ------------------------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
