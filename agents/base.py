@@ -117,10 +117,12 @@ class Agent:
             for stateful agents, ignored (returned as None) by the others.
         :param episode_start: (n_envs,) bool, True where an episode has just begun (that row's
             state is reset); None means no row starts.
-        :param deterministic: accepted for SB3 compatibility; these agents are deterministic.
+        :param deterministic: SB3's: a learned policy's mean (True) or a sample; the other agents
+            are deterministic either way (``self.deterministic`` holds it for ``_act``).
         :return: actions (n_envs, n_act) float32 in [-1, 1] (unbatched in, unbatched out), and
             the new state.
         """
+        self.deterministic = bool(deterministic)
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         if single:

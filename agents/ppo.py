@@ -74,7 +74,6 @@ class PPOAgent(Agent):
             raise ValueError(
                 f"{self.policy_dir}: model observes {expected}, but its env_kwargs give ({self.layout.n_obs},)"
             )
-        self._deterministic = True
 
     @classmethod
     def load(cls, policy_dir: str | Path) -> "PPOAgent":
@@ -135,19 +134,8 @@ class PPOAgent(Agent):
         z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: np.ndarray | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, np.ndarray | None]:
-        """SB3's protocol (see ``Agent.predict``); ``deterministic=False`` samples the policy."""
-        self._deterministic = bool(deterministic)
-        return super().predict(observation, state, episode_start, deterministic)
-
     def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, None]:
-        action, _ = self.model.predict(self.normalize_obs(obs), deterministic=self._deterministic)
+        action, _ = self.model.predict(self.normalize_obs(obs), deterministic=self.deterministic)
         return np.asarray(action, dtype=np.float64), None
 
     def describe(self) -> dict[str, Any]:

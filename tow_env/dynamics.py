@@ -214,6 +214,21 @@ def load_tables(sys, st, t):
 
 # ------------------------------------------------------------------------------------ forces
 @jit
+def sum_links(out_a, out_b, src_a, src_b, coef, take, put, n_links, n_rows, nl):
+    """``out[put_j, t] = sum_j coef[j, t] src[take_j, t]`` over the links j, for two outputs at
+    once (rows ``0 .. n_rows - 1`` of each, one loop over lanes per link)."""
+    for i in range(n_rows):
+        for t in range(nl):
+            out_a[i, t] = 0.0
+            out_b[i, t] = 0.0
+    for j in range(n_links):
+        i, k = put[j], take[j]
+        for t in range(nl):
+            out_a[i, t] += coef[j, t] * src_a[k, t]
+            out_b[i, t] += coef[j, t] * src_b[k, t]
+
+
+@jit
 def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
     """Accelerations ``q''`` (into ``acc``), the nonlinear remainder ``q'' - A_low x`` (into ``g``)
     and the element forces (into ``force``) of every lane at state ``(q, v)`` (each (n_dof, L)).
@@ -232,15 +247,8 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
     """
     n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
     gq, gv, d, d_rate = w.gq, w.gv, w.d, w.d_rate
-    for e in range(n_elem):
-        for t in range(nl):
-            gq[e, t] = 0.0
-            gv[e, t] = 0.0
-    for j in range(sys.n_links):
-        e, m = sys.link_elem[j], sys.link_dof[j]
-        for t in range(nl):
-            gq[e, t] += sys.link_g[j, t] * q[m, t]
-            gv[e, t] += sys.link_g[j, t] * v[m, t]
+    # G q and G q' of each element (before the rods' sin(alpha) scale)
+    sum_links(gq, gv, q, v, sys.link_g, sys.link_dof, sys.link_elem, sys.n_links, n_elem, nl)
     for e in range(n_elem):
         for t in range(nl):
             d[e, t] = st.s[e, t] * gq[e, t]
@@ -269,19 +277,12 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
         else:
             for t in range(nl):
                 force[e, t] = st.f0[e, t] + st.k[e, t] * d[e, t] + st.c[e, t] * d_rate[e, t]
-    for e in range(n_elem):  # d, d_rate now hold s F and the element's term of A x
+    for e in range(n_elem):  # d, d_rate now hold s F, and s F less the element's term of A x
         for t in range(nl):
             d[e, t] = force[e, t] * st.s[e, t]
-            d_rate[e, t] = sys.lin_k[e, t] * gq[e, t] + sys.lin_c[e, t] * gv[e, t]
-    for m in range(n_dof):
-        for t in range(nl):
-            acc[m, t] = 0.0
-            g[m, t] = 0.0
-    for j in range(sys.n_links):
-        e, m = sys.link_elem[j], sys.link_dof[j]
-        for t in range(nl):
-            acc[m, t] += d[e, t] * sys.link_w[j, t]
-            g[m, t] += (d[e, t] - d_rate[e, t]) * sys.link_w[j, t]
+            d_rate[e, t] = d[e, t] - (sys.lin_k[e, t] * gq[e, t] + sys.lin_c[e, t] * gv[e, t])
+    # the generalised forces W^T (s F) and the remainder's W^T (s F - lin)
+    sum_links(acc, g, d, d_rate, sys.link_w, sys.link_elem, sys.link_dof, sys.n_links, n_dof, nl)
     for m in range(n_dof):
         for t in range(nl):
             base = f_active[t] * sys.b_active[m, t] - sys.weight[m, t]

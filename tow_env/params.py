@@ -12,6 +12,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from . import validate
+
 CONSTRAINT_MODES = ("none", "both-ends", "unreacted", "grounded")
 """Constraint modes of the nose wheel in the clamp.
 
@@ -29,13 +31,7 @@ could have arisen; see ``docs/model.md``. Neither is ever a default.
 
 def check_finite(name: str, value: float) -> float:
     """Return ``value`` as float, or raise ValueError naming ``name`` if it is not a finite number."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return out
+    return validate.number(name, value)
 
 
 def check_constraint(constraint: str) -> str:

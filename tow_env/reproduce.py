@@ -87,18 +87,16 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
     }
     t_start = time.perf_counter()
 
+    def batch(label: str, record: bool = False, dt: float = cfg.dt, duration: float = cfg.duration, **kw: Any):
+        """``simulate`` with the run's parameters, settle time and progress bar."""
+        return simulate(
+            p, duration=duration, settle_time=cfg.settle_time, dt=dt, record=record, progress=progress and label, **kw
+        )
+
     # Tables 2 and 3: every speed x mode x seed in one batch, RMS only.
     combos = [(v, m, s) for v in SPEEDS for m in MODES for s in seeds]
-    res = simulate(
-        p,
-        speed_kmh=[c[0] for c in combos],
-        constraint=[c[1] for c in combos],
-        seed=[c[2] for c in combos],
-        duration=cfg.duration,
-        settle_time=cfg.settle_time,
-        dt=cfg.dt,
-        record=False,
-        progress=progress and "tables 2-3",
+    res = batch(
+        "tables 2-3", speed_kmh=[c[0] for c in combos], constraint=[c[1] for c in combos], seed=[c[2] for c in combos]
     )
     rms = {}
     for key, name in (("tractor_rms", "tractor_cg_acc"), ("nose_rms", "nose_gear_acc")):
@@ -143,16 +141,12 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
     # PSD peaks and time histories: fewer seeds, recorded in full.
     psd_seeds = seeds[: cfg.psd_seeds]
     rec_combos = [(v, m, s) for v in SPEEDS for m in MODES for s in psd_seeds]
-    rec = simulate(
-        p,
+    rec = batch(
+        "PSDs",
+        True,
         speed_kmh=[c[0] for c in rec_combos],
         constraint=[c[1] for c in rec_combos],
         seed=[c[2] for c in rec_combos],
-        duration=cfg.duration,
-        settle_time=cfg.settle_time,
-        dt=cfg.dt,
-        record=True,
-        progress=progress and "PSDs",
     )
     window = rec.t >= cfg.settle_time
     acc = rec.acceleration[:, window][..., [0, 2]].reshape(len(SPEEDS), len(MODES), len(psd_seeds), -1, 2)
@@ -192,18 +186,14 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
 
     # Fig. 10: clamp-force sweep at 63/64 deg, 40 km/h, F1 = F2.
     f_combos = [(m, F, s) for m in CONSTRAINED for F in cfg.preloads for s in seeds]
-    fres = simulate(
-        p,
+    fres = batch(
+        "force sweep",
+        dt=cfg.sweep_dt,
         speed_kmh=40.0,
         constraint=[c[0] for c in f_combos],
         clamp_preloads=[(c[1], c[1]) for c in f_combos],
         clamp_angles_deg=(63.0, 64.0),
         seed=[c[2] for c in f_combos],
-        duration=cfg.duration,
-        settle_time=cfg.settle_time,
-        dt=cfg.sweep_dt,
-        record=False,
-        progress=progress and "force sweep",
     )
     ft = fres.rms["tractor_cg_acc"].reshape(len(CONSTRAINED), len(cfg.preloads), len(seeds))
     force_sweep = {"preloads_n": list(cfg.preloads), "speed_kmh": 40.0, "angles_deg": [63.0, 64.0], "tractor_rms": {}}
@@ -235,17 +225,14 @@ def run(cfg: Config = Config(), params: TowingParams | None = None, progress: bo
     grid = [(a1, a2) for a1 in cfg.angles_deg for a2 in cfg.angles_deg] + [PAPER["fig8_min_angles_deg"]]
     sweep_seeds = list(range(cfg.first_seed, cfg.first_seed + cfg.sweep_seeds))  # as many as asked, even beyond --seeds
     a_combos = [(m, g, s) for m in CONSTRAINED for g in grid for s in sweep_seeds]
-    ares = simulate(
-        p,
+    ares = batch(
+        "angle sweep",
+        dt=cfg.sweep_dt,
+        duration=cfg.sweep_duration,
         speed_kmh=40.0,
         constraint=[c[0] for c in a_combos],
         clamp_angles_deg=[c[1] for c in a_combos],
         seed=[c[2] for c in a_combos],
-        duration=cfg.sweep_duration,
-        settle_time=cfg.settle_time,
-        dt=cfg.sweep_dt,
-        record=False,
-        progress=progress and "angle sweep",
     )
     at = ares.rms["tractor_cg_acc"].reshape(len(CONSTRAINED), len(grid), len(sweep_seeds))
     angle_sweep = {

@@ -13,11 +13,12 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass
-from numbers import Real
 from typing import Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from . import validate
 
 __all__ = [
     "N0",
@@ -57,23 +58,13 @@ _REL_TOL = 1e-9
 
 
 def _finite_positive(value: object, name: str, positive: bool = True) -> float:
-    """Return ``value`` as float; ValueError naming ``name`` unless finite (and > 0)."""
-    # bool is a Real subclass but True as a length is surely a bug, so reject it.
-    ok = not isinstance(value, bool) and isinstance(value, Real) and math.isfinite(value)
-    if not ok or (positive and value <= 0):
-        what = "positive and finite" if positive else "a finite real number"
-        raise ValueError(f"{name} must be {what}, got {value!r}")
-    return float(value)
+    """``value`` as a finite float (and > 0 if ``positive``): ``validate.number``."""
+    return validate.number(name, value, 0.0 if positive else None, strict=True)
 
 
-def _finite_array(a: ArrayLike, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(a, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a numeric array: {exc}") from None
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must contain only finite values (no NaN/inf)")
-    return arr
+def _array(value: ArrayLike, name: str) -> np.ndarray:
+    """``value`` as a float array without NaN or inf: ``validate.finite_array``."""
+    return validate.finite_array(name, value)
 
 
 def validate_road_class(road_class: str) -> str:
@@ -91,7 +82,7 @@ def iso8608_psd(n: ArrayLike, road_class: str) -> np.ndarray:
     (the PSD diverges at n = 0).
     """
     g0 = ROAD_CLASSES[validate_road_class(road_class)]
-    n_arr = _finite_array(n, "n")
+    n_arr = _array(n, "n")
     if np.any(n_arr <= 0):
         raise ValueError("n must be positive (spatial frequency in cycle/m)")
     return g0 * (n_arr / N0) ** (-WAVINESS)
@@ -174,7 +165,7 @@ def temporal_psd(f: ArrayLike, road_class: str, speed: float) -> np.ndarray:
     Wong, Theory of Ground Vehicles, ride chapter).  ``f`` in Hz, > 0.
     """
     v = _finite_positive(speed, "speed")
-    f_arr = _finite_array(f, "f")
+    f_arr = _array(f, "f")
     if np.any(f_arr <= 0):
         raise ValueError("f must be positive (temporal frequency in Hz)")
     return iso8608_psd(f_arr / v, road_class) / v
@@ -236,7 +227,7 @@ def resample_profile(x: ArrayLike, q: ArrayLike, dx: float) -> np.ndarray:
     sample).  Piecewise-linear interpolation (numpy.interp).
     """
     dx = _finite_positive(dx, "dx")
-    x_arr, q_arr = _finite_array(x, "x"), _finite_array(q, "q")
+    x_arr, q_arr = _array(x, "x"), _array(q, "q")
     if x_arr.ndim != 1 or x_arr.shape != q_arr.shape or x_arr.size < 2:
         raise ValueError(f"x and q must be 1-D with the same shape (>= 2 points), got {x_arr.shape} and {q_arr.shape}")
     if np.any(np.diff(x_arr) <= 0):
@@ -256,7 +247,7 @@ def _check_event(position: float, **positive: float) -> None:
 
 def _raised_cosine(x: ArrayLike, position: float, length: float) -> np.ndarray:
     """Unit ``(1 - cos(2 pi (x - x0)/L)) / 2`` on ``|x - position| <= L/2``, zero elsewhere."""
-    x_arr = _finite_array(x, "x")
+    x_arr = _array(x, "x")
     s = x_arr - (position - 0.5 * length)
     inside = (s >= 0) & (s <= length)
     return np.where(inside, 0.5 * (1.0 - np.cos(2.0 * np.pi * s / length)), 0.0)
@@ -311,7 +302,7 @@ class Joint:
 
     def height_at(self, x: ArrayLike) -> np.ndarray:
         """``-depth`` on the half-open ``[position - width/2, position + width/2)``, else 0."""
-        x_arr = _finite_array(x, "x")
+        x_arr = _array(x, "x")
         # Half-open so abutting joints never double-count a grid point.
         inside = (x_arr >= self.position - 0.5 * self.width) & (x_arr < self.position + 0.5 * self.width)
         return np.where(inside, -self.depth, 0.0)
@@ -323,7 +314,7 @@ def add_events(profile: ArrayLike, dx: float, events: Sequence[Union[Bump, Trenc
     Events superpose linearly on the surface; the input array is not modified.
     """
     dx = _finite_positive(dx, "dx")
-    prof = _finite_array(profile, "profile")
+    prof = _array(profile, "profile")
     if prof.ndim < 1 or prof.shape[-1] < 1:
         raise ValueError("profile must have at least one point along its last axis")
     out = prof.copy()
@@ -346,9 +337,9 @@ def wheel_heights(profile: ArrayLike, dx: float, front_position: ArrayLike, offs
     ``front_position.shape + (len(offsets),)``.  Positions must lie in [0, (n_points-1) dx].
     """
     dx = _finite_positive(dx, "dx")
-    prof = _finite_array(profile, "profile")
-    fp = _finite_array(front_position, "front_position")
-    off = _finite_array(offsets, "offsets")
+    prof = _array(profile, "profile")
+    fp = _array(front_position, "front_position")
+    off = _array(offsets, "offsets")
     if off.ndim != 1 or off.size == 0 or np.any(off < 0):
         raise ValueError("offsets must be a non-empty 1-D sequence of values >= 0")
     if prof.ndim not in (1, 2) or prof.shape[-1] < 2:

@@ -14,6 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import road as roads
+from . import validate
 from .integrate import integrate_fast, integrate_reference
 from .model import accelerations, build_model
 from .params import TowingParams, check_constraint, check_finite
@@ -68,7 +69,7 @@ class SimulationResult:
 
 def _per_member(name: str, value: Any, width: int | None) -> np.ndarray:
     """``value`` as an array (B, width) or (B,), B >= 1, rejecting NaN with an error naming it."""
-    arr = np.asarray(value, dtype=float)
+    arr = validate.finite_array(name, value)
     if width is None:
         arr = np.atleast_1d(arr)
         if arr.ndim != 1:
@@ -77,8 +78,6 @@ def _per_member(name: str, value: Any, width: int | None) -> np.ndarray:
         arr = np.atleast_2d(arr)
         if arr.ndim != 2 or arr.shape[1] != width:
             raise ValueError(f"{name} must have shape ({width},) or (batch, {width}), got {np.shape(value)}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite, got {value!r}")
     return arr
 
 
