@@ -32,7 +32,6 @@ Options given on the command line win over the file. Bad input gives a one-line 
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import math
 import os
@@ -47,20 +46,17 @@ from typing import Any, Sequence
 import torch
 import yaml
 from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.utils import LinearSchedule, set_random_seed
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
-from stable_baselines3.sac.policies import SACPolicy
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.vec_env import VecNormalize
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
-from agents.ppo import BoundedMeanPolicy
+from agents.callbacks import Checkpoint, EpisodeLog, make_eval_callback, passive_validation, plot_training_curve
 from agents.training import (
-    Checkpoint,
-    EpisodeLog,
+    POLICIES,
+    build_hyperparams,
+    check_hyperparams,
     last_checkpoint,
-    make_eval_callback,
-    passive_validation,
-    plot_training_curve,
+    make_envs,
     resolved_algo_kwargs,
     save_pair,
     versions,
@@ -70,7 +66,6 @@ from tow_env.channels import ACTION_SETS
 from tow_env.cli import UsageError, one_line
 from tow_env.cli import run as cli_run
 from tow_env.envs.config import defaults as env_defaults
-from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 from tow_env.files import atomic_write
 
 ENV_ID = "TowSlipOut-v0"
@@ -92,8 +87,6 @@ DEFAULTS: dict[str, Any] = {
 SECTIONS = ("hyperparams", "env_kwargs", "normalize")
 NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
-POLICIES = {"MlpPolicy": "MlpPolicy", "BoundedMeanPolicy": BoundedMeanPolicy}
-ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -161,55 +154,6 @@ def read_config(path: Path) -> dict[str, Any]:
     return data
 
 
-SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")  # SB3 takes a number or a schedule ("lin_x")
-AUTO_KEYS = ("ent_coef", "target_entropy")  # SAC: a number or "auto" / "auto_<init>"
-
-
-def check_hyperparams(algo: str, hyper: dict[str, Any], where: str) -> None:
-    """The one check of the SB3 section: every key an argument of the algorithm (or, under
-    ``policy_kwargs``, of its policy) and every value of its SB3 default's type, so that a bad value
-    fails here in one line, not an hour into training. Ranges are SB3's to check (when the model is
-    built). A ``"lin_<x>"`` schedule is a number; so is ``"auto..."`` for ``AUTO_KEYS``.
-    """
-    cls, policy = (PPO, ActorCriticPolicy) if algo == "ppo" else (SAC, SACPolicy)
-    own = {"self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
-    params = {k: p for k, p in inspect.signature(cls.__init__).parameters.items() if k not in own}
-    policy_keys = set(inspect.signature(policy.__init__).parameters) - {
-        "self",
-        "observation_space",
-        "action_space",
-        "lr_schedule",
-    }
-    for key in sorted(hyper.get("policy_kwargs") or {}):
-        if key not in policy_keys:
-            raise UsageError(f"unknown config key 'hyperparams.policy_kwargs.{key}'{where}")
-    for key, value in sorted(hyper.items()):
-        if key not in params:
-            raise UsageError(f"unknown config key 'hyperparams.{key}'{where} (not an argument of SB3 {algo.upper()})")
-        default = params[key].default
-        if isinstance(value, str) and (
-            key in SCHEDULE_KEYS and value.startswith("lin_") or key in AUTO_KEYS and value.startswith("auto")
-        ):
-            continue
-        if key == "train_freq" and isinstance(value, (list, tuple)):
-            ok = len(value) == 2 and isinstance(value[0], int) and value[1] in ("step", "episode")
-        elif isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, int):
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif isinstance(default, float) or key in SCHEDULE_KEYS:
-            ok = (value is None and default is None) or (
-                isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-            )
-        else:
-            continue
-        if not ok:
-            kind = type(default).__name__ if default is not None else "number"
-            raise UsageError(
-                f"config key 'hyperparams.{key}'{where} must be {'an' if kind[0] in 'aeiou' else 'a'} {kind} like SB3's default {default!r}, got {value!r}"
-            )
-
-
 def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
     """Merge ``DEFAULTS`` < config file < command line; check every key and value."""
     config = read_config(args.config) if args.config is not None else {}
@@ -263,67 +207,6 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
     return s
 
 
-def build_hyperparams(hyper: dict[str, Any]) -> dict[str, Any]:
-    """Config hyperparameters as SB3 arguments: ``"lin_x"`` schedules, activation names."""
-    out = {}
-    for key, value in hyper.items():
-        if isinstance(value, str) and value.startswith("lin_"):
-            try:
-                value = LinearSchedule(float(value[4:]), 0.0, 1.0)
-            except ValueError:
-                raise UsageError(
-                    f"hyperparams.{key}: cannot read linear schedule {value!r} (expected 'lin_<number>')"
-                ) from None
-        out[key] = value
-    pk = dict(out.get("policy_kwargs") or {})
-    if "activation_fn" in pk:
-        name = pk["activation_fn"]
-        if name not in ACTIVATIONS:
-            raise UsageError(f"hyperparams.policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {name!r}")
-        pk["activation_fn"] = {
-            "tanh": torch.nn.Tanh,
-            "relu": torch.nn.ReLU,
-            "elu": torch.nn.ELU,
-            "leaky_relu": torch.nn.LeakyReLU,
-            "silu": torch.nn.SiLU,
-            "gelu": torch.nn.GELU,
-        }[name]
-    if pk:
-        out["policy_kwargs"] = pk
-    return out
-
-
-# ------------------------------------------------------------------------------------------ envs
-def make_envs(s: dict[str, Any], seed: int):
-    """Training env (train roads) and validation env (validation roads), both VecNormalize'd."""
-    try:
-        train = TowSlipOutSB3VecEnv(num_envs=s["n_envs"], road_split="train", **s["env_kwargs"])
-        val = TowSlipOutSB3VecEnv(num_envs=s["eval_envs"], road_split="validation", **s["env_kwargs"])
-    except (TypeError, ValueError) as exc:
-        raise UsageError(f"bad env_kwargs: {exc}") from None
-    train.seed(seed)
-    train_env = VecNormalize(VecMonitor(train), **s["normalize"])
-    frozen = {k: v for k, v in s["normalize"].items() if k in ("norm_obs", "clip_obs", "epsilon")}
-    val_env = VecNormalize(VecMonitor(ReseedOnReset(val, s["eval_seed"])), training=False, norm_reward=False, **frozen)
-    return train_env, val_env
-
-
-class ReseedOnReset(VecEnvWrapper):
-    """Reseed before every reset, so that each validation run sees the same episodes."""
-
-    def __init__(self, venv: VecEnv, seed: int) -> None:
-        super().__init__(venv)
-        self.eval_seed = seed
-
-    def reset(self):
-        self.venv.seed(self.eval_seed)
-        return self.venv.reset()
-
-    def step_wait(self):
-        return self.venv.step_wait()
-
-
-# -------------------------------------------------------------------------------------- records
 def command_line(argv: Sequence[str] | None) -> str:
     """The exact command line: this process's, or ``train.py`` with ``argv`` if ``main`` got them."""
     return shlex.join(["python", *sys.argv] if argv is None else ["python", "train.py", *argv])

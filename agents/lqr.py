@@ -24,12 +24,12 @@ linearisation. So the active force spans everything a linear controller can do, 
 clamp levers are left at 63/64 deg, 5000 N.
 
 Effort weight and saturation. With exactly the reward's weights (``effort_weight="reward"``:
-``w_effort = 0.01``) the optimal gain is, in effect, a negative stiffness of about 2.9 MN/m on
-the wheel's displacement relative to the platform: it cancels most of the stiff platform + rod
-link (3.7 MN/m) so that the tractor rides on the soft nose-gear strut. That needs about 7 kN
-RMS on class A, so the +-10 kN actuator saturates much of the time, and the saturated law gains
-only 1-5 % on the reward. The same design with a larger effort weight stays in range and scores
-far better on the reward itself, so the shipped default is the design effort weight of best
+``w_effort = 0.01``) the optimal gain is, in effect, a negative stiffness on the wheel's
+displacement relative to the platform: it cancels most of the stiff platform + rod link so that
+the tractor rides on the soft nose-gear strut. That needs more force than the +-10 kN actuator
+has on class A, so it saturates much of the time and the saturated law gains little (the
+numbers: README, "What control can win"). The same design with a larger effort weight stays in
+range and scores far better on the reward itself, so the shipped default is the design effort weight of best
 mean return on TRAINING roads (``agents.tuning.sweep_lqr``, ``agents/data/lqr_active.json``);
 the tractor and nose-gear weights are always the reward's. ``effort_weight="reward"`` gives the
 unsaturated optimum of the linear model (the Riccati solution is then the reward's cost-to-go).

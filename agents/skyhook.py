@@ -19,8 +19,8 @@ Default gain, from a sweep on TRAINING roads (``agents.tuning.sweep_skyhook``, s
 c > 0 scores worse than c = 0 (the force that slows the tractor is reacted on the 400 kg nose
 wheel, whose acceleration rises faster than the tractor's falls), so the objective's best
 skyhook is no skyhook. The shipped default is instead the smallest swept gain that achieves
-at least half of the largest tractor-RMS reduction of the sweep (``"default"`` in the JSON,
-5e4 N s/m): a representative skyhook, a baseline that shows the trade-off, not an optimum.
+at least half of the largest tractor-RMS reduction of the sweep (``"default"`` in the JSON): a
+representative skyhook, a baseline that shows the trade-off, not an optimum.
 """
 
 from __future__ import annotations

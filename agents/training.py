@@ -1,5 +1,6 @@
-"""The parts of a ``train.py`` run that SB3 calls back: checkpoints, the episode log, validation
-(written atomically, the best model kept), passive's validation reference, the training curve.
+"""The parts of a ``train.py`` run: the SB3 section's check and build, the training and validation
+envs, and what SB3 calls back (checkpoints, the episode log, validation written atomically with the
+best model kept, passive's validation reference), the training curve and the run's records.
 
 Every file is written atomically (``tow_env.files.atomic_write``), so a killed run leaves the last
 complete checkpoint, log and curve behind and ``train.py --resume`` can go on from them.
@@ -7,27 +8,141 @@ complete checkpoint, log and curve behind and ``train.py --resume`` can go on fr
 
 from __future__ import annotations
 
-import csv
 import inspect
-import io
 import json
 import math
-import os
 import pickle
 import platform
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecEnv
+import torch
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
+from stable_baselines3.sac.policies import SACPolicy
 
 from tow_env.cli import UsageError
+from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 from tow_env.files import atomic_write
-from tow_env.plots import png, pyplot
 
-from .fixed import PassiveAgent
+from .ppo import BoundedMeanPolicy
+
+POLICIES = {"MlpPolicy": "MlpPolicy", "BoundedMeanPolicy": BoundedMeanPolicy}
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
+
+
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")  # SB3 takes a number or a schedule ("lin_x")
+AUTO_KEYS = ("ent_coef", "target_entropy")  # SAC: a number or "auto" / "auto_<init>"
+
+
+def check_hyperparams(algo: str, hyper: dict[str, Any], where: str) -> None:
+    """The one check of the SB3 section: every key an argument of the algorithm (or, under
+    ``policy_kwargs``, of its policy) and every value of its SB3 default's type, so that a bad value
+    fails here in one line, not an hour into training. Ranges are SB3's to check (when the model is
+    built). A ``"lin_<x>"`` schedule is a number; so is ``"auto..."`` for ``AUTO_KEYS``.
+    """
+    cls, policy = (PPO, ActorCriticPolicy) if algo == "ppo" else (SAC, SACPolicy)
+    own = {"self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
+    params = {k: p for k, p in inspect.signature(cls.__init__).parameters.items() if k not in own}
+    policy_keys = set(inspect.signature(policy.__init__).parameters) - {
+        "self",
+        "observation_space",
+        "action_space",
+        "lr_schedule",
+    }
+    for key in sorted(hyper.get("policy_kwargs") or {}):
+        if key not in policy_keys:
+            raise UsageError(f"unknown config key 'hyperparams.policy_kwargs.{key}'{where}")
+    for key, value in sorted(hyper.items()):
+        if key not in params:
+            raise UsageError(f"unknown config key 'hyperparams.{key}'{where} (not an argument of SB3 {algo.upper()})")
+        default = params[key].default
+        if isinstance(value, str) and (
+            key in SCHEDULE_KEYS and value.startswith("lin_") or key in AUTO_KEYS and value.startswith("auto")
+        ):
+            continue
+        if key == "train_freq" and isinstance(value, (list, tuple)):
+            ok = len(value) == 2 and isinstance(value[0], int) and value[1] in ("step", "episode")
+        elif isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(default, float) or key in SCHEDULE_KEYS:
+            ok = (value is None and default is None) or (
+                isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            )
+        else:
+            continue
+        if not ok:
+            kind = type(default).__name__ if default is not None else "number"
+            raise UsageError(
+                f"config key 'hyperparams.{key}'{where} must be {'an' if kind[0] in 'aeiou' else 'a'} {kind} like SB3's default {default!r}, got {value!r}"
+            )
+
+
+def build_hyperparams(hyper: dict[str, Any]) -> dict[str, Any]:
+    """Config hyperparameters as SB3 arguments: ``"lin_x"`` schedules, activation names."""
+    out = {}
+    for key, value in hyper.items():
+        if isinstance(value, str) and value.startswith("lin_"):
+            try:
+                value = LinearSchedule(float(value[4:]), 0.0, 1.0)
+            except ValueError:
+                raise UsageError(
+                    f"hyperparams.{key}: cannot read linear schedule {value!r} (expected 'lin_<number>')"
+                ) from None
+        out[key] = value
+    pk = dict(out.get("policy_kwargs") or {})
+    if "activation_fn" in pk:
+        name = pk["activation_fn"]
+        if name not in ACTIVATIONS:
+            raise UsageError(f"hyperparams.policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {name!r}")
+        pk["activation_fn"] = {
+            "tanh": torch.nn.Tanh,
+            "relu": torch.nn.ReLU,
+            "elu": torch.nn.ELU,
+            "leaky_relu": torch.nn.LeakyReLU,
+            "silu": torch.nn.SiLU,
+            "gelu": torch.nn.GELU,
+        }[name]
+    if pk:
+        out["policy_kwargs"] = pk
+    return out
+
+
+# ------------------------------------------------------------------------------------------ envs
+def make_envs(s: dict[str, Any], seed: int):
+    """Training env (train roads) and validation env (validation roads), both VecNormalize'd."""
+    try:
+        train = TowSlipOutSB3VecEnv(num_envs=s["n_envs"], road_split="train", **s["env_kwargs"])
+        val = TowSlipOutSB3VecEnv(num_envs=s["eval_envs"], road_split="validation", **s["env_kwargs"])
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"bad env_kwargs: {exc}") from None
+    train.seed(seed)
+    train_env = VecNormalize(VecMonitor(train), **s["normalize"])
+    frozen = {k: v for k, v in s["normalize"].items() if k in ("norm_obs", "clip_obs", "epsilon")}
+    val_env = VecNormalize(VecMonitor(ReseedOnReset(val, s["eval_seed"])), training=False, norm_reward=False, **frozen)
+    return train_env, val_env
+
+
+class ReseedOnReset(VecEnvWrapper):
+    """Reseed before every reset, so that each validation run sees the same episodes."""
+
+    def __init__(self, venv: VecEnv, seed: int) -> None:
+        super().__init__(venv)
+        self.eval_seed = seed
+
+    def reset(self):
+        self.venv.seed(self.eval_seed)
+        return self.venv.reset()
+
+    def step_wait(self):
+        return self.venv.step_wait()
+
+
+# -------------------------------------------------------------------------------------- records
 
 
 def write_json(path: Path, record: dict[str, Any]) -> None:
@@ -58,249 +173,6 @@ def last_checkpoint(run_dir: Path) -> tuple[int, Path, Path]:
             f"cannot resume {run_dir}: no checkpoint (checkpoints/model_<steps>.zip with vecnormalize_<steps>.pkl)"
         )
     return max(found)
-
-
-class Checkpoint(BaseCallback):
-    """Atomic model + VecNormalize checkpoints every ``freq`` env steps (0: only at the end).
-
-    Saved at the start of a rollout, just after an update, so that a checkpoint's parameters and
-    step count belong together; resuming discards the partial rollout collected since.
-    """
-
-    def __init__(self, run_dir: Path, freq: int, start_steps: int) -> None:
-        super().__init__()
-        self.folder, self.freq = run_dir / "checkpoints", freq
-        self.next = (start_steps // freq + 1) * freq if freq else None
-
-    def _save(self) -> None:
-        n = self.num_timesteps
-        save_pair(
-            self.model,
-            self.model.get_vec_normalize_env(),
-            self.folder / f"model_{n}.zip",
-            self.folder / f"vecnormalize_{n}.pkl",
-        )
-
-    def _on_rollout_start(self) -> None:
-        if self.next is not None and self.num_timesteps >= self.next:
-            self._save()
-            self.next = (self.num_timesteps // self.freq + 1) * self.freq
-
-    def _on_step(self) -> bool:
-        return True
-
-    def _on_training_end(self) -> None:
-        self._save()
-
-
-class EpisodeLog(BaseCallback):
-    """Append (timesteps, return, length) of every finished training episode to a CSV.
-
-    Returns are VecMonitor's: raw env rewards, before VecNormalize.
-    """
-
-    def __init__(self, run_dir: Path, start_steps: int) -> None:
-        super().__init__()
-        self.path, self.start_steps = run_dir / "train_episodes.csv", start_steps
-
-    def _on_training_start(self) -> None:
-        # A resumed run keeps the episodes up to its checkpoint: that part is rewritten atomically
-        # (a kill cannot lose it), then new episodes are appended. A torn last row is dropped.
-        rows = [r for r in read_episode_rows(self.path) if float(r[0]) <= self.start_steps]
-        buf = io.StringIO()
-        csv.writer(buf).writerows([["timesteps", "return", "length"], *rows])
-        atomic_write(self.path, buf.getvalue())
-        self.file = open(self.path, "a", newline="")
-        self.writer = csv.writer(self.file)
-
-    def _on_step(self) -> bool:
-        for info in self.locals["infos"]:
-            ep = info.get("episode")
-            if ep is not None:
-                self.writer.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"]])
-        return True
-
-    def _on_rollout_end(self) -> None:
-        self.file.flush()
-
-    def _on_training_end(self) -> None:
-        self.file.close()
-
-
-def read_episode_rows(path: Path) -> list[list[str]]:
-    """Rows (timesteps, return, length) of ``train_episodes.csv``, skipping any that do not parse
-    (the torn last line of a killed run); [] if there is no file."""
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))[1:]
-    good = []
-    for r in rows:
-        try:
-            if len(r) == 3 and all(math.isfinite(float(v)) for v in r):
-                good.append(r)
-        except ValueError:
-            continue
-    return good
-
-
-class AtomicEvalCallback(EvalCallback):
-    """SB3's EvalCallback, but ``evaluations.npz`` is written atomically (SB3 writes it in place)."""
-
-    def _on_step(self) -> bool:
-        final = self.log_path
-        if final is None:
-            return super()._on_step()
-        self.log_path = final + ".partial"  # np.savez appends ".npz"
-        try:
-            go_on = super()._on_step()
-        finally:
-            self.log_path = final
-        partial = Path(final + ".partial.npz")
-        if partial.exists():
-            os.replace(partial, final + ".npz")
-        return go_on
-
-
-class SaveBest(BaseCallback):
-    """EvalCallback's ``callback_on_new_best``: model, VecNormalize and config into ``best/``."""
-
-    def __init__(self, run_dir: Path) -> None:
-        super().__init__()
-        self.run_dir = run_dir
-
-    def _on_step(self) -> bool:
-        best = self.run_dir / "best"
-        save_pair(self.model, self.model.get_vec_normalize_env(), best / "model.zip", best / "vecnormalize.pkl")
-        record = json.loads((self.run_dir / "config.json").read_text())
-        record["best_timesteps"] = self.num_timesteps
-        write_json(best / "config.json", record)
-        return True
-
-
-def make_eval_callback(run_dir: Path, s: dict[str, Any], val_env: VecEnv, start_steps: int) -> EvalCallback:
-    """EvalCallback on the validation env; a resumed run keeps the evaluations up to its checkpoint."""
-    ev = AtomicEvalCallback(
-        val_env,
-        callback_on_new_best=SaveBest(run_dir),
-        n_eval_episodes=s["eval_episodes"],
-        eval_freq=max(s["eval_freq"] // s["n_envs"], 1),
-        log_path=str(run_dir),
-        deterministic=True,
-        verbose=0,
-    )
-    old = run_dir / "evaluations.npz"
-    if start_steps and old.is_file():
-        try:
-            with np.load(old) as d:
-                keep = d["timesteps"] <= start_steps
-                ev.evaluations_timesteps = d["timesteps"][keep].tolist()
-                ev.evaluations_results = d["results"][keep].tolist()
-                ev.evaluations_length = d["ep_lengths"][keep].tolist()
-        except Exception as exc:  # noqa: BLE001  (truncated or foreign file)
-            raise UsageError(
-                f"cannot resume {run_dir}: corrupt evaluations.npz ({type(exc).__name__}: {exc}); "
-                "move it away to resume without the earlier validation history"
-            ) from None
-        if ev.evaluations_results:
-            ev.best_mean_reward = float(np.max(np.mean(ev.evaluations_results, axis=1)))
-    return ev
-
-
-def passive_validation(s: dict[str, Any], val_env: VecEnv) -> dict[str, list[float]]:
-    """Passive's returns and lengths on the EvalCallback's validation episodes (the curve's reference)."""
-    passive = PassiveAgent(s["env_kwargs"])
-    returns, lengths = evaluate_policy(
-        passive, val_env, n_eval_episodes=s["eval_episodes"], return_episode_rewards=True
-    )
-    return {"returns": [float(r) for r in returns], "lengths": [int(n) for n in lengths]}
-
-
-def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path:
-    """``training_curve.png``: returns against env steps (top) and validation gain over passive (bottom).
-
-    Top: training episode returns (VecMonitor, stochastic policy, random speeds) with their running
-    mean, the validation return (deterministic, mean over the validation roads) and passive on the
-    same roads. Bottom: the validation return's change against passive in % of passive's mean
-    |return| with its 95 % t-interval, paired per road when every episode ran to its time limit.
-    """
-    import scipy.stats
-
-    plt = pyplot()
-    out = out or run_dir / "training_curve.png"
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, height_ratios=(3, 2))
-    record = json.loads((run_dir / "config.json").read_text()) if (run_dir / "config.json").is_file() else {}
-    passive = record.get("passive_validation")
-    rows = read_episode_rows(run_dir / "train_episodes.csv")
-    lines = []
-    if rows:
-        data = np.array(rows, dtype=float)
-        ax.plot(data[:, 0], data[:, 1], ".", ms=1.5, alpha=0.2, color="0.6", label="training episode return")
-        k = min(200, len(data))
-        smooth = np.convolve(data[:, 1], np.ones(k) / k, mode="valid")
-        ax.plot(data[k - 1 :, 0], smooth, color="0.2", lw=1, label=f"training, running mean of {k} episodes")
-        lines.append(smooth)
-    path = run_dir / "evaluations.npz"
-    if path.is_file():
-        with np.load(path) as d:
-            t, r, n = d["timesteps"], d["results"], d["ep_lengths"]
-        if len(t):
-            tq = scipy.stats.t.ppf(0.975, max(r.shape[1] - 1, 1))
-            m = r.mean(axis=1)
-            ax.plot(
-                t, m, "o-", color="C0", ms=3, label=f"validation return (deterministic, mean of {r.shape[1]} roads)"
-            )
-            lines.append(m)
-            if passive:
-                p = np.array(passive["returns"])
-                base = abs(p.mean())
-                paired = (
-                    len(p) == r.shape[1] and len(set(passive["lengths"])) == 1 and (n == passive["lengths"][0]).all()
-                )
-                diff = 100.0 * (r - p) / base if paired else 100.0 * (r - p.mean()) / base
-                dm = diff.mean(axis=1)
-                dci = tq * diff.std(axis=1, ddof=1) / np.sqrt(diff.shape[1]) if diff.shape[1] > 1 else 0 * dm
-                bx.plot(
-                    t,
-                    dm,
-                    "o-",
-                    color="C0",
-                    ms=3,
-                    label="validation return - passive" + (" (paired per road)" if paired else ""),
-                )
-                bx.fill_between(t, dm - dci, dm + dci, color="C0", alpha=0.2)
-    if passive:
-        ax.axhline(
-            np.mean(passive["returns"]), color="C3", ls="--", lw=1, label="passive (action 0), same validation roads"
-        )
-        bx.axhline(0.0, color="C3", ls="--", lw=1)
-    best = run_dir / "best" / "config.json"
-    if best.is_file():
-        for a in (ax, bx):
-            a.axvline(
-                json.loads(best.read_text())["best_timesteps"],
-                color="C2",
-                ls=":",
-                lw=1,
-                label="best on validation (best/)" if a is ax else None,
-            )
-    if lines:  # zoom on the curves, not on the spread of single training episodes
-        lo, hi = min(x.min() for x in lines), max(x.max() for x in lines)
-        if passive:
-            lo, hi = min(lo, np.mean(passive["returns"])), max(hi, np.mean(passive["returns"]))
-        pad = 0.15 * (hi - lo) + 1e-9
-        ax.set_ylim(lo - pad, hi + pad)
-    ax.set_ylabel("episode return (20 s)")
-    ax.set_title(run_dir.name, fontsize=8)
-    ax.legend(fontsize=7, loc="lower right")
-    bx.set_ylabel("change vs passive (%)")
-    bx.set_xlabel("env steps")
-    bx.legend(fontsize=7, loc="lower right")
-    for a in (ax, bx):
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    atomic_write(out, png(fig, tight=False))
-    return out
 
 
 def versions() -> dict[str, str]:

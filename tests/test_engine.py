@@ -139,7 +139,8 @@ def test_vector_env_threads_are_validated():
 
 def test_one_lane_and_many_lanes_give_the_same_accelerations():
     """``model.accelerations`` (blocks of 64) and a one-lane block agree bit for bit."""
-    from tow_env.model import build_model, lane_states, system_blocks
+    from tow_env.blocks import lane_states, system_blocks
+    from tow_env.model import build_model
 
     model = build_model(tow_env.TowingParams(), (63.0, 64.0), (5000.0, 5000.0), "both-ends")
     rng = np.random.default_rng(0)

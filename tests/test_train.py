@@ -19,8 +19,8 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 import train
+from agents.callbacks import read_episode_rows
 from agents.ppo import PPOAgent
-from agents.training import read_episode_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {

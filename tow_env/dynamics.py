@@ -23,7 +23,8 @@ Each lane's arithmetic is the same sequence of IEEE operations whatever the othe
 in any lane of any block: the single env equals every row of the vector env. Unused lanes of a
 partial block run on copies of a real system and are never read. Arrays are sized for the
 largest model (7 DOF, 9 elements: the sprung cradle); ``n_dof`` and ``n_elem`` say how much of
-them a block uses. Matrices are stored transposed (``phi_t[m, i] = Phi[i, m]``).
+them a block uses. Matrices are stored transposed (``phi_t[m, i] = Phi[i, m]``). The module holds
+the whole of the equations of motion and nothing else, hence its length.
 """
 
 from __future__ import annotations

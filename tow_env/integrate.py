@@ -28,8 +28,9 @@ import scipy.linalg
 
 from . import dynamics
 from ._jit import records
+from .blocks import from_lanes, lane_states, n_blocks, system_blocks, to_lanes
 from .linear import linear_matrices
-from .model import Model, from_lanes, lane_states, n_blocks, select, system_blocks, to_lanes
+from .model import Model, select
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,8 @@
 ``TowSlipOutEnv`` docstring lists them); ``TaskConfig.from_kwargs`` sorts them into the groups
 once. A field is declared here and nowhere else: the envs, the agents (``agents.base``) and
 ``train.py`` read ``FIELDS``. ``reset(options=...)`` is ``TaskConfig.for_episode``, a
-``dataclasses.replace`` on the episode-level groups.
+``dataclasses.replace`` on the episode-level groups. Every setting of a task lives here, which is
+the point of the module and the reason for its length.
 """
 
 from __future__ import annotations

@@ -23,9 +23,10 @@ import numpy as np
 
 from .. import _jit, dynamics
 from .._jit import records
+from ..blocks import from_lanes, n_blocks, system_blocks, to_lanes
 from ..channels import ACTION_SETS, CHANNELS, channel_index
 from ..integrate import discretize
-from ..model import build_model, from_lanes, n_blocks, system_blocks, to_lanes
+from ..model import build_model
 from ..params import TowingParams
 from . import step as kernels
 from .actuators import Actuators

@@ -19,6 +19,9 @@ Records (numpy structured arrays; ``core.TowingCore`` fills them):
 
 Outputs per env: the observation row (float32, written in place; kept at its last finite value
 when the state fails) and ``out``: ``[reward, termination code, *INFO_KEYS]`` (float64).
+
+The module is long on purpose: the whole control step, in the named parts the spec reads, in one
+place beside it, compiled as one unit.
 """
 
 from __future__ import annotations

@@ -90,12 +90,12 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     ``Delta a_i`` is the change of clamp action i since the last step, ``open`` the share of
     substeps with the platform contact or a rod off the tread. Defaults: ``w_tractor = w_nose =
     0.5``, ``a_ref_tractor = 2.0``, ``a_ref_nose = 3.0`` m/s^2 (about the passive class-A RMS at
-    25-40 km/h, measured with ``tow_env.simulate``: tractor 2.0-2.7, nose gear 2.5-3.6), so a
-    passive step at the reference levels scores -1, and a whole episode's return maps onto the
+    25-40 km/h, README's results table), so a passive step at the reference levels scores -1,
+    and a whole episode's return maps onto the
     RMS: ``-mean(r) = w_tractor (RMS_t / a_ref_t)^2 + w_nose (RMS_n / a_ref_n)^2`` when the other
     terms are zero. ``w_effort = 0.01``, ``w_contact = 1``; ``termination_penalty = 2000`` exceeds
-    the passive return of a whole 20 s episode (about -250 to -1500 on class A), so ending early
-    never pays. Every term is in ``info`` (``cost_*``), with the step's mean squares
+    the magnitude of a passive class-A episode's return (README's table), so ending early never
+    pays. The code is ``tow_env.envs.step.reward`` (the terms) and ``step.termination``. Every term is in ``info`` (``cost_*``), with the step's mean squares
     (``tractor_acc_ms``, ``nose_gear_acc_ms``) and the running RMS of the episode so far
     (``tractor_acc_rms``, ``nose_gear_acc_rms``, m/s^2).
 
@@ -127,7 +127,13 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     env = gymnasium.make("tow_env:TowSlipOut-v0", action_set="active", preview_points=10)
     ```
 
-    - ``action_set``: ``"clamp"`` (default) or ``"active"``.
+    Flat keyword arguments, as ``gymnasium.make`` passes them; the env sorts them into the grouped,
+    frozen settings of ``tow_env.envs.config.TaskConfig`` (road, episode, randomisation,
+    observation, reward, termination; ``config.FIELDS`` lists every name and its group), and
+    each group validates its own fields. Unknown names raise ValueError naming them.
+
+    - ``action_set``: a name in ``tow_env.channels.ACTION_SETS``: ``"clamp"`` (default) or
+      ``"active"`` (a new set is one ``register_action_set`` call).
     - ``constraint``: ``"both-ends"`` (default: rods press on the tread, reacted on the tractor)
       or ``"none"`` (no rods).
     - ``params``: ``TowingParams`` or a dict of its fields (Table 1 defaults).
