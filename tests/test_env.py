@@ -387,3 +387,22 @@ def test_passive_run_matches_simulate(fade):
             speed_kmh=speed, duration=15.0, dt=dt, profile=faded, fade_in=0.0, settle_time=settle, record=False
         )
         np.testing.assert_allclose(rms_env, [res.rms["tractor_cg_acc"], res.rms["nose_gear_acc"]], rtol=rtol)
+
+
+def test_env_drives_a_measured_profile():
+    """A measured road (heights every road_dx) replaces the random one; too short a road is refused."""
+    dx = 0.02
+    x = np.arange(int(400.0 / dx)) * dx
+    measured = 0.005 * np.sin(2.0 * np.pi * x / 4.0)
+    env = tow_env.TowSlipOutEnv(road_profile=measured, speed_kmh=20.0, road_dx=dx)
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.road_profile, measured)
+    rms = [env.step(np.zeros(4, np.float32))[4]["tractor_acc_rms"] for _ in range(300)][-1]
+    flat = tow_env.TowSlipOutEnv(road_profile=np.zeros_like(measured), speed_kmh=20.0, road_dx=dx)
+    flat.reset(seed=0)
+    flat_rms = [flat.step(np.zeros(4, np.float32))[4]["tractor_acc_rms"] for _ in range(300)][-1]
+    assert rms > 0.05 and flat_rms < 1e-6
+    with pytest.raises(ValueError, match="road_profile .* too short"):
+        tow_env.TowSlipOutEnv(road_profile=measured[:5000])
+    with pytest.raises(ValueError, match="road_profile"):
+        tow_env.TowSlipOutEnv(road_profile=[0.0, float("nan"), 0.0])

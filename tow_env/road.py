@@ -399,8 +399,12 @@ def episode_profile(
     speed_kmh: float,
     events: Sequence[Union[Bump, Trench, Joint]] = (),
     random_events: int = 0,
+    measured: Sequence[float] | None = None,
 ) -> np.ndarray:
     """One period (``points`` samples at ``dx``) of an env episode's road, events added.
+
+    ``measured``: heights (m) to use instead of the random ISO 8608 surface (its length is then
+    ``points``); the random events are still drawn from the episode's stream.
 
     The generator is ``default_rng([split, seed])`` (the env's three splits are disjoint streams
     whatever the seed). It draws the ISO 8608 phases, then the random events (positions ahead of
@@ -409,7 +413,11 @@ def episode_profile(
     seamlessly past its end: an episode of any length never runs out of road.
     """
     rng = np.random.default_rng([split, seed])
-    prof = iso8608_profile(road_class, (points - 1) * dx, dx, rng)
+    prof = (
+        np.array(measured, dtype=float)
+        if measured is not None
+        else iso8608_profile(road_class, (points - 1) * dx, dx, rng)
+    )
     placed = list(events)
     v = speed_kmh / 3.6
     for _ in range(random_events):

@@ -53,6 +53,10 @@ class RoadConfig:
     """m between profile samples."""
     road_length: float = 300.0
     """m of road at least (rounded up to a power-of-two number of samples; the road repeats after it)."""
+    road_profile: tuple[float, ...] | None = None
+    """A measured road instead of the random one: heights (m) every ``road_dx`` from the main gear's
+    start, e.g. ``road.resample_profile(*road.load_profile_csv(path), road_dx)``. It must cover an
+    episode; ``road_class`` and ``road_length`` then do not apply (events still do)."""
 
     def __post_init__(self) -> None:
         classes = (
@@ -82,10 +86,20 @@ class RoadConfig:
         _set(self, "fade_distance", validate.number("fade_distance", self.fade_distance, 0.0))
         _set(self, "road_dx", validate.number("road_dx", self.road_dx, 0.0, 0.5 / roads.N_MAX, strict=True))
         _set(self, "road_length", validate.number("road_length", self.road_length, 50.0))
+        if self.road_profile is not None:
+            prof = validate.finite_array("road_profile", self.road_profile)
+            if prof.ndim != 1 or prof.size < 2:
+                raise ValueError(
+                    f"road_profile must be a 1-D sequence of at least 2 heights (m), got shape {prof.shape}"
+                )
+            _set(self, "road_profile", tuple(prof.tolist()))
 
     @property
     def points(self) -> int:
-        """Samples of one road period: a power of two, so the harmonic sum repeats seamlessly."""
+        """Samples of one road period: a power of two (the harmonic sum repeats seamlessly), or the
+        measured profile's length."""
+        if self.road_profile is not None:
+            return len(self.road_profile)
         return 1 << (int(np.ceil(self.road_length / self.road_dx)) - 1).bit_length()
 
     @property
@@ -275,9 +289,11 @@ class TaskConfig:
         """Checks that need more than one group: the road is long enough, every randomised draw valid."""
         start = self.start_position
         if start + SPEED_RANGE_KMH[1] / 3.6 * 20.0 + self.observation.preview_distance > self.road.period:
-            raise ValueError(
-                f"road_length={self.road.road_length} m is too short: the road would repeat within a 20 s episode at 40 km/h"
+            r = self.road
+            what = (
+                f"road_profile ({r.period:.1f} m)" if r.road_profile is not None else f"road_length={r.road_length} m"
             )
+            raise ValueError(f"{what} is too short: the road would repeat within a 20 s episode at 40 km/h")
         for k, e in enumerate(self.road.events):
             if start + e.position > self.road.period:
                 raise ValueError(f"events[{k}].position must be <= {self.road.period - start:.1f} m, got {e.position}")

@@ -107,4 +107,5 @@ class Task:
             episode.speed_kmh,
             episode.events,
             episode.random_events,
+            measured=self.road.road_profile,
         )

@@ -157,6 +157,9 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
       (``params``), a value, or a ``(low, high)`` range drawn per episode (domain randomisation:
       each env then gets its own model and discretisation, a slower path).
     - ``fade_distance`` (10 m), ``road_dx`` (0.02 m), ``road_length`` (300 m).
+    - ``road_profile``: a measured road instead of the random one, heights (m) every ``road_dx``
+      from the main gear's start (``road.load_profile_csv`` + ``road.resample_profile``); long
+      enough for an episode.
     - ``preview_points`` (0), ``preview_distance`` (5 m), ``full_state`` (False), ``obs_noise`` (0).
     - ``w_tractor``, ``w_nose``, ``a_ref_tractor``, ``a_ref_nose``, ``w_effort``, ``w_contact``,
       ``termination_penalty``: the reward above.
