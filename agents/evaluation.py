@@ -18,6 +18,7 @@ import numpy as np
 import scipy.stats
 
 from tow_env.envs import TowSlipOutVectorEnv
+from tow_env.envs.interface import ROAD_CLASS_NAMES, ROAD_SPLIT_NAMES, termination_name
 
 from .base import task_kwargs
 
@@ -128,8 +129,10 @@ def _rollout_chunk(
             mask = np.zeros(n, dtype=bool)
             mask[rows] = True
             obs, info = env.reset(options={**options, "reset_mask": mask})
-        for key in ("road_seed", "road_split", "road_class", "speed_kmh"):
-            out[key][rows] = info[key][rows]
+        out["road_seed"][rows] = info["road_seed"][rows]
+        out["speed_kmh"][rows] = info["cruise_speed_kmh"][rows]
+        out["road_split"][rows] = [ROAD_SPLIT_NAMES[c] for c in info["road_split"][rows]]
+        out["road_class"][rows] = [ROAD_CLASS_NAMES[c] for c in info["road_class"][rows]]
     for i in range(n):
         out["road_crc"][i] = zlib.crc32(env.road_profile(i).tobytes())
     layout_names = env.interface.obs_names
@@ -150,7 +153,7 @@ def _rollout_chunk(
             out["tractor_rms"][ended] = info["tractor_acc_rms"][ended]
             out["nose_rms"][ended] = info["nose_gear_acc_rms"][ended]
             out["terminated"][ended] = terminated[ended]
-            out["termination_reason"][ended] = info["termination_reason"][ended]
+            out["termination_reason"][ended] = termination_name(info["termination_reason"][ended])
             out["steps"][ended] = k + 1
             alive &= ~ended
         if on_step is not None:

@@ -16,6 +16,7 @@ import pytest
 import tow_env
 from tow_env import dynamics
 from tow_env.envs import TowSlipOutEnv, TowSlipOutVectorEnv
+from tow_env.envs.interface import termination_name
 
 ROOT = Path(__file__).resolve().parents[1]
 RANDOMISED = dict(aircraft_mass=(50000.0, 70000.0), aircraft_cg=(14.0, 15.5), tyre_stiffness_scale=(0.8, 1.2))
@@ -119,7 +120,11 @@ def test_a_non_finite_state_ends_only_its_own_env():
 
     clean, faulty = run(False), run(True)
     before, obs, reward, terminated, info = faulty[6]
-    assert terminated[2] and info["termination_reason"][2] == "numerical_failure" and info["numerical_failure"][2]
+    assert (
+        terminated[2]
+        and termination_name(info["termination_reason"][2]) == "numerical_failure"
+        and info["numerical_failure"][2]
+    )
     assert np.array_equal(obs[2], before[2]), "the failed env must return its last finite observation"
     assert np.isfinite(reward).all() and all(np.isfinite(v).all() for k, v in info.items() if v.dtype.kind == "f")
     others = [0, 1, 3, 4]

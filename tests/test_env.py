@@ -16,6 +16,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import tow_env
 from tow_env import road, simulate
+from tow_env.envs.interface import termination_name
 from tow_env.road import fade_window
 
 ENV_ID = "tow_env:TowSlipOut-v0"
@@ -164,10 +165,10 @@ def test_active_force_sign():
 def test_reset_options_and_randomisation():
     env = make()
     obs, info = env.reset(seed=0, options={"speed_kmh": 30.0, "road_class": "B"})
-    assert info["speed_kmh"] == 30.0 and info["road_class"] == "B"
+    assert info["cruise_speed_kmh"] == 30.0 and "ABCDEFGH"[info["road_class"]] == "B"  # infos are numbers
     assert obs[9] == pytest.approx((30.0 - 25.0) / 15.0)
     _, info = env.reset(seed=0)
-    assert info["road_class"] == "A" and 10.0 <= info["speed_kmh"] <= 40.0
+    assert info["road_class"] == 0 and 10.0 <= info["cruise_speed_kmh"] <= 40.0
     env = make(aircraft_mass=(45000.0, 70000.0), aircraft_cg=(14.6, 15.2))
     masses = {env.reset(seed=s)[1]["aircraft_mass"] for s in range(4)}
     assert len(masses) == 4 and all(45000.0 <= m <= 70000.0 for m in masses)
@@ -227,7 +228,7 @@ def test_passive_reward_maps_onto_rms():
     ms = np.array([i["tractor_acc_ms"] for i in infos[1:]])
     np.testing.assert_allclose([i["cost_tractor"] for i in infos[1:]], 0.5 * ms / 4.0, rtol=1e-12)
     assert all(
-        i["cost_effort"] == 0.0 and i["cost_contact"] == 0.0 and i["termination_reason"] == "" for i in infos[1:]
+        i["cost_effort"] == 0.0 and i["cost_contact"] == 0.0 and i["termination_reason"] == -1 for i in infos[1:]
     )
 
 
@@ -251,7 +252,7 @@ def test_effort_cost():
 def test_termination_reasons(kwargs, reason):
     env = make(speed_kmh=40.0, **kwargs)
     _, rewards, infos = rollout(env, 500)
-    assert infos[-1]["termination_reason"] == reason
+    assert termination_name(infos[-1]["termination_reason"]) == reason
     assert infos[-1]["cost_termination"] == 2000.0 and rewards[-1] < -2000.0
     assert len(rewards) < 500
 
@@ -264,7 +265,7 @@ def test_numerical_failure_returns_last_finite_observation():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         obs, r, term, trunc, info = env.step(np.zeros(4, np.float32))
-    assert term and info["termination_reason"] == "numerical_failure" and info["numerical_failure"]
+    assert term and termination_name(info["termination_reason"]) == "numerical_failure" and info["numerical_failure"]
     np.testing.assert_array_equal(obs, last)
     assert np.isfinite(r) and r == -2000.0
 
@@ -353,7 +354,7 @@ def test_bad_reset_options_raise(options, match):
 def test_range_arguments_take_zero_dim_arrays():
     env = tow_env.TowSlipOutEnv(speed_kmh=np.array(20.0), aircraft_mass=np.array(6.5e4))
     _, info = env.reset(seed=0, options={"speed_kmh": np.array(30.0)})
-    assert info["speed_kmh"] == 30.0 and info["aircraft_mass"] == 6.5e4
+    assert info["cruise_speed_kmh"] == 30.0 and info["aircraft_mass"] == 6.5e4
 
 
 def test_render_fps_is_the_control_rate():

@@ -64,7 +64,7 @@ def test_make_vec_uses_native_vector_env_without_warnings():
         assert venv.observation_space.contains(obs)
         obs, r, term, trunc, info = venv.step(venv.action_space.sample())
         assert obs.shape == (3, 10) and r.shape == (3,) and term.dtype == bool and trunc.dtype == bool
-        assert info["_tractor_acc_rms"].all() and info["termination_reason"].tolist() == ["", "", ""]
+        assert info["_tractor_acc_rms"].all() and info["termination_reason"].tolist() == [-1, -1, -1]
         venv2 = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", action_set="active")
         assert venv2.single_action_space.shape == (5,)
 
@@ -90,7 +90,8 @@ def test_truncation_and_next_step_autoreset():
     obs, r, term, trunc, info = venv.step(np.ones((2, 4), np.float32))  # ignored: autoreset step
     assert (r == 0).all() and not trunc.any() and not term.any()
     np.testing.assert_array_equal(obs[:, 5:9], 0.0)  # actuators back at nominal
-    assert info["_road_seed"].all() and not info["_tractor_acc_rms"].any()
+    # the autoreset step's info: the new episodes' (every key, the step's ones at their start values)
+    assert info["_road_seed"].all() and info["_tractor_acc_rms"].all() and (info["tractor_acc_rms"] == 0.0).all()
     obs, r, *_ = venv.step(np.zeros((2, 4), np.float32))
     assert (r < 0).all()
 
@@ -236,3 +237,35 @@ def test_subproc_vec_env():
         assert obs.shape == (2, 10) and np.isfinite(rewards).all() and (rewards < 0).all()
     finally:
         venv.close()
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+def test_autoreset_modes_follow_sync_vector_env(mode):
+    """Each autoreset mode gives what gymnasium's SyncVectorEnv of single envs gives, step by step."""
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    n, limit, steps = 3, 6, 15
+    native = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=limit, autoreset_mode=mode)
+    expected = AutoresetMode[mode.upper()]
+    assert native.autoreset_mode == expected and native.metadata["autoreset_mode"] == expected
+    sync = SyncVectorEnv([lambda: gym.make(ENV_ID, max_episode_steps=limit) for _ in range(n)], autoreset_mode=expected)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 4)).astype(np.float32)
+    o1, _ = native.reset(seed=5)
+    o2, _ = sync.reset(seed=5)
+    assert np.array_equal(o1, o2)
+    for k, a in enumerate(actions):
+        if mode == "disabled" and k and k % limit == 0:
+            with pytest.raises(ValueError, match="DISABLED"):
+                native.step(a)
+            o1, _ = native.reset(options={"reset_mask": np.ones(n, bool)})
+            o2, _ = sync.reset(options={"reset_mask": np.ones(n, bool)})
+            assert np.array_equal(o1, o2)
+        r1, r2 = native.step(a), sync.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            assert np.array_equal(x, y), k
+        if mode == "same_step" and r1[3].any():
+            for i in np.flatnonzero(r1[3]):
+                assert np.array_equal(r1[4]["final_obs"][i], r2[4]["final_obs"][i])
+                assert r1[4]["final_info"]["tractor_acc_rms"][i] == r2[4]["final_info"]["tractor_acc_rms"][i]
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        TowSlipOutVectorEnv(num_envs=2, autoreset_mode="sometimes")

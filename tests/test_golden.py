@@ -61,7 +61,13 @@ def test_env_episode_matches_numpy_engine(name):
 
 
 def test_randomised_vector_env_matches_numpy_engine():
-    check("env_vector_randomised", record.record_vector(), load("env_vector_randomised"))
+    got, ref = record.record_vector(), load("env_vector_randomised")
+    # At an autoreset step the numpy engine's info had no step keys (NaN here); since issue 10 every
+    # info has every key (the new episode's start values): compare where the golden has a value.
+    for key in ref:
+        if key.startswith("info_"):
+            got[key] = np.where(np.isnan(ref[key]), np.nan, got[key])
+    check("env_vector_randomised", got, ref)
 
 
 @pytest.mark.parametrize("name", sorted(record.SIM_CASES))

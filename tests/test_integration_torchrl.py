@@ -41,3 +41,27 @@ def test_serial_batch_of_gym_envs():
     check_env_specs(env, seed=0)
     assert env.rollout(5).batch_size == (2, 5)
     env.close()
+
+
+def test_native_vector_env_same_step_passes_check_env_specs():
+    from gymnasium.vector import AutoresetMode
+    from torchrl.envs import GymWrapper
+
+    from tow_env.envs import TowSlipOutVectorEnv
+
+    env = GymWrapper(TowSlipOutVectorEnv(num_envs=3, max_episode_steps=20, autoreset_mode=AutoresetMode.SAME_STEP))
+    check_env_specs(env, seed=0)
+    assert env.batch_size == (3,)
+    td = env.rollout(25, break_when_any_done=False)  # across the 20-step truncation: restarts itself
+    assert (
+        td.batch_size == (3, 25) and td["next", "truncated"][:, 19].all() and torch.isfinite(td["next", "reward"]).all()
+    )
+    env.close()
+
+
+def test_gym_env_with_num_envs_passes_check_env_specs():
+    env = GymEnv(ENV_ID, num_envs=4)
+    check_env_specs(env, seed=0)
+    assert env.batch_size == (4,)
+    assert env.rollout(10).batch_size == (4, 10)
+    env.close()

@@ -82,9 +82,11 @@ def numeric_info(info: dict) -> dict[str, np.ndarray]:
     for k, v in info.items():
         if k.startswith("_"):
             continue
-        if k == "termination_reason":
+        if k == "termination_reason":  # a code since issue 10 (a name before: its index, "" = -1)
             names = np.atleast_1d(np.asarray(v, dtype=object))
-            out[k] = np.array([TERMINATION_REASONS.index(s) if s else -1 for s in names])
+            out[k] = np.array(
+                [n if isinstance(n, (int, np.integer)) else TERMINATION_REASONS.index(n) if n else -1 for n in names]
+            )
         else:
             out[k] = np.asarray(v, dtype=np.float64)
     return out

@@ -31,6 +31,11 @@ ENV_CONSTRAINTS = ("both-ends", "none")  # the hypothesis modes are not offered 
 Event = roads.Bump | roads.Trench | roads.Joint
 
 
+class UnknownArgument(TypeError, ValueError):
+    """An argument name the task does not take: a ValueError (the project's bad input) and the
+    TypeError Python raises for an unexpected keyword (libraries such as TorchRL probe with it)."""
+
+
 def _set(obj: Any, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)  # normalising a field of a frozen dataclass
 
@@ -325,7 +330,8 @@ class TaskConfig:
         """The config of the env's flat keyword arguments (``FIELDS``); unknown names raise ValueError."""
         unknown = sorted(set(kwargs) - set(FIELDS))
         if unknown:
-            raise ValueError(f"unknown argument(s) {unknown}; the task takes {sorted(FIELDS)}")
+            names = ", ".join(repr(k) for k in unknown)
+            raise UnknownArgument(f"got an unexpected keyword argument {names}; the task takes {sorted(FIELDS)}")
         top = {k: v for k, v in kwargs.items() if FIELDS[k] is None}
         params = _params(top.pop("params", None))
         params = _cradle(top.pop("cradle", None), params)

@@ -30,7 +30,7 @@ from ..model import build_model
 from ..params import TowingParams
 from . import step as kernels
 from .actuators import Actuators
-from .interface import OBS_CLIP, PREVIEW_SCALE, Interface
+from .interface import EPISODE_DTYPES, OBS_CLIP, PREVIEW_SCALE, Interface, episode_info
 from .task import Episode, Task
 
 
@@ -131,6 +131,7 @@ class TowingCore:
         self.out = np.zeros((batch, kernels.N_OUT))
         self.noise = np.zeros((batch, int(interface.noisy.sum()) if task.observation.obs_noise > 0.0 else 0))
         self.actions = np.zeros((batch, interface.n_act))
+        self.episode_values = np.zeros(batch, dtype=list(EPISODE_DTYPES.items()))  # each env's episode_info
         self.params: list[TowingParams] = [task.params] * batch
         # System block 0: the task's parameters in every lane, shared by every block whose envs
         # all have them; block b + 1: env block b's own (domain randomisation, or a reset option).
@@ -185,9 +186,10 @@ class TowingCore:
                 self._set_params(int(i), ep.params)
             self.params[i] = ep.params
         self._draw_noise(idx, rngs)
-        self._call(
-            kernels.reset_rows, self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.work
-        )
+        args = (self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.out, self.work)
+        self._call(kernels.reset_rows, *args)
+        for i, ep in zip(idx, episodes):
+            self.episode_values[i] = tuple(episode_info(ep).values())
 
     def _draw_noise(self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """One standard-normal draw per noisy channel for each of ``rows``, from its env's generator."""

@@ -14,8 +14,12 @@ import numpy as np
 from gymnasium import spaces
 
 from ..model import dof_names
+from .config import ROAD_SPLITS
 from .step import INFO_KEYS, OUT_INFO, OUT_REASON, TERMINATION_REASONS
 from .task import Episode, Task
+
+ROAD_SPLIT_NAMES = tuple(ROAD_SPLITS)
+"""``info["road_split"]`` (a reset info) is the index of the split in this tuple."""
 
 OBS_CLIP = 10.0  # sensor channels are scaled and clipped to +-OBS_CLIP
 SENSORS = (  # name, unit, scale: observation = value / scale (about one passive class-A RMS)
@@ -88,24 +92,43 @@ class Interface:
         return ValueError(f"action must be finite, got NaN or inf in {np.asarray(action, dtype=np.float64).tolist()}")
 
     # ---------------------------------------------------------------------------------- info
-    def info(self, values: list[float]) -> dict[str, Any]:
-        """The single env's ``info`` from its ``out`` row (``step.N_OUT``) as a list: plain Python values."""
+    def info(self, values: list[float], episode: dict[str, Any]) -> dict[str, Any]:
+        """The single env's ``info`` from its ``out`` row (``step.N_OUT``, as a list) and its
+        episode's ``episode_info``: plain Python numbers only (``termination_reason`` is a code:
+        ``termination_name`` reads it). Reset and step infos have the same keys."""
         info = dict(zip(INFO_KEYS, values[OUT_INFO:]))
         code = int(values[OUT_REASON])
-        info["termination_reason"] = TERMINATION_REASONS[code] if code >= 0 else ""
+        info["termination_reason"] = code
         info["numerical_failure"] = code == 0
+        info.update(episode)
         return info
 
-    def batch_info(self, out: np.ndarray) -> dict[str, np.ndarray]:
-        """The vector env's ``info`` arrays from ``out`` (B, N_OUT)."""
+    def batch_info(self, out: np.ndarray, episodes: np.ndarray) -> dict[str, np.ndarray]:
+        """The vector env's ``info`` arrays from ``out`` (B, N_OUT) and the episodes' values
+        (a (B,) structured array of ``EPISODE_DTYPES``): numbers only, the same keys at every
+        step and reset."""
         info = {key: out[:, OUT_INFO + j].copy() for j, key in enumerate(INFO_KEYS)}
         codes = out[:, OUT_REASON].astype(np.int64)
-        info["termination_reason"] = _REASON_NAMES[codes + 1]
+        info["termination_reason"] = codes
         info["numerical_failure"] = codes == 0
+        for key in EPISODE_KEYS:
+            info[key] = episodes[key].copy()
         return info
 
 
-_REASON_NAMES = np.array(("",) + TERMINATION_REASONS, dtype=object)
+def termination_name(code: Any) -> Any:
+    """``info["termination_reason"]`` as names: ``TERMINATION_REASONS[code]``, ``""`` for -1 (running).
+
+    An int gives a str; an array of codes gives an array of str.
+    """
+    names = np.array(("",) + TERMINATION_REASONS, dtype=object)
+    if isinstance(code, (int, np.integer)):
+        return names[int(code) + 1]
+    return names[np.asarray(code, dtype=np.int64) + 1]
+
+
+ROAD_CLASS_NAMES = "ABCDEFGH"
+"""``info["road_class"]`` (a reset info) is the index of the class in this string."""
 
 
 def _as_array(action: Any) -> np.ndarray:
@@ -116,13 +139,28 @@ def _as_array(action: Any) -> np.ndarray:
 
 
 def episode_info(ep: Episode) -> dict[str, Any]:
-    """The ``reset`` info of one episode: what was drawn."""
+    """What was drawn for an episode, as numbers (in every ``info`` of it): ``road_class`` is the
+    index of the ISO 8608 class in ``ROAD_CLASS_NAMES``, ``road_split`` that of the split in
+    ``ROAD_SPLIT_NAMES``; ``cruise_speed_kmh`` is the drawn speed (``speed_kmh``, the speed now)."""
     return {
-        "road_class": ep.road_class,
-        "road_split": ep.road_split,
+        "road_class": ROAD_CLASS_NAMES.index(ep.road_class),
+        "road_split": ROAD_SPLIT_NAMES.index(ep.road_split),
         "road_seed": ep.road_seed,
-        "speed_kmh": ep.speed_kmh,
+        "cruise_speed_kmh": ep.speed_kmh,
         "aircraft_mass": ep.params.aircraft_mass,
         "aircraft_cg": ep.params.nose_wheel_to_aircraft_cg,
         "nose_tyre_stiffness": ep.params.nose_tyre_stiffness,
     }
+
+
+EPISODE_DTYPES = {
+    "road_class": np.int64,
+    "road_split": np.int64,
+    "road_seed": np.int64,
+    "cruise_speed_kmh": np.float64,
+    "aircraft_mass": np.float64,
+    "aircraft_cg": np.float64,
+    "nose_tyre_stiffness": np.float64,
+}
+"""The keys of ``episode_info`` and their types."""
+EPISODE_KEYS = tuple(EPISODE_DTYPES)

@@ -623,7 +623,7 @@ def init_blocks(tasks, systems, envs, work):
 
 
 @jit
-def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
+def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
     """Start the episodes of envs ``rows`` at static equilibrium, actuators nominal; observe them.
 
     The caller has set each env's ``sys`` block, speed, speed profile and road profile. The
@@ -672,6 +672,15 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, work):
         for e in range(sys.n_elem):
             env.force[e, t] = w.force_a[e, t]
         observe(task, sys, env, row - t, profiles, noise, obs, w, t)
+        # the reset's info: the step's keys at the start (no cost yet), so that every info has them all
+        out_row = out[row]
+        for i in range(N_OUT):
+            out_row[i] = 0.0
+        out_row[OUT_REASON] = -1
+        info = out_row[OUT_INFO + 5 :]
+        info[6] = env.force[NOSE_STRUT, t]
+        info[7] = max(env.force[FRONT_ROD, t], env.force[REAR_ROD, t])
+        info[8] = speed_now(task, env, t) * 3.6
 
 
 @jit

@@ -203,7 +203,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(_ROW, [self.episode], (self.np_random,))
-        return self.core.obs[0].copy(), episode_info(self.episode)
+        self._episode_info = episode_info(self.episode)
+        return self.core.obs[0].copy(), self.interface.info(self.core.out[0].tolist(), self._episode_info)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One control step: ``substeps`` physics steps toward the action's setpoints."""
@@ -214,7 +215,13 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         if core.step((self.np_random,) if self._noise else (), _ROW) >= 0:
             raise self.interface.bad_action(action)
         out = core.out[0].tolist()
-        return core.obs[0].copy(), out[OUT_REWARD], out[OUT_REASON] >= 0, False, self.interface.info(out)
+        return (
+            core.obs[0].copy(),
+            out[OUT_REWARD],
+            out[OUT_REASON] >= 0,
+            False,
+            self.interface.info(out, self._episode_info),
+        )
 
     def render(self) -> np.ndarray | None:
         """Side view (H, W, 3) uint8 with ``render_mode="rgb_array"``; None otherwise."""

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .core import TowingCore, threads
-from .interface import Interface, episode_info
+from .interface import Interface
 from .step import OUT_REASON, OUT_REWARD
 from .task import Task
 
@@ -26,6 +26,19 @@ def _merge(infos: dict[str, Any], values: dict[str, np.ndarray], rows: np.ndarra
         infos["_" + key][rows] = True
 
 
+def _autoreset_mode(value: Any) -> AutoresetMode:
+    """An ``AutoresetMode``, or its name or value in any case (``"same_step"``, ``"SameStep"``)."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        key = value.replace("_", "").lower()
+        for mode in AutoresetMode:
+            if key in (mode.name.replace("_", "").lower(), mode.value.lower()):
+                return mode
+    names = [m.name for m in AutoresetMode]
+    raise ValueError(f"autoreset_mode must be an AutoresetMode or one of {names}, got {value!r}")
+
+
 class TowSlipOutVectorEnv(VectorEnv):
     """``num_envs`` TowSlipOut-v0 envs in one batch (one ``TowingCore`` of batch ``num_envs``).
 
@@ -39,10 +52,18 @@ class TowSlipOutVectorEnv(VectorEnv):
         one per CPU). Results do not depend on it. Under ``SubprocVecEnv``, Ray workers or
         pytest-xdist, give each process's vector env its share (single envs use one thread).
 
-    Autoreset: ``AutoresetMode.NEXT_STEP``, gymnasium's default and ``SyncVectorEnv``'s: the step
-    after an env's episode ended resets it, ignores its action and returns its first observation
-    with reward 0 and ``terminated = truncated = False``. ``reset(options={"reset_mask": mask})``
-    resets only the envs where ``mask`` (bool, (num_envs,)) is True, as ``SyncVectorEnv`` does.
+    :param autoreset_mode: gymnasium's ``AutoresetMode`` (or its value), as ``SyncVectorEnv``
+        implements it. ``NEXT_STEP`` (the default, gymnasium's): the step after an env's episode
+        ended resets it, ignores its action and returns its first observation with reward 0 and
+        ``terminated = truncated = False``. ``SAME_STEP`` (TorchRL's): the step that ends an
+        episode resets the env at once and returns the new episode's first observation, with the
+        last one in ``info["final_obs"]`` and the step's info in ``info["final_info"]``.
+        ``DISABLED``: nothing restarts by itself; stepping an env that ended raises ValueError.
+
+    ``reset(options={"reset_mask": mask})`` resets only the envs where ``mask`` (bool,
+    (num_envs,)) is True, as ``SyncVectorEnv`` does. Every ``info`` value is a number (or a bool):
+    ``termination_reason`` is a code (``interface.termination_name`` reads it), the reset infos'
+    ``road_class`` and ``road_split`` are indices (``interface.ROAD_CLASS_NAMES``, ``ROAD_SPLIT_NAMES``).
 
     Seeding: ``reset(seed=s)`` seeds env i with ``s + i`` (a list gives one seed per env), as
     ``SyncVectorEnv`` does, and each env draws from its own generator in the single env's order,
@@ -61,6 +82,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         max_episode_steps: int | None = 1000,
         render_mode: str | None = None,
         num_threads: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -73,9 +95,15 @@ class TowSlipOutVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.num_threads = threads(num_threads)
         self.task = Task(**kwargs)
-        self.metadata = {**type(self).metadata, "render_fps": self.task.control_hz}  # one frame per control step
+        # one frame per control step; the autoreset mode where gymnasium's tools look for it
+        self.metadata = {
+            **type(self).metadata,
+            "render_fps": self.task.control_hz,
+            "autoreset_mode": self.autoreset_mode,
+        }
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = render_mode
@@ -148,24 +176,21 @@ class TowSlipOutVectorEnv(VectorEnv):
         for i, ep in zip(idx, episodes):
             self.episodes[i] = ep
         self._steps[idx] = 0
-        drawn = [episode_info(ep) for ep in episodes]
-        _merge(
-            infos,
-            {
-                k: np.array([d[k] for d in drawn], dtype=object if isinstance(drawn[0][k], str) else None)
-                for k in drawn[0]
-            },
-            idx,
-            self.num_envs,
-        )
+        info = self.interface.batch_info(self.core.out[idx], self.core.episode_values[idx])
+        _merge(infos, info, idx, self.num_envs)
 
     # ------------------------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step every env; envs whose episode ended at the last step are reset instead (NEXT_STEP)."""
+        """Step every env; what happens to an env whose episode ended follows ``autoreset_mode``."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
         core = self.core
         self.interface.check_action(actions, self.num_envs, core.actions)
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
+            ended = np.flatnonzero(self._autoreset).tolist()
+            raise ValueError(
+                f"envs {ended} ended and autoreset_mode is DISABLED: reset(options={{'reset_mask': ...}}) them first"
+            )
         resetting = np.flatnonzero(self._autoreset) if self._autoreset.any() else self._all[:0]
         stepping = np.flatnonzero(~self._autoreset) if resetting.size else self._all
         rngs = [self._rngs[i] for i in stepping] if core.noise.shape[1] else ()
@@ -179,21 +204,36 @@ class TowSlipOutVectorEnv(VectorEnv):
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
             truncated = self._steps >= self.max_episode_steps
-        info = self.interface.batch_info(out)
+        info = self.interface.batch_info(out, self.core.episode_values)
         infos: dict[str, Any] = {}
-        if resetting.size:
+        ended = (
+            np.flatnonzero(terminated | truncated) if self.autoreset_mode == AutoresetMode.SAME_STEP else self._all[:0]
+        )
+        if resetting.size:  # NEXT_STEP: the envs that ended last step start again, ignoring their action
             _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
             episodes = [self.task.sample_episode(self._rngs[i]) for i in resetting]
             self._reset_rows(resetting, episodes, infos)
             reward[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
+        elif ended.size:  # SAME_STEP: the envs that end now start again at once; their step is in final_*
+            going = np.flatnonzero(~(terminated | truncated))
+            _merge(infos, {k: v[going] for k, v in info.items()}, going, self.num_envs)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in ended:
+                final_obs[i] = core.obs[i].copy()
+            final_info: dict[str, Any] = {}
+            _merge(final_info, {k: v[ended] for k, v in info.items()}, ended, self.num_envs)
+            infos["final_obs"], infos["_final_obs"] = final_obs, np.isin(self._all, ended)
+            infos["final_info"], infos["_final_info"] = final_info, infos["_final_obs"].copy()
+            self._reset_rows(ended, [self.task.sample_episode(self._rngs[i]) for i in ended], infos)
         else:  # every env stepped: every key is present for every env (one mask, shared by the keys)
             everyone = np.ones(self.num_envs, dtype=bool)
             for key, value in info.items():
                 infos[key] = value
                 infos["_" + key] = everyone
-        self._autoreset = terminated | truncated
+        if self.autoreset_mode != AutoresetMode.SAME_STEP:
+            self._autoreset = terminated | truncated
         return core.obs.copy(), reward, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
