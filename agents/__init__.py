@@ -10,7 +10,7 @@
 | ``best_fixed`` | clamp, active   | best constant clamp setting, swept on training roads               | agents/data JSON  |
 | ``skyhook``    | active          | active force = c * tractor CG velocity                             | agents/data JSON  |
 | ``lqr``        | active          | discrete LQR on the linearised model for the reward's objective    | ``full_state=True`` (set by the agent), agents/data JSON |
-| ``ppo``        | clamp, active   | a trained SB3 PPO policy (``agents/ppo.py``)                       | ``policies/ppo_<action_set>/`` |
+| ``ppo``        | clamp, active   | a trained SB3 PPO policy (``agents/ppo.py``)                       | ``agents/policies/ppo_<action_set>/`` |
 
 ``env_config`` is the dict of ``TowSlipOutEnv`` keyword arguments the agent acts in; each agent's
 ``env_kwargs`` is the configuration it must be run in (it may add observation options), and
@@ -25,13 +25,12 @@ from typing import Any, Callable, Mapping
 from .base import Agent, ObsLayout
 from .fixed import BestFixedAgent, FixedAgent, PassiveAgent
 from .lqr import LQRAgent
+from .resources import POLICY_DIR
 from .skyhook import SkyhookAgent
-
-POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
 
 
 def _ppo(env_config: Mapping[str, Any], policy_dir: str | Path | None = None, **kw: Any) -> Any:
-    """Load a shipped PPO policy (``policies/ppo_<action_set>/`` by default); ValueError if absent."""
+    """Load a shipped PPO policy (``agents/policies/ppo_<action_set>/`` by default); ValueError if absent."""
     action_set = dict(env_config).get("action_set", "clamp")
     path = Path(policy_dir) if policy_dir is not None else POLICY_DIR / f"ppo_{action_set}"
     if not path.is_dir():

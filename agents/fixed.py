@@ -17,8 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .base import Agent
-
-DATA_DIR = Path(__file__).resolve().parent / "data"
+from .resources import DATA_DIR
 
 
 class FixedAgent(Agent):

@@ -52,7 +52,8 @@ import scipy.linalg
 from tow_env.linear import linearize
 
 from .base import Agent, ObsLayout
-from .fixed import DATA_DIR, load_sweep
+from .fixed import load_sweep
+from .resources import DATA_DIR
 
 LQR_PATH = DATA_DIR / "lqr_active.json"
 

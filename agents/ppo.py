@@ -1,6 +1,6 @@
 """``PPOAgent``: a policy trained by ``train.py`` (SB3 PPO, or SAC), with its normalisation.
 
-A policy directory (a ``train.py`` run directory, its ``best/``, or a shipped ``policies/ppo_*``)
+A policy directory (a ``train.py`` run directory, its ``best/``, or a shipped ``agents/policies/ppo_*``)
 holds ``model.zip`` (the SB3 model), ``vecnormalize.pkl`` (the training ``VecNormalize``: its
 observation statistics are applied before the policy; its reward scaling is not needed to act)
 and ``config.json`` (the training settings; ``settings.env_kwargs`` is the env configuration the
@@ -34,7 +34,7 @@ class BoundedMeanPolicy(ActorCriticPolicy):
     the range makes the executed action a constant bound, free of the exploration noise, and in
     TowSlipOut noise costs reward (the effort term on clamp-action changes; a random active force
     shakes the tractor). So PPO learns to saturate: a bang-bang policy whose deterministic actions
-    score worse than passive on validation roads (measured: ``policies/README.md``). With the mean
+    score worse than passive on validation roads (measured: ``agents/policies/README.md``). With the mean
     inside (-1, 1) the deterministic action stays inside the range and every sample keeps noise.
     Sampling, log-probabilities and the learned state-independent ``log_std`` are SB3's.
     """

@@ -34,7 +34,8 @@ import numpy as np
 from tow_env.channels import has_active_force
 
 from .base import Agent
-from .fixed import DATA_DIR, load_sweep
+from .fixed import load_sweep
+from .resources import DATA_DIR
 
 SKYHOOK_PATH = DATA_DIR / "skyhook_active.json"
 ESTIMATORS = ("auto", "state", "accelerometer")

@@ -1,6 +1,6 @@
 # PPO on the "active" action set (clamp levers + active force), rl-zoo-like continuous-control settings.
 action_set: active
-policy: MlpPolicy   # SB3 default; BoundedMeanPolicy plateaued lower here (policies/README.md), the EvalCallback best/ avoids the late saturation
+policy: MlpPolicy   # SB3 default; BoundedMeanPolicy plateaued lower here (agents/policies/README.md), the EvalCallback best/ avoids the late saturation
 n_envs: 16
 total_timesteps: 3000000
 eval_freq: 100000

@@ -3,7 +3,7 @@
 # of -534 (32 validation episodes; the passive cradle: -586, +9 %), then drifted back to -580 by
 # 1M steps, where it was stopped. No cradle policy is shipped; LQR (agents/lqr.py) is the reference.
 action_set: active
-policy: MlpPolicy   # SB3 default; BoundedMeanPolicy plateaued lower here (policies/README.md), the EvalCallback best/ avoids the late saturation
+policy: MlpPolicy   # SB3 default; BoundedMeanPolicy plateaued lower here (agents/policies/README.md), the EvalCallback best/ avoids the late saturation
 n_envs: 16
 total_timesteps: 3000000
 eval_freq: 100000

@@ -1,7 +1,7 @@
 # rl-zoo3 hyperparameters for TowSlipOut-v0 (PPO, "clamp" action set). The values mirror the
 # project's own configs/ppo_clamp.yaml (train.py), written in rl-zoo3's format, except the policy:
 # the shipped clamp policy uses agents.ppo.BoundedMeanPolicy (a tanh-bounded mean), which rl-zoo3
-# does not know; here it is SB3's plain MlpPolicy (see policies/README.md for the difference):
+# does not know; here it is SB3's plain MlpPolicy (see agents/policies/README.md for the difference):
 #
 #   python -m rl_zoo3.train --algo ppo --env TowSlipOut-v0 --gym-packages tow_env \
 #       --conf-file hyperparams/ppo.yml

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import tow_env  # noqa: F401  (registers the env)
-from agents import AGENTS, POLICY_DIR, make_agent
+from agents import AGENTS, make_agent
 from agents.evaluation import rollout
 from agents.fixed import best_fixed_path, load_sweep
 from agents.lqr import LQR_PATH, LQRAgent, van_loan
@@ -28,9 +28,7 @@ CASES = [
     ("skyhook", {**ACTIVE, "full_state": True}, {}),
     ("lqr", ACTIVE, {}),
 ]
-for _set in ("clamp", "active"):
-    if (POLICY_DIR / f"ppo_{_set}").is_dir():
-        CASES.append(("ppo", {"action_set": _set}, {}))
+CASES += [("ppo", {"action_set": s}, {}) for s in ("clamp", "active")]  # shipped: must load
 
 
 @pytest.mark.parametrize(

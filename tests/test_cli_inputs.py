@@ -16,11 +16,15 @@ from pathlib import Path
 
 import pytest
 
+from agents.resources import POLICY_DIR
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def load(relpath: str, name: str):
-    """The script at ``ROOT / relpath`` as a module (the scripts are not in a package)."""
+    """The script at ``ROOT / relpath`` as a module (benchmarks/ is not a package; agents/ is)."""
+    if relpath.startswith("agents/"):
+        return importlib.import_module(relpath.removesuffix(".py").replace("/", "."))
     spec = importlib.util.spec_from_file_location(name, ROOT / relpath)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -63,12 +67,12 @@ def no_ray(*args, **kwargs):
     raise AssertionError("Ray was started before the arguments were checked")
 
 
-# --- policies/ship.py -------------------------------------------------------------------------
+# --- agents/ship.py -------------------------------------------------------------------------
 
 
 @pytest.fixture
 def ship(tmp_path, monkeypatch):
-    module = load("policies/ship.py", "cli_ship")
+    module = load("agents/ship.py", "cli_ship")
     monkeypatch.setattr(module, "POLICIES", tmp_path / "policies")
     return module
 
@@ -141,19 +145,17 @@ def test_ship_replaces_an_old_policy_completely(ship, tmp_path):
     assert not list(out.glob(".*.tmp"))  # atomic_write left no temporary file
 
 
-# --- policies/validate.py ---------------------------------------------------------------------
+# --- agents/validate.py ---------------------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
 def validate():
-    return load("policies/validate.py", "cli_validate")
+    return load("agents/validate.py", "cli_validate")
 
 
 @pytest.fixture
 def policy_copy(tmp_path):
-    src = ROOT / "policies" / "ppo_clamp"
-    if not (src / "model.zip").is_file():
-        pytest.skip("no shipped policies/ppo_clamp")
+    src = POLICY_DIR / "ppo_clamp"  # shipped: its absence is a failure, not a skip
     return Path(shutil.copytree(src, tmp_path / "policy"))
 
 
@@ -186,7 +188,7 @@ def test_validate_corrupt_vecnormalize(validate, policy_copy, capsys):
     ],
 )
 def test_validate_bad_options(validate, argv, name, capsys):
-    rejects(capsys, validate.main, [str(ROOT / "policies" / "ppo_clamp"), *argv], name)
+    rejects(capsys, validate.main, [str(POLICY_DIR / "ppo_clamp"), *argv], name)
 
 
 # --- integrations ------------------------------------------------------------------------------
@@ -328,8 +330,8 @@ def _entry_points():
     yield "tune_sweep", tune_sweep.parse_args
     yield "rllib_ppo", rllib_ppo.parse_args
     for rel in (
-        "policies/ship.py",
-        "policies/validate.py",
+        "agents/ship.py",
+        "agents/validate.py",
         "benchmarks/bench_env.py",
         "benchmarks/bench_integrator.py",
         "benchmarks/control_authority.py",

@@ -18,7 +18,7 @@ import pytest
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-import train
+from agents import train
 from agents.callbacks import read_episode_rows
 from agents.ppo import PPOAgent
 

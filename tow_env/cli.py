@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import shlex
 import sys
+from pathlib import Path
 from typing import Callable, Sequence
 
 
@@ -29,3 +31,22 @@ def run(
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     return 0
+
+
+def command_line(script: str, argv: Sequence[str] | None = None) -> str:
+    """The command that ran this process, to record beside its results.
+
+    ``argv`` given (an in-process call): ``python <script> argv...``. Otherwise this process's
+    own command line: ``python x.py ...`` for a script, the bare name for a console script
+    (``tow-env-train ...``), ``python -m <module> ...`` for ``python -m``.
+    """
+    if argv is not None:
+        return shlex.join(["python", script, *argv])
+    first, rest = sys.argv[0], sys.argv[1:]
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    if spec is not None and spec.name:  # python -m (a script run by path has no spec)
+        return shlex.join(["python", "-m", spec.name.removesuffix(".__main__"), *rest])
+    if first.endswith(".py"):
+        return shlex.join(["python", first, *rest])
+    return shlex.join([Path(first).name, *rest])

@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    python policies/validate.py policies/ppo_active            # a shipped policy
-    python policies/validate.py runs/<run>/best --roads 32      # a run's best checkpoint
+    python -m agents.validate agents/policies/ppo_active            # a shipped policy
+    python -m agents.validate runs/<run>/best --roads 32      # a run's best checkpoint
 
 Drives the policy, ``passive`` (action 0) and the reference agents of its action set
 (``best_fixed`` if its sweep is shipped; ``lqr`` on ``"active"``) through the same validation
@@ -24,13 +24,11 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluation import interval, rollout  # noqa: E402
-from agents.fixed import BestFixedAgent, PassiveAgent  # noqa: E402
-from agents.ppo import PPOAgent  # noqa: E402
-from tow_env.channels import has_active_force  # noqa: E402
-from tow_env.envs.task import SPEED_RANGE_KMH  # noqa: E402
+from agents.evaluation import interval, rollout
+from agents.fixed import BestFixedAgent, PassiveAgent
+from agents.ppo import PPOAgent
+from tow_env.channels import has_active_force
+from tow_env.envs.task import SPEED_RANGE_KMH
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "policy_dir",
         type=Path,
-        help="a policy folder (model.zip, vecnormalize.pkl, config.json), e.g. policies/ppo_clamp or runs/<run>/best",
+        help="a policy folder (model.zip, vecnormalize.pkl, config.json), e.g. agents/policies/ppo_clamp or runs/<run>/best",
     )
     ap.add_argument(
         "--roads", type=int, default=24, help="validation roads per speed, at least 2 for the intervals (default 24)"

@@ -1,7 +1,7 @@
-"""Copy a ``train.py`` run into a shipped policy folder ``policies/<name>/``.
+"""Copy a ``train.py`` run into a shipped policy folder ``agents/policies/<name>/``.
 
-    python policies/ship.py runs/<run> ppo_clamp            # the run's best/ (EvalCallback, validation roads)
-    python policies/ship.py runs/<run> ppo_clamp --final    # the final model instead
+    python -m agents.ship runs/<run> ppo_clamp            # the run's best/ (EvalCallback, validation roads)
+    python -m agents.ship runs/<run> ppo_clamp --final    # the final model instead
 
 Writes ``model.zip`` and ``vecnormalize.pkl`` (of ``best/`` or the final model),
 ``config.json`` (the run's, with ``shipped`` = which model and ``best_timesteps``, None when
@@ -21,11 +21,10 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tow_env.files import atomic_write
 
-from tow_env.files import atomic_write  # noqa: E402
+from .resources import POLICY_DIR as POLICIES  # shipped policies live in agents/policies/<name>/
 
-POLICIES = Path(__file__).resolve().parent  # shipped policies live in policies/<name>/
 MODEL_FILES = ("model.zip", "vecnormalize.pkl")  # of best/ or of the final model
 OPTIONAL_FILES = ("evaluations.npz", "training_curve.png")  # of the run; removed if the new run lacks them
 
@@ -80,11 +79,11 @@ def build(run_dir: Path, final: bool) -> tuple[dict[str, bytes], dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path, help="the train.py run directory, e.g. runs/<run>")
-    ap.add_argument("name", help="folder under policies/, e.g. ppo_clamp")
+    ap.add_argument("name", help="folder under agents/policies/, e.g. ppo_clamp")
     ap.add_argument("--final", action="store_true", help="ship the final model, not best/")
     args = ap.parse_args(argv)
     if not args.name or args.name in (".", "..") or Path(args.name).name != args.name or "\\" in args.name:
-        ap.error(f"name must be a plain folder name under policies/, got {args.name!r}")
+        ap.error(f"name must be a plain folder name under agents/policies/, got {args.name!r}")
     out = POLICIES / args.name
     if out.exists() and not out.is_dir():
         ap.error(f"name: {out} exists and is not a folder")

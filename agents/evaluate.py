@@ -1,0 +1,443 @@
+"""Score controllers on held-out TEST roads, paired, and write tables and figures.
+
+    python evaluate.py                                   # every agent available, both action sets
+    python evaluate.py --agents passive lqr --action-set active --speeds 10 40 --roads 10
+
+Every agent drives exactly the same episodes: for each action set, road class and speed, the
+test-split roads ``seed * 10**6 + i`` (i < ``--roads``) of ``TowSlipOut-v0``
+(``road_split="test"``, never used in training, sweeps or model selection), 20 s (1000 control
+steps) each, at constant speed, nominal parameters and no sensor noise, in the native vector
+env, through ``agents.evaluation.evaluate``. Default agents:
+``passive``, ``best_fixed``, ``skyhook`` and ``lqr`` (the last two on ``"active"`` only) and
+``ppo`` where a policy is shipped in ``agents/policies/ppo_<action_set>/``; what is skipped is said.
+
+Outputs in ``--out`` (default ``out/evaluate``), each written atomically:
+
+* ``results.json``, keys:
+  ``command``, ``version`` (tow_env), ``runtime_s``;
+  ``config``: ``agents``, ``action_sets``, ``speeds_kmh``, ``road_classes``, ``roads``, ``seed``,
+  ``steps``, ``road_split`` ("test"), ``cradle`` (bool), ``road_seeds``, ``dt_s`` (control step, s);
+  ``skipped``: ``{action_set: {agent: reason}}``;
+  ``agents``: ``{action_set: {agent: settings}}`` (``describe()``: setpoints, gains, sources);
+  ``summary``: ``{action_set: {road_class: {speed: {agent: {metric: {"mean", "ci95"},
+  "terminated", "paired": {metric: {"mean", "ci95", "mean_pct", "ci95_pct"}}}}}}}`` with metrics
+  ``tractor_rms``, ``nose_rms`` (m/s^2, the env's running RMS over the episode) and ``return``
+  (sum of rewards); ``ci95`` the 95 % t-interval of the mean over roads; ``paired`` the
+  per-road difference agent minus passive (``_pct``: in % of passive's mean, of |mean| for the
+  return, where a positive change is better);
+  ``episodes``: ``{action_set: {agent: {metric: [class][speed][road]}}}``: ``return``,
+  ``tractor_rms``, ``nose_rms``, ``terminated``, ``termination_reason``, ``steps``,
+  ``road_seed`` and ``road_crc`` (CRC-32 of the road profile: equal across agents = paired).
+* ``results.md``: per action set, speed and agent the three metrics (mean and 95 % interval) and
+  the paired change against passive with its 95 % interval.
+* ``rms_vs_speed_<set>.png``: tractor CG and nose-gear RMS against speed, every agent.
+* ``time_domain_<set>.png``, ``psd_<set>.png``: passive against PPO (or, without PPO, the agent
+  of best mean return) at the lowest and highest speed (10 and 40 km/h by default), as in the
+  paper's Figs. 4-7: one road in time, and the Welch PSD averaged over the roads. Signals are the
+  env's acceleration sensors at the 50 Hz control rate (PSD up to 25 Hz).
+
+Bad input (unknown agent, a missing or corrupt model file, a speed outside 10-40 km/h, an
+unknown road class) prints a one-line error naming it and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from tow_env.channels import ACTION_SETS, has_active_force
+from tow_env.cli import command_line
+
+DEFAULT_AGENTS = ("passive", "best_fixed", "skyhook", "lqr", "ppo")
+ACTIVE_ONLY = ("skyhook", "lqr")  # agents that drive the active force
+SIX_DOF_TUNED = ("best_fixed", "skyhook")  # their sweeps ran on the six-DOF model: skipped with --cradle
+SPEED_RANGE = (10.0, 40.0)
+METRIC_LABEL = {"tractor_rms": "tractor CG RMS (m/s²)", "nose_rms": "nose-gear RMS (m/s²)", "return": "return"}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, not usage + message
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.exit(2)
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = _Parser(
+        prog="evaluate.py",
+        description="Score controllers on held-out test roads of TowSlipOut-v0, paired (see the module docstring).",
+    )
+    p.add_argument(
+        "--agents",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help=f"agents to score (default: {' '.join(DEFAULT_AGENTS)}, those whose requirements exist)",
+    )
+    p.add_argument(
+        "--action-set",
+        nargs="+",
+        default=list(ACTION_SETS),
+        choices=tuple(ACTION_SETS),
+        dest="action_sets",
+        help="action sets (default: clamp active)",
+    )
+    p.add_argument(
+        "--speeds",
+        nargs="+",
+        type=float,
+        default=[10.0, 20.0, 30.0, 40.0],
+        help="km/h, within 10-40 (default: 10 20 30 40)",
+    )
+    p.add_argument("--road-classes", nargs="+", default=["A"], help="ISO 8608 classes (default: A)")
+    p.add_argument("--roads", type=int, default=50, help="test roads per speed and class (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="picks the test roads seed*10^6 + i (default 0)")
+    p.add_argument("--out", type=Path, default=Path("out/evaluate"), help="output folder (default out/evaluate)")
+    p.add_argument(
+        "--ppo-dir",
+        type=Path,
+        default=None,
+        help="a PPO policy directory instead of agents/policies/ppo_<action_set>/ (one action set only)",
+    )
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=1000,
+        help="control steps per episode (default 1000 = 20 s; fewer only for quick tests)",
+    )
+    p.add_argument(
+        "--cradle",
+        action="store_true",
+        help="with the sprung cradle (env cradle=True, a seventh DOF that is not in the paper): passive, lqr and ppo "
+        "(agents/policies/ppo_<set>_cradle/); best_fixed and skyhook were tuned on the six-DOF model and are skipped",
+    )
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p.parse_args(argv)
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """ValueError naming the first bad value."""
+    from tow_env.road import validate_road_class
+
+    for v in args.speeds:
+        if not (np.isfinite(v) and SPEED_RANGE[0] <= v <= SPEED_RANGE[1]):
+            raise ValueError(f"speed {v:g} km/h is outside the supported {SPEED_RANGE[0]:g}-{SPEED_RANGE[1]:g} km/h")
+    args.road_classes = [validate_road_class(c) for c in args.road_classes]
+    if args.roads < 2:
+        raise ValueError(f"--roads must be at least 2 (for the confidence intervals), got {args.roads}")
+    if args.steps < 1:
+        raise ValueError(f"--steps must be positive, got {args.steps}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.ppo_dir is not None and len(args.action_sets) != 1:
+        raise ValueError("--ppo-dir needs exactly one --action-set (a policy is trained for one)")
+    if len(set(args.speeds)) != len(args.speeds) or len(set(args.road_classes)) != len(args.road_classes):
+        raise ValueError("--speeds and --road-classes must not repeat a value")
+    from tow_env.files import output_dir_problem
+
+    problem = output_dir_problem(args.out)
+    if problem:
+        raise ValueError(f"--out: {problem}")
+
+
+def env_config(action_set: str, cradle: bool) -> dict[str, Any]:
+    """The dynamics every agent of one action set is scored in."""
+    return {"action_set": action_set, **({"cradle": True} if cradle else {})}
+
+
+def build_agents(
+    names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None, cradle: bool = False
+) -> tuple[dict[str, Any], dict[str, str]]:
+    """The agents of one action set and the reasons for those skipped; ValueError for bad input."""
+    from agents import AGENTS, POLICY_DIR, make_agent
+
+    agents: dict[str, Any] = {}
+    skipped: dict[str, str] = {}
+    for name in names:
+        if name not in AGENTS:
+            raise ValueError(f"unknown agent {name!r}; known: {', '.join(AGENTS)}")
+        if name in ACTIVE_ONLY and not has_active_force(action_set):
+            skipped[name] = "drives the active force: 'active' action set only"
+            continue
+        if cradle and name in SIX_DOF_TUNED:
+            skipped[name] = "tuned on the six-DOF model, not on the cradle"
+            continue
+        kw: dict[str, Any] = {}
+        if name == "ppo":
+            path = ppo_dir if ppo_dir is not None else POLICY_DIR / f"ppo_{action_set}{'_cradle' if cradle else ''}"
+            if not path.is_dir() and not explicit and ppo_dir is None:
+                skipped[name] = f"no shipped policy in {path}"
+                continue
+            kw["policy_dir"] = path
+        agents[name] = make_agent(name, env_config(action_set, cradle), **kw)
+    return agents, skipped
+
+
+def _pick_other(summary: dict[str, Any], names: Sequence[str]) -> str | None:
+    """PPO if present, else the non-passive agent of best mean return over classes and speeds."""
+    others = [n for n in names if n != "passive"]
+    if "ppo" in others:
+        return "ppo"
+    if not others:
+        return None
+    score = {n: np.mean([s[n]["return"]["mean"] for c in summary.values() for s in c.values()]) for n in others}
+    return max(others, key=lambda n: score[n])
+
+
+def _plain(v: Any) -> str:
+    """A setting as short text: numbers to 4 significant digits, dicts as ``key value`` pairs."""
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_plain(x)}" for k, x in v.items())
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The results tables (per action set: speed x agent)."""
+    from agents.report import ci, pct
+
+    cfg = results["config"]
+    lines = [
+        "# Evaluation on held-out test roads",
+        "",
+        f"Command: `{results['command']}`",
+        "",
+        f"{cfg['roads']} test roads (split `test`, seeds {cfg['road_seeds'][0]}..{cfg['road_seeds'][-1]}) per speed and road class, "
+        f"{cfg['steps']} control steps ({cfg['steps'] * cfg['dt_s']:g} s) each; every agent drives the same roads. "
+        "RMS: the env's running RMS over the whole episode (m/s²). Return: sum of rewards (higher is better). "
+        "Cells: mean [95 % t-interval over roads]. Δ: paired change against passive, per road, in % of passive's mean "
+        "(for the return, of its magnitude: positive = better), with its 95 % interval.",
+        "",
+    ]
+    if cfg.get("cradle"):
+        lines += [
+            "With the sprung cradle (`cradle=True`: a seventh DOF under platform and rods, not in the paper); "
+            "`passive` is the passive cradle.",
+            "",
+        ]
+    for aset in results["config"]["action_sets"]:
+        if aset not in results["summary"]:
+            why = "; ".join(f"`{n}` {w}" for n, w in results["skipped"].get(aset, {}).items())
+            lines += [f"## Action set `{aset}`: no agent to run ({why})", ""]
+    for aset, per_set in results["summary"].items():
+        lines += [f"## Action set `{aset}`", ""]
+        for name, why in results["skipped"].get(aset, {}).items():
+            lines.append(f"- skipped `{name}`: {why}")
+        if results["skipped"].get(aset):
+            lines.append("")
+        for road_class, per_class in per_set.items():
+            lines += [
+                f"Road class {road_class}:",
+                "",
+                "| km/h | agent | tractor CG RMS | nose-gear RMS | return | Δ tractor | Δ nose gear | Δ return | ended early |",
+                "|---|---|---|---|---|---|---|---|---|",
+            ]
+            for speed, rows in per_class.items():
+                for name, r in rows.items():
+                    cells = [
+                        ci(r[m]["mean"], r[m]["ci95"], 1 if m == "return" else 3)
+                        for m in ("tractor_rms", "nose_rms", "return")
+                    ]
+                    if "paired" in r:
+                        cells += [
+                            pct(r["paired"][m]["mean_pct"], r["paired"][m]["ci95_pct"])
+                            for m in ("tractor_rms", "nose_rms", "return")
+                        ]
+                    else:
+                        cells += ["-", "-", "-"]
+                    lines.append(f"| {speed} | {name} | " + " | ".join(cells) + f" | {r['terminated']} |")
+            lines.append("")
+        for name, info in results["agents"][aset].items():
+            settings = "; ".join(
+                f"{k} {_plain(v)}" for k, v in info.items() if k not in ("name", "gain_scaled", "observation", "action")
+            )
+            lines.append(f"- `{name}`: {settings}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def figures(results: dict[str, Any], traces: dict[str, Any], dt: float) -> dict[str, bytes]:
+    """``{file name: PNG bytes}``: RMS against speed, and time-domain and PSD overlays."""
+    import scipy.signal
+
+    from tow_env.plots import png, pyplot
+
+    plt = pyplot()
+    out: dict[str, bytes] = {}
+    cfg = results["config"]
+    speeds = cfg["speeds_kmh"]
+    for aset, per_set in results["summary"].items():
+        names = list(results["agents"][aset])
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        for k, metric in enumerate(("tractor_rms", "nose_rms")):
+            ax = axes[k]
+            for road_class, per_class in per_set.items():
+                for j, name in enumerate(names):
+                    m = np.array([per_class[f"{v:g}"][name][metric]["mean"] for v in speeds])
+                    lo = np.array([per_class[f"{v:g}"][name][metric]["ci95"][0] for v in speeds])
+                    hi = np.array([per_class[f"{v:g}"][name][metric]["ci95"][1] for v in speeds])
+                    label = name if len(per_set) == 1 else f"{name} (class {road_class})"
+                    ax.errorbar(
+                        np.array(speeds) + 0.25 * (j - len(names) / 2),
+                        m,
+                        yerr=[m - lo, hi - m],
+                        marker="o",
+                        ms=4,
+                        capsize=3,
+                        label=label,
+                        ls="-" if name != "passive" else "--",
+                        color="k" if name == "passive" else None,
+                    )
+            ax.set_xlabel("towing speed (km/h)")
+            ax.set_ylabel(METRIC_LABEL[metric])
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(
+            f"RMS against speed, held-out test roads, action set '{aset}' (mean and 95 % interval over {cfg['roads']} roads)"
+        )
+        out[f"rms_vs_speed_{aset}.png"] = png(fig)
+
+        other = _pick_other(per_set, names)
+        if other is None or "passive" not in names:
+            continue
+        show = sorted({min(speeds), max(speeds)})
+        c = 0  # first road class
+        fig_t, ax_t = plt.subplots(2, len(show), figsize=(5.5 * len(show), 6), squeeze=False)
+        fig_p, ax_p = plt.subplots(2, len(show), figsize=(5.5 * len(show), 6), squeeze=False)
+        for i, v in enumerate(show):
+            s = speeds.index(v)
+            for k, (sig, what) in enumerate((("tractor_acc", "tractor CG"), ("nose_acc", "nose gear"))):
+                for name, style in (
+                    ("passive", dict(color="k", lw=0.8)),
+                    (other, dict(color="tab:red", lw=0.8, alpha=0.85)),
+                ):
+                    x = traces[aset][name][sig][c, s]  # (roads, steps)
+                    t = dt * np.arange(1, x.shape[1] + 1)
+                    ax_t[k, i].plot(t, x[0], label=name, **style)
+                    good = np.isfinite(x).all(axis=1)
+                    if good.any() and x.shape[1] >= 16:
+                        f, pxx = scipy.signal.welch(x[good], fs=1.0 / dt, nperseg=min(256, x.shape[1]), axis=1)
+                        ax_p[k, i].semilogy(f, pxx.mean(axis=0), label=name, **style)
+                ax_t[k, i].set_title(f"{what}, {v:g} km/h, test road {cfg['road_seeds'][0]}", fontsize=9)
+                ax_t[k, i].set_ylabel("m/s²")
+                ax_p[k, i].set_title(f"{what}, {v:g} km/h, mean over {cfg['roads']} roads", fontsize=9)
+                ax_p[k, i].set_ylabel("PSD ((m/s²)²/Hz)")
+                for ax in (ax_t[k, i], ax_p[k, i]):
+                    ax.grid(alpha=0.3)
+            ax_t[1, i].set_xlabel("time (s)")
+            ax_p[1, i].set_xlabel("frequency (Hz)")
+        ax_t[0, 0].legend(fontsize=8)
+        ax_p[0, 0].legend(fontsize=8)
+        fig_t.suptitle(f"Time domain, passive vs {other}, action set '{aset}' (cf. paper Figs. 4-7 (a))")
+        fig_p.suptitle(f"Acceleration PSD, passive vs {other}, action set '{aset}' (cf. paper Figs. 4-7 (b))")
+        out[f"time_domain_{aset}.png"] = png(fig_t)
+        out[f"psd_{aset}.png"] = png(fig_p)
+    return out
+
+
+def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
+    """Evaluate, write the outputs, and return the results (without traces)."""
+    from tqdm import tqdm
+
+    import tow_env
+    from agents.base import ObsLayout
+    from agents.evaluation import evaluate, held_out_road_seeds, summarise
+    from agents.report import atomic_write, to_json
+
+    t0 = time.perf_counter()
+    names = list(args.agents) if args.agents is not None else list(DEFAULT_AGENTS)
+    explicit = args.agents is not None
+    built = {aset: build_agents(names, explicit, aset, args.ppo_dir, args.cradle) for aset in args.action_sets}
+    if explicit:
+        for name in names:
+            if all(name not in agents for agents, _ in built.values()):
+                raise ValueError(
+                    f"agent {name!r} cannot run on --action-set {' '.join(args.action_sets)}: {built[args.action_sets[0]][1].get(name, '')}"
+                )
+    n_eps = len(args.road_classes) * len(args.speeds) * args.roads
+    total = sum(len(agents) for agents, _ in built.values()) * n_eps * args.steps
+    results: dict[str, Any] = {
+        "command": command,
+        "version": tow_env.__version__,
+        "config": {
+            "agents": names,
+            "action_sets": list(args.action_sets),
+            "speeds_kmh": list(args.speeds),
+            "road_classes": list(args.road_classes),
+            "roads": args.roads,
+            "seed": args.seed,
+            "steps": args.steps,
+            "road_split": "test",
+            "cradle": bool(args.cradle),
+            "road_seeds": held_out_road_seeds(args.roads, args.seed),
+            "dt_s": ObsLayout({"action_set": args.action_sets[0]}).dt,
+        },
+        "skipped": {aset: skipped for aset, (_, skipped) in built.items()},
+        "agents": {},
+        "summary": {},
+        "episodes": {},
+    }
+    traces: dict[str, Any] = {}
+    with tqdm(
+        total=total, unit="env-step", unit_scale=True, desc="evaluate", disable=args.no_progress, mininterval=0.5
+    ) as bar:
+        for aset, (agents, _) in built.items():
+            if not agents:
+                continue  # every agent asked for was skipped on this action set (said in "skipped")
+            res = evaluate(
+                agents,
+                env_config(aset, args.cradle),
+                speeds=args.speeds,
+                road_classes=args.road_classes,
+                n_roads=args.roads,
+                seed=args.seed,
+                steps=args.steps,
+                record=True,
+                on_step=bar.update,
+            )
+            results["agents"][aset] = {n: a.describe() for n, a in agents.items()}
+            results["summary"][aset] = summarise(res, reference="passive")
+            keep = (
+                "return",
+                "tractor_rms",
+                "nose_rms",
+                "terminated",
+                "termination_reason",
+                "steps",
+                "road_seed",
+                "road_crc",
+            )
+            results["episodes"][aset] = {n: {k: e[k] for k in keep} for n, e in res["episodes"].items()}
+            traces[aset] = {n: {k: e[k] for k in ("tractor_acc", "nose_acc")} for n, e in res["episodes"].items()}
+    results["runtime_s"] = round(time.perf_counter() - t0, 1)
+    out = args.out
+    atomic_write(out / "results.json", to_json(results))
+    atomic_write(out / "results.md", markdown(results))
+    for name, data in figures(results, traces, dt=results["config"]["dt_s"]).items():
+        atomic_write(out / name, data)
+    return results
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (exit status 2 with a one-line message on bad input)."""
+    args = parse_args(argv)
+    command = command_line("evaluate.py", argv)
+    try:
+        check_args(args)
+        results = run(args, command)
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"evaluate.py: error: {msg}\n")
+        return 2
+    print(markdown(results))
+    print(f"wrote {args.out}/results.json, results.md and figures ({results['runtime_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,346 @@
+"""Train an SB3 agent (PPO, or SAC) on TowSlipOut-v0.
+
+Reads top to bottom like CleanRL's ``ppo_continuous_action.py``: arguments and config, run
+directory, seeding, envs, agent, callbacks, ``learn``, final save. Usage::
+
+    python train.py --action-set active --config configs/ppo_active.yaml
+    python train.py --action-set clamp --n-envs 16 --total-timesteps 2000000 --seed 1
+    python train.py --resume runs/TowSlipOut-v0__active__ppo__seed0__1700000000
+
+Training env: the native vector env (``TowSlipOutSB3VecEnv``, ``road_split="train"``) in
+``VecMonitor`` and ``VecNormalize`` (observations and rewards). Validation: an ``EvalCallback`` on
+``road_split="validation"`` roads (the same episodes at every evaluation: the eval env is reseeded
+with ``eval_seed`` before each), its ``VecNormalize`` observation statistics copied from training
+and frozen, rewards unnormalised. Test roads are never touched here (they are ``evaluate.py``'s).
+
+A run directory ``{run_dir}/{env}__{action_set}__{algo}__seed{seed}__{unix time}`` holds:
+``config.json`` (every setting, package versions, the command line), ``COMMAND.txt``,
+``model.zip`` + ``vecnormalize.pkl`` (final), ``best/`` (best on validation roads),
+``checkpoints/`` (``model_{steps}.zip`` + ``vecnormalize_{steps}.pkl``, written atomically),
+``evaluations.npz`` (EvalCallback), ``train_episodes.csv`` (training episode returns),
+``training_curve.png`` and ``tb/`` (TensorBoard). ``agents.ppo.PPOAgent.load`` reads the run
+directory (or ``best/``) as it reads a shipped ``agents/policies/ppo_*`` folder.
+
+The config file (YAML or JSON) may set the top-level keys of ``DEFAULTS`` and ``hyperparams``
+(keyword arguments of the SB3 algorithm; ``"lin_<x>"`` is a linear decay from ``x`` to 0, and
+``policy_kwargs.activation_fn`` is a name such as ``"tanh"``), ``env_kwargs`` (``TowSlipOutEnv``
+arguments) and ``normalize`` (``VecNormalize`` arguments); ``policy`` is SB3's ``"MlpPolicy"`` or
+``"BoundedMeanPolicy"`` (``agents.ppo``: the Gaussian mean bounded by tanh, see there why).
+Options given on the command line win over the file. Bad input gives a one-line ``train.py: error: ...`` and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Sequence
+
+import torch
+import yaml
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.vec_env import VecNormalize
+
+import tow_env  # noqa: F401  (registers TowSlipOut-v0)
+from agents.callbacks import Checkpoint, EpisodeLog, make_eval_callback, passive_validation, plot_training_curve
+from agents.training import (
+    POLICIES,
+    build_hyperparams,
+    check_hyperparams,
+    last_checkpoint,
+    make_envs,
+    resolved_algo_kwargs,
+    save_pair,
+    versions,
+    write_json,
+)
+from tow_env.channels import ACTION_SETS
+from tow_env.cli import UsageError, command_line, one_line
+from tow_env.cli import run as cli_run
+from tow_env.envs.config import defaults as env_defaults
+from tow_env.files import atomic_write
+
+ENV_ID = "TowSlipOut-v0"
+ALGOS = ("ppo", "sac")
+DEFAULTS: dict[str, Any] = {
+    "algo": "ppo",
+    "policy": "MlpPolicy",  # or "BoundedMeanPolicy" (PPO only: agents.ppo, tanh-bounded Gaussian mean)
+    "action_set": "clamp",
+    "n_envs": 16,
+    "total_timesteps": 1_000_000,
+    "seed": 0,
+    "eval_freq": 100_000,  # env steps (summed over envs) between validation runs
+    "eval_episodes": 16,  # validation episodes (20 s each) per evaluation
+    "eval_envs": 16,
+    "eval_seed": 0,  # seed of the validation episodes: the same roads whatever the training seed
+    "checkpoint_freq": 250_000,  # env steps between checkpoints
+    "torch_threads": 1,  # the env steps in numpy; one torch thread leaves it the other core
+}
+SECTIONS = ("hyperparams", "env_kwargs", "normalize")
+NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors as one line (no usage block), like ``UsageError``."""
+
+    def error(self, message: str):
+        raise UsageError(message)
+
+
+# ------------------------------------------------------------------------------ arguments, config
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Command-line options; those left out are None (config file, then ``DEFAULTS``, decide)."""
+    ap = OneLineParser(
+        prog="train.py",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULTS.items()),
+    )
+    ap.add_argument("--algo", choices=ALGOS, help="SB3 algorithm (default ppo)")
+    ap.add_argument("--action-set", help="'clamp' (rod preloads and angles) or 'active' (+ active force)")
+    ap.add_argument("--n-envs", type=int, help="training envs in the native vector env (default 16)")
+    ap.add_argument("--total-timesteps", type=int, help="env steps summed over envs (default 1e6)")
+    ap.add_argument("--seed", type=int, help="seed of torch, numpy, the policy and the training roads (default 0)")
+    ap.add_argument(
+        "--config", type=Path, help="YAML or JSON file: hyperparams, env_kwargs, normalize, top-level options"
+    )
+    ap.add_argument("--run-dir", type=Path, default=Path("runs"), help="folder of run directories (default runs/)")
+    ap.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
+    ap.add_argument("--eval-freq", type=int, help="env steps between validation runs (default 100000; 0: none)")
+    ap.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default 250000)")
+    ap.add_argument(
+        "--progress-bar", action=argparse.BooleanOptionalAction, default=True, help="SB3 progress bar (default on)"
+    )
+    ap.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
+    return ap.parse_args(argv)
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``3e-4`` as the number it is (YAML 1.1 wants ``3.0e-4``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+|\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$"
+        r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
+    ),
+    list("-+0123456789."),
+)
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """The config file as a dict (YAML or JSON by suffix; YAML is a superset of JSON)."""
+    if not path.is_file():
+        raise UsageError(f"config file not found: {path}")
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = json.loads(text) if path.suffix == ".json" else yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
+    except Exception as exc:  # noqa: BLE001  (any read or parse error is bad input)
+        raise UsageError(f"cannot read config file {path}: {one_line(exc)}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise UsageError(f"config file {path} must hold a mapping, got {type(data).__name__}")
+    return data
+
+
+def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """Merge ``DEFAULTS`` < config file < command line; check every key and value."""
+    config = read_config(args.config) if args.config is not None else {}
+    where = f" in {args.config}" if args.config is not None else ""
+    unknown = sorted(set(config) - set(DEFAULTS) - set(SECTIONS))
+    if unknown:
+        raise UsageError(
+            f"unknown config key {unknown[0]!r}{where} (allowed: {', '.join(list(DEFAULTS) + list(SECTIONS))})"
+        )
+    s: dict[str, Any] = {k: config.get(k, v) for k, v in DEFAULTS.items()}
+    s.update({k: getattr(args, k) for k in DEFAULTS if getattr(args, k, None) is not None})
+    if s["algo"] not in ALGOS:
+        raise UsageError(f"algo must be one of {ALGOS}, got {s['algo']!r}")
+    if s["policy"] not in POLICIES or (s["algo"] == "sac" and s["policy"] != "MlpPolicy"):
+        raise UsageError(f"policy must be one of {tuple(POLICIES)} (SAC: MlpPolicy only), got {s['policy']!r}")
+    if s["action_set"] not in ACTION_SETS:
+        raise UsageError(f"action set must be one of {tuple(ACTION_SETS)}, got {s['action_set']!r}")
+    for key in DEFAULTS:
+        low = 1 if key in ("n_envs", "total_timesteps", "eval_episodes", "eval_envs", "torch_threads") else 0
+        if isinstance(DEFAULTS[key], int) and (isinstance(s[key], bool) or not isinstance(s[key], int) or s[key] < low):
+            raise UsageError(f"{key} must be {'a positive' if low else 'a non-negative'} integer, got {s[key]!r}")
+    for section in SECTIONS:
+        if not isinstance(config.get(section, {}), dict):
+            raise UsageError(f"config key {section!r}{where} must be a mapping")
+    hyper, env_kwargs, normalize = (dict(config.get(k, {})) for k in SECTIONS)
+    check_hyperparams(s["algo"], hyper, where)
+    allowed = {k: v for k, v in env_defaults().items() if k not in ("action_set", "road_split")}
+    for key in sorted(env_kwargs):
+        if key in ("action_set", "road_split"):
+            raise UsageError(
+                f"config key 'env_kwargs.{key}'{where} is set by train.py ({'use action_set at the top level' if key == 'action_set' else 'train and validation splits are fixed'})"
+            )
+        if key not in allowed:
+            raise UsageError(f"unknown config key 'env_kwargs.{key}'{where} (not an argument of TowSlipOutEnv)")
+    for key, value in sorted(normalize.items()):
+        if key not in NORMALIZE_KEYS:
+            raise UsageError(f"unknown config key 'normalize.{key}'{where} (allowed: {', '.join(NORMALIZE_KEYS)})")
+        if key.startswith("norm_") != isinstance(value, bool) or not (
+            isinstance(value, bool) or (isinstance(value, (int, float)) and math.isfinite(value))
+        ):
+            raise UsageError(
+                f"config key 'normalize.{key}'{where} must be {'true or false' if key.startswith('norm_') else 'a finite number'}, got {value!r}"
+            )
+    s["hyperparams"] = hyper
+    s["env_kwargs"] = {
+        "action_set": s["action_set"],
+        **{k: list(v) if isinstance(v, tuple) else v for k, v in allowed.items()},
+        **env_kwargs,
+    }
+    s["normalize"] = {**NORMALIZE_DEFAULTS, "gamma": hyper.get("gamma", 0.99), **normalize}
+    return s
+
+
+# ------------------------------------------------------------------------------------------ main
+def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ()) -> Any:
+    """Train (or resume) and return the model; ``extra_callbacks`` are added to ``learn``."""
+    args = parse_args(argv)
+    if args.resume is not None:
+        run_dir = args.resume
+        cfg_path = run_dir / "config.json"
+        if not cfg_path.is_file():
+            raise UsageError(f"cannot resume {run_dir}: no config.json")
+        try:
+            record = json.loads(cfg_path.read_text())
+            s = record["settings"]
+            missing = sorted((set(DEFAULTS) | set(SECTIONS)) - set(s))
+            if missing or "command" not in record:
+                raise KeyError(f"missing {missing[0] if missing else 'command'!r}")
+        except (ValueError, KeyError, TypeError) as exc:
+            raise UsageError(f"cannot resume {run_dir}: corrupt config.json ({exc})") from None
+        for key in ("algo", "action_set", "n_envs", "seed", "config"):
+            if getattr(args, key) is not None:
+                raise UsageError(
+                    f"--{key.replace('_', '-')} cannot change when resuming (the run's config.json fixes it)"
+                )
+        for key in ("total_timesteps", "eval_freq", "checkpoint_freq"):
+            if getattr(args, key) is not None:
+                s[key] = getattr(args, key)
+        start_steps, ckpt_model, ckpt_vecnorm = last_checkpoint(run_dir)
+    else:
+        s = resolve_settings(args)
+        name = f"{ENV_ID}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
+        run_dir = args.run_dir / name
+        k = 1
+        while run_dir.exists():  # two runs started within the same second
+            run_dir, k = args.run_dir / f"{name}_{k}", k + 1
+        record = {"env_id": ENV_ID, "settings": s, "train_road_split": "train", "eval_road_split": "validation"}
+        start_steps = 0
+
+    # Seeding: python, numpy, torch (CPU, deterministic kernels), the policy, the roads.
+    warnings.filterwarnings("ignore", message="rich is experimental")  # tqdm's note on SB3's progress bar
+    torch.set_num_threads(s["torch_threads"])
+    torch.use_deterministic_algorithms(True)
+    seed = s["seed"] + start_steps  # a resumed run draws new training roads
+    set_random_seed(seed)
+    algo_cls = PPO if s["algo"] == "ppo" else SAC
+    hyper = build_hyperparams(s["hyperparams"])
+    train_env, val_env = make_envs(s, seed)
+    tb = str(run_dir / "tb")
+    if start_steps:
+
+        def load(path: Path, loader):  # a truncated or foreign file: one line naming it
+            try:
+                return loader()
+            except Exception as exc:  # noqa: BLE001
+                raise UsageError(
+                    f"cannot resume {run_dir}: corrupt checkpoint {path.name} ({type(exc).__name__}: {exc})"
+                ) from None
+
+        norm = load(ckpt_vecnorm, lambda: VecNormalize.load(str(ckpt_vecnorm), train_env.venv))
+        model = load(ckpt_model, lambda: algo_cls.load(ckpt_model, env=norm, device="cpu"))
+        train_env = norm
+        model.set_random_seed(seed)
+        model.tensorboard_log = tb
+        record.setdefault("resumes", []).append(
+            {
+                "from_checkpoint": str(ckpt_model),
+                "timesteps": start_steps,
+                "command": command_line("train.py", argv),
+                "time": time.time(),
+            }
+        )
+    else:
+        try:
+            model = algo_cls(
+                POLICIES[s["policy"]],
+                train_env,
+                seed=seed,
+                device="cpu",
+                tensorboard_log=tb,
+                verbose=args.verbose,
+                **hyper,
+            )
+        except (TypeError, ValueError, AssertionError) as exc:
+            raise UsageError(f"bad hyperparams: {exc}") from None
+        record.update(
+            command=command_line("train.py", argv),
+            cwd=os.getcwd(),
+            time=time.time(),
+            versions=versions(),
+            args={k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
+            algo_kwargs=resolved_algo_kwargs(algo_cls, s["hyperparams"]),
+        )
+    callbacks = [Checkpoint(run_dir, s["checkpoint_freq"], start_steps), EpisodeLog(run_dir, start_steps)]
+    if s["eval_freq"]:
+        callbacks.append(make_eval_callback(run_dir, s, val_env, start_steps))
+    # Everything is checked and built: only now does the run directory appear.
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create run directory {run_dir}: {exc.strerror or exc}") from None
+    if not os.access(run_dir, os.W_OK):
+        raise UsageError(f"run directory {run_dir} is not writable")
+    record["settings"] = s
+    if s["eval_freq"] and "passive_validation" not in record:
+        record["passive_validation"] = passive_validation(s, val_env)
+    write_json(run_dir / "config.json", record)
+    atomic_write(
+        run_dir / "COMMAND.txt",
+        "\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n",
+    )
+    callbacks += list(extra_callbacks)
+    print(
+        f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {s['total_timesteps']} steps -> {run_dir}",
+        flush=True,
+    )
+    t0 = time.time()
+    model.learn(
+        total_timesteps=max(s["total_timesteps"] - start_steps, 0),
+        callback=callbacks,
+        tb_log_name=s["algo"],
+        reset_num_timesteps=start_steps == 0,
+        progress_bar=args.progress_bar,
+    )
+    save_pair(model, model.get_vec_normalize_env(), run_dir / "model.zip", run_dir / "vecnormalize.pkl")
+    plot_training_curve(run_dir)
+    record.setdefault("wall_time_s", []).append(round(time.time() - t0, 1))
+    write_json(run_dir / "config.json", record)
+    print(f"train.py: done, {model.num_timesteps} steps in {time.time() - t0:.0f} s -> {run_dir}", flush=True)
+    train_env.close()
+    val_env.close()
+    return model
+
+
+def cli(argv: Sequence[str] | None = None) -> int:
+    """``main`` with bad input reported as one line and exit status 2."""
+    return cli_run("train.py", main, argv, errors=(UsageError,))
+
+
+if __name__ == "__main__":
+    sys.exit(cli())
