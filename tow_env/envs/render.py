@@ -2,15 +2,21 @@
 
 The layout (heights, sizes) is schematic; positions along x follow ``TowingParams``. Vertical
 displacements, pitch angles and road heights are exaggerated ``EXAGGERATION`` times so that
-millimetre motions show.
+millimetre motions show. A caption across the top gives what a viewer of a video needs to read
+the motion: the episode time, the towing speed, and the tractor CG and nose-gear accelerations
+of the last control step (RMS over its physics steps, the quantities the reward penalises) with
+their running RMS over the episode. The caption is drawn with Pillow (matplotlib's own image
+library), whose built-in font needs no font file.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 from ..road import fade_window
 from .core import TowingCore
+from .step import INFO_KEYS, OUT_INFO
 
 HEIGHT, WIDTH = 240, 720  # pixels
 EXAGGERATION = 30.0
@@ -25,6 +31,25 @@ SKY, GROUND, TRACTOR, WHEEL, AIRCRAFT, ROD, STRUT = (
     (200, 30, 30),
     (90, 90, 110),
 )
+TEXT = (20, 20, 30)
+_OUT = {key: OUT_INFO + j for j, key in enumerate(INFO_KEYS)}  # caption values in the core's out rows
+
+
+def caption(core: TowingCore, i: int) -> str:
+    """The frame's caption for env ``i``: time, speed, and both accelerations (step and episode RMS)."""
+    out = core.out[i]
+    step_t, step_n = np.sqrt(np.maximum(out[[_OUT["tractor_acc_ms"], _OUT["nose_gear_acc_ms"]]], 0.0))
+    return (
+        f"t {out[_OUT['time']]:6.2f} s   {out[_OUT['speed_kmh']]:4.1f} km/h   "
+        f"tractor CG {step_t:5.3f} m/s^2 (RMS {out[_OUT['tractor_acc_rms']]:5.3f})   "
+        f"nose gear {step_n:5.3f} m/s^2 (RMS {out[_OUT['nose_gear_acc_rms']]:5.3f})"
+    )
+
+
+def _write(img: np.ndarray, text: str) -> np.ndarray:
+    image = Image.fromarray(img)
+    ImageDraw.Draw(image).text((6, 4), text, fill=TEXT, font=ImageFont.load_default())
+    return np.array(image)  # writable, as the drawing was
 
 
 class _Canvas:
@@ -100,4 +125,4 @@ def render_frame(core: TowingCore, i: int) -> np.ndarray:
     r_m = 0.55
     cv.line((x_m, r_m + z_r), (x_m, fuselage_y - 0.9 + z_a - lm * th_a), 0.22, STRUT)
     cv.disc((x_m, r_m + z_r), r_m, WHEEL)
-    return cv.img
+    return _write(cv.img, caption(core, i))
