@@ -11,14 +11,18 @@ the point of the module and the reason for its length.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
+from numbers import Integral
 from typing import Any, Mapping
 
 import numpy as np
+from gymnasium.error import Error as GymnasiumError
 
 from .. import road as roads
 from .. import validate
 from ..channels import ACTION_SETS
+from ..model import ELEMENT_NAMES, ROD_IDX, static_loads
 from ..params import CradleParams, TowingParams
 from .actuators import ActuatorSpec
 from .step import MAX_PREVIEW
@@ -31,9 +35,30 @@ ENV_CONSTRAINTS = ("both-ends", "none")  # the hypothesis modes are not offered 
 Event = roads.Bump | roads.Trench | roads.Joint
 
 
+ACC_BOUND = 1.0e6
+"""m/s^2: the largest acceleration the reward's settings are checked for (``RewardConfig``).
+
+A plausible bound, not a proven one: about 10^5 g, where the passive RMS is 1-5 m/s^2 (README)
+and the observation clips at 20 (tractor) and 30 m/s^2 (nose gear). The termination checks end
+an episode long before: 10^6 m/s^2 on the 400 kg nose wheel needs 400 MN, 4000 times the default
+strut limit, while the rods are held by the rod limit and the platform tyre's spring force, by
+the tyre law, by the wheel-displacement limit (their damping is not limited). Past it lies a
+state on its way to non-finite, which the step ends as ``numerical_failure`` with the penalty
+alone; a reward that still comes out non-finite raises FloatingPointError in the envs' step."""
+PENALTY_BOUND = float(np.finfo(np.float32).max)
+"""The largest per-step penalty allowed (3.4e38): RL libraries keep rewards in float32 (SB3's
+buffers, VecNormalize), where anything larger is inf."""
+EFFORT_LEVER_MAX = 4.0  # the lever cost's largest value: a clamp action moving from -1 to +1, squared
+
+
 class UnknownArgument(TypeError, ValueError):
     """An argument name the task does not take: a ValueError (the project's bad input) and the
     TypeError Python raises for an unexpected keyword (libraries such as TorchRL probe with it)."""
+
+
+class BadSeed(ValueError, GymnasiumError):
+    """A bad ``reset(seed=...)``: a ValueError (the project's bad input) and the ``gymnasium.error.Error``
+    that gymnasium's own seed check raises (so code catching either keeps working)."""
 
 
 def _set(obj: Any, name: str, value: Any) -> None:
@@ -205,6 +230,49 @@ class RewardConfig:
             _set(self, name, validate.number(name, getattr(self, name), 0.0))
         for name in ("a_ref_tractor", "a_ref_nose"):
             _set(self, name, validate.number(name, getattr(self, name), 0.0, strict=True))
+        self.check_bounds()
+
+    def check_bounds(self, force_ratio: float = 1.0) -> None:
+        """Every term of the per-step penalty, and their sum, finite and <= ``PENALTY_BOUND`` at its
+        largest: accelerations up to ``ACC_BOUND``, the lever cost at 4, the active force at
+        ``force_ratio`` times its range's top (``TaskConfig`` gives the actuator's), every contact
+        open, terminated. Computed as ``step.reward`` computes them; ValueError names the arguments.
+        """
+        ms = ACC_BOUND * ACC_BOUND
+        terms = {}
+        for part, w, a in (("tractor", "w_tractor", "a_ref_tractor"), ("nose", "w_nose", "a_ref_nose")):
+            weight, ref = getattr(self, w), getattr(self, a)
+            ref_sq = ref * ref  # as the compiled reward's a_ref**2
+            if ref_sq == 0.0:
+                raise ValueError(
+                    f"{a}={ref:g} squares to 0 in float64, so the reward's {w} a^2 / {a}^2 divides by zero; "
+                    f"use {a} >= {math.sqrt(weight * ms / PENALTY_BOUND) if weight else 1e-150:.3g} m/s^2"
+                )
+            cost = weight * ms / ref_sq
+            if not cost <= PENALTY_BOUND:
+                raise ValueError(
+                    f"{w}={weight:g} with {a}={ref:g} gives a {part} penalty {w} a^2 / {a}^2 of {cost:.3g} per step "
+                    f"at |a| = {ACC_BOUND:g} m/s^2 (the acceleration bound the reward is checked for), over "
+                    f"{PENALTY_BOUND:.3g} (float32's largest): lower {w} or raise {a}"
+                )
+            terms[w] = cost
+        terms["w_effort"] = self.w_effort * (EFFORT_LEVER_MAX + force_ratio * force_ratio)
+        terms["w_contact"] = self.w_contact  # times the share of substeps with a contact open, <= 1
+        terms["termination_penalty"] = self.termination_penalty
+        for name in ("w_effort", "w_contact", "termination_penalty"):
+            if not terms[name] <= PENALTY_BOUND:
+                raise ValueError(
+                    f"{name}={getattr(self, name):g} gives a penalty of up to {terms[name]:.3g} per step, over "
+                    f"{PENALTY_BOUND:.3g} (float32's largest)"
+                )
+        total = sum(terms.values())
+        if not total <= PENALTY_BOUND:
+            given = ", ".join(f"{k}={getattr(self, k):g}" for k in terms)
+            raise ValueError(
+                f"the reward's terms together ({given}; a_ref_tractor={self.a_ref_tractor:g}, "
+                f"a_ref_nose={self.a_ref_nose:g}) give a penalty of up to {total:.3g} per step at |a| = "
+                f"{ACC_BOUND:g} m/s^2, over {PENALTY_BOUND:.3g} (float32's largest)"
+            )
 
 
 @dataclass(frozen=True)
@@ -279,6 +347,7 @@ class TaskConfig:
             )
         if not isinstance(self.params, TowingParams):
             raise ValueError(f"params must be a TowingParams, got {type(self.params).__name__}")
+        _set(self, "actuators", _actuator_overrides(self.actuators))  # checked here too if built directly
         _set(self, "control_hz", validate.number("control_hz", self.control_hz, 0.0, 1000.0, strict=True))
         _set(self, "substeps", validate.integer("substeps", self.substeps, 1))
         if self.physics_dt > 0.01:
@@ -306,7 +375,16 @@ class TaskConfig:
         cg = self.randomisation.aircraft_cg
         if cg is not None and cg[1] >= wheelbase:
             raise ValueError(f"aircraft_cg must lie strictly inside (0, {wheelbase}) m (the wheelbase), got {cg}")
-        _check_randomisation(self.params, self.randomisation)
+        _check_static_loads(self, _randomisation_corners(self.params, self.randomisation))
+        self.reward.check_bounds(self.active_force_ratio)
+
+    @property
+    def active_force_ratio(self) -> float:
+        """The largest ``|f_active|`` over the top of its range: the reward's force term is at most its square."""
+        from .actuators import DEFAULT_ACTUATORS
+
+        spec = dict(self.actuators).get("active", DEFAULT_ACTUATORS["active"])
+        return max(abs(spec.low), abs(spec.high)) / spec.high
 
     # ------------------------------------------------------------------------------ derived
     @property
@@ -347,16 +425,13 @@ class TaskConfig:
 
     def for_episode(self, options: Mapping[str, Any] | None) -> tuple[TaskConfig, int | None]:
         """``(config, road_seed)`` of one episode with ``reset`` options applied (all validated first)."""
+        options = check_options(options)
         if not options:
             return self, None
-        if not isinstance(options, Mapping):
-            raise ValueError(f"options must be a dict, got {type(options).__name__}")
         unknown = sorted(set(options) - set(EPISODE_OPTIONS))
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(EPISODE_OPTIONS)}")
-        road_seed = options.get("road_seed")
-        if road_seed is not None:
-            road_seed = validate.integer("road_seed", road_seed, 0)
+        road_seed = check_road_seed(options.get("road_seed"))
         changes = {}
         for group in EPISODE_GROUPS:
             mine = {k: v for k, v in options.items() if FIELDS.get(k) == group}
@@ -383,6 +458,32 @@ def defaults() -> dict[str, Any]:
         for f in dataclasses.fields(kind):
             out[f.name] = f.default
     return out
+
+
+# ------------------------------------------------------------------------------ reset's input
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """A ``reset`` seed: None or an int >= 0 (numpy ints too), as gymnasium takes; ``BadSeed`` otherwise."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, Integral):
+        raise BadSeed(f"{name} must be None or an integer >= 0, got {type(seed).__name__} {seed!r}")
+    if seed < 0:
+        raise BadSeed(f"{name} must be None or an integer >= 0, got {seed}")
+    return int(seed)
+
+
+def check_options(options: Any) -> dict[str, Any]:
+    """``reset``'s options as a new dict (None: empty); anything but a mapping raises ValueError."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options must be None or a dict, got {type(options).__name__} {options!r:.80}")
+    return dict(options)
+
+
+def check_road_seed(value: Any, name: str = "options['road_seed']") -> int | None:
+    """The ``road_seed`` option: None or an int >= 0 (that exact road of the split)."""
+    return None if value is None else validate.integer(name, value, 0)
 
 
 # ----------------------------------------------------------------------------------- helpers
@@ -420,8 +521,9 @@ def _cradle(value: Any, params: TowingParams) -> TowingParams:
 
 
 def _actuator_overrides(value: Any) -> tuple[tuple[str, ActuatorSpec], ...]:
-    """``{kind: ActuatorSpec or dict}`` as a tuple of ``(kind, spec)`` (hashable, comparable)."""
-    from .actuators import DEFAULT_ACTUATORS
+    """``{kind: ActuatorSpec or dict}`` as a tuple of ``(kind, spec)`` (hashable, comparable), each
+    checked by ``actuators.override`` (physical ranges, errors naming ``actuators[kind].field``)."""
+    from .actuators import DEFAULT_ACTUATORS, override
 
     if value is None:
         return ()
@@ -435,14 +537,7 @@ def _actuator_overrides(value: Any) -> tuple[tuple[str, ActuatorSpec], ...]:
     for kind, spec in value.items():
         if kind not in DEFAULT_ACTUATORS:
             raise ValueError(f"actuators: unknown kind {kind!r}, expected one of {tuple(DEFAULT_ACTUATORS)}")
-        if isinstance(spec, Mapping):
-            try:
-                spec = dataclasses.replace(DEFAULT_ACTUATORS[kind], **spec)
-            except TypeError as exc:
-                raise ValueError(f"actuators[{kind!r}]: {exc}") from None
-        elif not isinstance(spec, ActuatorSpec):
-            raise ValueError(f"actuators[{kind!r}] must be an ActuatorSpec or a dict, got {type(spec).__name__}")
-        out.append((kind, spec))
+        out.append((kind, override(kind, spec)))
     return tuple(out)
 
 
@@ -467,20 +562,77 @@ def episode_params(p: TowingParams, mass: float | None, cg: float | None, scale:
     return dataclasses.replace(p, **changes) if changes else p
 
 
-def _check_randomisation(p: TowingParams, r: RandomisationConfig) -> None:
-    """Every corner of the (mass, CG, tyre scale) box gives valid parameters, so no draw fails.
+def _randomisation_corners(p: TowingParams, r: RandomisationConfig) -> list[tuple[dict[str, float], TowingParams]]:
+    """The parameters at every corner of the (mass, CG, tyre scale) box, with the corner's
+    randomised values; each corner's parameters are valid, so no draw fails.
 
     The parameters' checks are monotonic in each of the three (the nose-tyre law's coefficient
-    is a power of the static nose load and of the stiffness), so the corners cover the box.
+    is a power of the static nose load and of the stiffness), so the corners cover the box. With
+    nothing randomised the one corner is ``p`` itself, so the nominal parameters are checked too.
     """
     names = ("aircraft_mass", "aircraft_cg", "tyre_stiffness_scale")
     ranges = (r.aircraft_mass, r.aircraft_cg, r.tyre_stiffness_scale)
     ends = [(None,) if v is None else tuple(sorted(set(v))) for v in ranges]
+    corners = []
     for mass in ends[0]:
         for cg in ends[1]:
             for scale in ends[2]:
+                given = {n: v for n, v in zip(names, (mass, cg, scale)) if v is not None}
                 try:
-                    episode_params(p, mass, cg, scale)
+                    corners.append((given, episode_params(p, mass, cg, scale)))
                 except ValueError as exc:
-                    given = ", ".join(f"{n}={v}" for n, v in zip(names, (mass, cg, scale)) if v is not None)
-                    raise ValueError(f"{given} gives invalid parameters: {exc}") from None
+                    text = ", ".join(f"{n}={v}" for n, v in given.items())
+                    raise ValueError(f"{text} gives invalid parameters: {exc}") from None
+    return corners
+
+
+_STRUT = ELEMENT_NAMES.index("nose_gear_strut")
+
+
+def _check_static_loads(config: TaskConfig, corners: list[tuple[dict[str, float], TowingParams]]) -> None:
+    """No episode may end at its first step whatever the action: the static equilibrium each one
+    starts from (``model.static_loads``, at the nominal clamp) keeps every force that a termination
+    check compares with a fixed limit within it (the same ``>`` as ``step.termination``).
+
+    Those forces are the nose-gear strut's (``m_a g l_m / (l_n + l_m)``: linear in the mass and in
+    the CG, so the box's worst corner is one of ``corners``) and, with rods, each rod's (its
+    preload). The other checks cannot fail at rest: the wheel's displacement is 0 there and every
+    contact is closed.
+    """
+    p0 = config.params
+    rods = config.constraint != "none"
+    angles = np.array(p0.clamp.angles_deg, dtype=float)
+    preloads = np.array(p0.clamp.preloads, dtype=float) * float(rods)  # as build_model: absent rods carry nothing
+    react = np.float64(config.constraint == "both-ends")
+    loads = [(given, p, static_loads(p, angles, preloads, react)) for given, p in corners]
+    limit = config.termination.nose_strut_force_limit
+    given, p, f0 = max(loads, key=lambda item: item[2][_STRUT])
+    if f0[_STRUT] > limit:
+        wheelbase = p.nose_wheel_to_aircraft_cg + p.main_gear_to_aircraft_cg
+        mass = given.get("aircraft_mass")
+        cg = given.get("aircraft_cg")
+        where = ", ".join(
+            [
+                f"params.aircraft_mass={p.aircraft_mass:g}" if mass is None else f"aircraft_mass={mass:g}",
+                f"params.nose_wheel_to_aircraft_cg={p.nose_wheel_to_aircraft_cg:g}"
+                if cg is None
+                else f"aircraft_cg={cg:g}",
+            ]
+        )
+        where += f" (kg, m; wheelbase {wheelbase:g} m, gravity {p.gravity:g} m/s^2"
+        where += ", the worst corner of the randomisation)" if mass is not None or cg is not None else ")"
+        raise ValueError(
+            f"{where} gives a static nose-gear strut force of {f0[_STRUT]:.6g} N, over nose_strut_force_limit="
+            f"{limit:g} N: every such episode would end at its first step (nose_strut_force) whatever the action; "
+            "lower the aircraft mass, move its CG back, or raise nose_strut_force_limit"
+        )
+    if rods:
+        f0 = loads[0][2]  # the rods' static forces are the nominal preloads, the same at every corner
+        for rod, k in zip(("front", "rear"), ROD_IDX):
+            if f0[k] > config.termination.rod_force_limit:
+                raise ValueError(
+                    f"params.clamp.{rod}_preload={getattr(p0.clamp, rod + '_preload'):g} N gives a static {rod} rod "
+                    f"force of {f0[k]:.6g} N, over rod_force_limit={config.termination.rod_force_limit:g} N: every "
+                    "episode would end at its first step (rod_force) whatever the action; lower the preload, raise "
+                    'rod_force_limit or use constraint="none"'
+                )

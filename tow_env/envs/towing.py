@@ -2,17 +2,29 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from .config import ACC_BOUND, check_seed
 from .core import TowingCore
 from .interface import Interface, episode_info
-from .step import OUT_REASON, OUT_REWARD
+from .step import INFO_KEYS, OUT_INFO, OUT_REASON, OUT_REWARD
 from .task import Task
 
 _ROW = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its engine
+
+
+def nonfinite_reward(out: Any, env: int | None = None) -> str:
+    """The message of a step whose reward came out non-finite (``out``: the engine's output row)."""
+    costs = ", ".join(f"{k}={out[OUT_INFO + j]:.3g}" for j, k in enumerate(INFO_KEYS[:5]))
+    which = "" if env is None else f" of env {env}"
+    return (
+        f"the reward{which} is {out[OUT_REWARD]} ({costs}): an acceleration far beyond the "
+        f"{ACC_BOUND:g} m/s^2 that the reward's settings are checked for (config.ACC_BOUND)"
+    )
 
 
 class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -130,7 +142,14 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     Flat keyword arguments, as ``gymnasium.make`` passes them; the env sorts them into the grouped,
     frozen settings of ``tow_env.envs.config.TaskConfig`` (road, episode, randomisation,
     observation, reward, termination; ``config.FIELDS`` lists every name and its group), and
-    each group validates its own fields. Unknown names raise ValueError naming them.
+    each group validates its own fields. Unknown names raise ValueError naming them. Settings that
+    pass their own checks but cannot work together are rejected too, naming the arguments: a
+    static load over its termination limit (the nose-strut force at the worst corner of the
+    aircraft mass and CG, randomised or not, and each rod's preload), so that every episode would
+    end at its first step; a reward whose per-step penalty could exceed float32's largest value
+    at accelerations up to 10^6 m/s^2 (``config.ACC_BOUND``; a step whose reward still comes out
+    non-finite raises FloatingPointError, never returns it); an actuator range outside physics
+    (``actuators.override``: rod angles in (0, 90) deg, preloads >= 0 N, the active force's nominal 0).
 
     - ``action_set``: a name in ``tow_env.channels.ACTION_SETS``: ``"clamp"`` (default) or
       ``"active"`` (a new set is one ``register_action_set`` call).
@@ -170,7 +189,9 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     ``reset(options=...)`` overrides any of ``road_class``, ``road_split``, ``speed_kmh``,
     ``speed_profile``, ``events``, ``random_events``, ``aircraft_mass``, ``aircraft_cg``,
     ``tyre_stiffness_scale`` for one episode, and accepts ``road_seed`` (an int: that exact road of
-    the split). Unknown keys or bad values raise ValueError naming them.
+    the split). Unknown keys or bad values raise ValueError naming them (``options['road_seed']``);
+    ``seed`` must be None or an int >= 0 (else ``config.BadSeed``, a ValueError and gymnasium's
+    ``error.Error``) and ``options`` None or a dict. A rejected reset changes nothing.
 
     ## Version History
 
@@ -199,7 +220,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode (see Starting State); ``options`` as in the class docstring."""
-        settings = self.task.episode_config(options)  # first: a rejected reset changes nothing, not even the seed
+        seed = check_seed(seed)  # first: a rejected reset changes nothing, not even the seed
+        settings = self.task.episode_config(options)
         super().reset(seed=seed)
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(_ROW, [self.episode], (self.np_random,))
@@ -215,6 +237,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         if core.step((self.np_random,) if self._noise else (), _ROW) >= 0:
             raise self.interface.bad_action(action)
         out = core.out[0].tolist()
+        if not math.isfinite(out[OUT_REWARD]):  # the settings are checked against this; never a silent inf/NaN
+            raise FloatingPointError(nonfinite_reward(out))
         return (
             core.obs[0].copy(),
             out[OUT_REWARD],

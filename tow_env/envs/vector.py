@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from numbers import Integral
 from typing import Any, Sequence
 
 import numpy as np
@@ -9,10 +11,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .config import BadSeed, check_options, check_road_seed, check_seed
 from .core import TowingCore, threads
 from .interface import Interface
 from .step import OUT_REASON, OUT_REWARD
 from .task import Task
+from .towing import nonfinite_reward
 
 
 def _merge(infos: dict[str, Any], values: dict[str, np.ndarray], rows: np.ndarray, n: int) -> None:
@@ -37,6 +41,38 @@ def _autoreset_mode(value: Any) -> AutoresetMode:
                 return mode
     names = [m.name for m in AutoresetMode]
     raise ValueError(f"autoreset_mode must be an AutoresetMode or one of {names}, got {value!r}")
+
+
+def _is_sequence(value: Any) -> bool:
+    """A list, tuple, range or 1-D array of per-env values (not a string)."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 1
+    return isinstance(value, Sequence) and not isinstance(value, (str, bytes))
+
+
+def _seeds(seed: Any, n: int) -> list[int | None]:
+    """Each env's seed: None, an int ``s`` (env i gets ``s + i``) or ``n`` seeds (each None or an int)."""
+    if seed is None:
+        return [None] * n
+    if _is_sequence(seed):
+        if len(seed) != n:
+            raise BadSeed(f"seed must be None, an integer >= 0 or a sequence of {n} seeds, got {len(seed)} seeds")
+        return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, Integral):
+        raise BadSeed(
+            f"seed must be None, an integer >= 0 or a sequence of {n} seeds, got {type(seed).__name__} {seed!r:.80}"
+        )
+    first = check_seed(seed)
+    return [first + i for i in range(n)]
+
+
+def _road_seeds(value: Any, n: int) -> int | list[int] | None:
+    """The ``road_seed`` option: None, an int (the same road for every env) or ``n`` ints."""
+    if not _is_sequence(value):
+        return check_road_seed(value)
+    if len(value) != n:
+        raise ValueError(f"options['road_seed'] must be an integer >= 0 or {n} of them, got {len(value)}")
+    return [check_road_seed(v, f"options['road_seed'][{i}]") for i, v in enumerate(value)]
 
 
 class TowSlipOutVectorEnv(VectorEnv):
@@ -71,7 +107,9 @@ class TowSlipOutVectorEnv(VectorEnv):
     and ``num_threads`` (the compiled step computes each env on its own; nothing is summed across
     envs). Infos are dicts of arrays with boolean ``_key`` masks (gymnasium 1.x); when every env
     stepped, the keys share one all-True mask. A ``road_seed`` option may be an int (the same road
-    for every env, for paired comparisons) or one per env.
+    for every env, for paired comparisons) or one per env. A bad ``seed`` or ``options`` raises
+    the single env's error (``config.check_seed``, ``check_options``, ``check_road_seed``, naming
+    ``seed[i]`` or ``options['road_seed'][i]`` for a per-env value) and changes nothing.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -127,16 +165,11 @@ class TowSlipOutVectorEnv(VectorEnv):
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset all envs (or those of ``options["reset_mask"]``); see the class docstring."""
+        # Validate everything before touching any state: a rejected reset changes nothing. The checks
+        # are the single env's (config.check_seed, check_options, check_road_seed, for_episode).
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed must be None, an int or {n} seeds, got {len(seeds)}")
-        options = dict(options or {})
+        seeds = _seeds(seed, n)
+        options = check_options(options)
         mask = options.pop("reset_mask", None)
         if mask is None:
             idx = np.arange(n)
@@ -149,12 +182,7 @@ class TowSlipOutVectorEnv(VectorEnv):
             if not self._started:
                 raise ValueError("options['reset_mask'] needs a full reset() first")
             idx = np.flatnonzero(mask)
-        road_seeds = options.get("road_seed")
-        if road_seeds is not None and not isinstance(road_seeds, (int, np.integer)):
-            road_seeds = list(road_seeds)
-            if len(road_seeds) != n:
-                raise ValueError(f"options['road_seed'] must be an int or {n} ints, got {len(road_seeds)}")
-        # Validate everything before touching any state: a rejected reset changes nothing.
+        road_seeds = _road_seeds(options.get("road_seed"), n)
         per_env = isinstance(road_seeds, list)
         if per_env:
             settings = [self.task.episode_config({**options, "road_seed": road_seeds[i]}) for i in idx]
@@ -198,6 +226,9 @@ class TowSlipOutVectorEnv(VectorEnv):
             raise self.interface.bad_action(actions)
         out = core.out
         reward = out[:, OUT_REWARD].copy()
+        if not math.isfinite(reward.sum()):  # the settings are checked against this; never a silent inf/NaN
+            bad = int(np.flatnonzero(~np.isfinite(reward))[0])
+            raise FloatingPointError(nonfinite_reward(out[bad], bad))
         terminated = out[:, OUT_REASON] >= 0
         self._steps += 1
         if self.max_episode_steps is None:
