@@ -2,7 +2,9 @@
 
 Checkpoints (model and VecNormalize, atomically, every ``checkpoint_freq`` steps), the training
 episode log, validation (``evaluations.npz`` written atomically, the best model kept in
-``best/``), passive's validation reference and ``training_curve.png``. A killed run leaves the
+``best/``, one line per evaluation against passive: ``eval_line``), passive's validation
+reference and ``training_curve.png``. A write that fails (a full disk) raises an ``OSError``
+naming the file (``tow_env.files.write_error``). A killed run leaves the
 last complete checkpoint, log and curve behind; ``train.py --resume`` goes on from them.
 """
 
@@ -12,9 +14,8 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
@@ -22,7 +23,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
 from tow_env.cli import UsageError
-from tow_env.files import atomic_write
+from tow_env.files import atomic_write, write_error
 from tow_env.plots import png, pyplot
 
 from .fixed import PassiveAgent
@@ -79,21 +80,33 @@ class EpisodeLog(BaseCallback):
         buf = io.StringIO()
         csv.writer(buf).writerows([["timesteps", "return", "length"], *rows])
         atomic_write(self.path, buf.getvalue())
-        self.file = open(self.path, "a", newline="")
+        try:
+            self.file = open(self.path, "a", newline="")
+        except OSError as exc:
+            raise write_error(exc, self.path) from exc
         self.writer = csv.writer(self.file)
 
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
             ep = info.get("episode")
             if ep is not None:
-                self.writer.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"]])
+                try:
+                    self.writer.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"]])
+                except OSError as exc:
+                    raise write_error(exc, self.path) from exc
         return True
 
     def _on_rollout_end(self) -> None:
-        self.file.flush()
+        try:
+            self.file.flush()
+        except OSError as exc:
+            raise write_error(exc, self.path) from exc
 
     def _on_training_end(self) -> None:
-        self.file.close()
+        try:
+            self.file.close()
+        except OSError as exc:
+            raise write_error(exc, self.path) from exc
 
 
 def read_episode_rows(path: Path) -> list[list[str]]:
@@ -114,21 +127,41 @@ def read_episode_rows(path: Path) -> list[list[str]]:
 
 
 class AtomicEvalCallback(EvalCallback):
-    """SB3's EvalCallback, but ``evaluations.npz`` is written atomically (SB3 writes it in place)."""
+    """SB3's EvalCallback, but ``evaluations.npz`` is written atomically (SB3 writes it in place),
+    and after each evaluation one line to ``report`` (a function of one string; None: silent):
+    ``eval at <steps> steps: validation return <mean> (passive <mean>, <change> %)``, with passive's
+    returns on the same validation episodes (``passive_validation``) in ``passive_returns``.
+    """
+
+    report: Callable[[str], object] | None = None
+    passive_returns: list[float] | None = None
 
     def _on_step(self) -> bool:
         final = self.log_path
         if final is None:
             return super()._on_step()
-        self.log_path = final + ".partial"  # np.savez appends ".npz"
+        done = len(self.evaluations_timesteps)
+        self.log_path = buffer = io.BytesIO()  # np.savez writes into it; the file is written below
         try:
             go_on = super()._on_step()
         finally:
             self.log_path = final
-        partial = Path(final + ".partial.npz")
-        if partial.exists():
-            os.replace(partial, final + ".npz")
+        if buffer.tell():
+            atomic_write(final + ".npz", buffer.getvalue())
+        if len(self.evaluations_timesteps) > done and self.report is not None:
+            self.report(eval_line(self.num_timesteps, self.evaluations_results[-1], self.passive_returns))
         return go_on
+
+
+def eval_line(steps: int, returns: list[float], passive: list[float] | None) -> str:
+    """``eval at <steps> steps: validation return <mean> (passive <mean>, <change> %)``; the change is
+    in % of passive's |mean| (positive: better than passive)."""
+    mean = float(np.mean(returns))
+    line = f"eval at {steps} steps: validation return {mean:.1f}"
+    if passive:
+        p = float(np.mean(passive))
+        line += f" (passive {p:.1f}, {100.0 * (mean - p) / abs(p):+.1f} %)" if p else f" (passive {p:.1f})"
+    return line
 
 
 class SaveBest(BaseCallback):
@@ -147,8 +180,18 @@ class SaveBest(BaseCallback):
         return True
 
 
-def make_eval_callback(run_dir: Path, s: dict[str, Any], val_env: VecEnv, start_steps: int) -> EvalCallback:
-    """EvalCallback on the validation env; a resumed run keeps the evaluations up to its checkpoint."""
+def make_eval_callback(
+    run_dir: Path,
+    s: dict[str, Any],
+    val_env: VecEnv,
+    start_steps: int,
+    report: Callable[[str], object] | None = print,
+    passive_returns: list[float] | None = None,
+) -> AtomicEvalCallback:
+    """EvalCallback on the validation env; a resumed run keeps the evaluations up to its checkpoint.
+
+    ``report`` gets the line of each evaluation against ``passive_returns`` (``eval_line``).
+    """
     ev = AtomicEvalCallback(
         val_env,
         callback_on_new_best=SaveBest(run_dir),
@@ -158,6 +201,7 @@ def make_eval_callback(run_dir: Path, s: dict[str, Any], val_env: VecEnv, start_
         deterministic=True,
         verbose=0,
     )
+    ev.report, ev.passive_returns = report, passive_returns
     old = run_dir / "evaluations.npz"
     if start_steps and old.is_file():
         try:

@@ -12,6 +12,14 @@ Training env: the native vector env (``TowSlipOutSB3VecEnv``, ``road_split="trai
 ``road_split="validation"`` roads (the same episodes at every evaluation: the eval env is reseeded
 with ``eval_seed`` before each), its ``VecNormalize`` observation statistics copied from training
 and frozen, rewards unnormalised. Test roads are never touched here (they are ``evaluate.py``'s).
+Passive's return on the same validation episodes is computed once at the start; each evaluation
+prints ``eval at 32768 steps: validation return -123.4 (passive -130.2, +5.2 %)`` (the change in
+% of passive's |return|, positive = better; ``--no-eval-report`` to silence it).
+
+PPO stops only after whole rollouts (``n_steps`` x ``n_envs`` steps), SAC after whole ``train_freq``
+chunks: a ``total_timesteps`` in between trains more, said in one line before training
+(``total_timesteps 16384 asked, 32768 will be trained: ...``); ``config.json`` records both
+(``total_timesteps_asked``, ``total_timesteps_trained``).
 
 A run directory ``{run_dir}/{env}__{action_set}__{algo}__seed{seed}__{unix time}`` holds:
 ``config.json`` (every setting, package versions, the command line), ``COMMAND.txt``,
@@ -21,12 +29,21 @@ A run directory ``{run_dir}/{env}__{action_set}__{algo}__seed{seed}__{unix time}
 ``training_curve.png`` and ``tb/`` (TensorBoard). ``agents.ppo.PPOAgent.load`` reads the run
 directory (or ``best/``) as it reads a shipped ``agents/policies/ppo_*`` folder.
 
+``--resume`` goes on from the newest checkpoint pair that loads: a newer one that does not (a half
+pair, a file truncated by a kill or a full disk) is skipped with a line on stdout saying why; if
+none loads, a one-line error. It also removes the temporaries that writes interrupted by a kill
+left in the run directory, ``checkpoints/`` and ``best/`` (only ``tow_env.files``' own
+``.<name>.tow-<random>.tmp`` names, never another file), and says which.
+
 The config file (YAML or JSON) may set the top-level keys of ``DEFAULTS`` and ``hyperparams``
 (keyword arguments of the SB3 algorithm; ``"lin_<x>"`` is a linear decay from ``x`` to 0, and
 ``policy_kwargs.activation_fn`` is a name such as ``"tanh"``), ``env_kwargs`` (``TowSlipOutEnv``
 arguments) and ``normalize`` (``VecNormalize`` arguments); ``policy`` is SB3's ``"MlpPolicy"`` or
 ``"BoundedMeanPolicy"`` (``agents.ppo``: the Gaussian mean bounded by tanh, see there why).
-Options given on the command line win over the file. Bad input gives a one-line ``train.py: error: ...`` and exit status 2.
+Options given on the command line win over the file. Bad input (also a config file whose name or
+text is not UTF-8) gives a one-line ``train.py: error: ...`` and exit status 2; so does a write that
+fails, such as on a full disk (``cannot write <file>: No space left on device``, with the
+``--resume`` command when a checkpoint is there to go on from).
 """
 
 from __future__ import annotations
@@ -46,16 +63,24 @@ import torch
 import yaml
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import VecNormalize
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
-from agents.callbacks import Checkpoint, EpisodeLog, make_eval_callback, passive_validation, plot_training_curve
+from agents.callbacks import (
+    AtomicEvalCallback,
+    Checkpoint,
+    EpisodeLog,
+    make_eval_callback,
+    passive_validation,
+    plot_training_curve,
+)
 from agents.training import (
     POLICIES,
     build_hyperparams,
     check_hyperparams,
-    last_checkpoint,
+    checkpoints,
+    load_checkpoint,
     make_envs,
+    planned_timesteps,
     resolved_algo_kwargs,
     save_pair,
     versions,
@@ -65,7 +90,7 @@ from tow_env.channels import ACTION_SETS
 from tow_env.cli import UsageError, command_line, one_line
 from tow_env.cli import run as cli_run
 from tow_env.envs.config import defaults as env_defaults
-from tow_env.files import atomic_write
+from tow_env.files import atomic_write, remove_stale_temporaries
 
 ENV_ID = "TowSlipOut-v0"
 ALGOS = ("ppo", "sac")
@@ -118,6 +143,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default 250000)")
     ap.add_argument(
         "--progress-bar", action=argparse.BooleanOptionalAction, default=True, help="SB3 progress bar (default on)"
+    )
+    ap.add_argument(
+        "--eval-report",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="print the validation return against passive's after each evaluation (default on)",
     )
     ap.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default 0)")
     return ap.parse_args(argv)
@@ -207,22 +238,54 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------ main
+def check_path_names(args: argparse.Namespace) -> None:
+    """UsageError for a path option whose name is not UTF-8 (the run records it as UTF-8 text)."""
+    for key in ("config", "run_dir", "resume"):
+        value = getattr(args, key)
+        try:
+            str(value).encode("utf-8")
+        except UnicodeEncodeError:
+            raise UsageError(
+                f"--{key.replace('_', '-')} {value}: the name is not valid UTF-8 (train.py records its paths "
+                "and command line as UTF-8 text); rename it"
+            ) from None
+
+
+def read_run_record(run_dir: Path) -> dict[str, Any]:
+    """The ``config.json`` of a run to resume; UsageError if missing or corrupt."""
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.is_file():
+        raise UsageError(f"cannot resume {run_dir}: no config.json")
+    try:
+        record = json.loads(cfg_path.read_text(encoding="utf-8"))
+        s = record["settings"]
+        missing = sorted((set(DEFAULTS) | set(SECTIONS)) - set(s))
+        if missing or "command" not in record:
+            raise KeyError(f"missing {missing[0] if missing else 'command'!r}")
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UsageError(f"cannot resume {run_dir}: corrupt config.json ({one_line(exc)})") from None
+    except OSError as exc:
+        raise UsageError(f"cannot resume {run_dir}: {one_line(exc)}") from None
+    return record
+
+
+def remove_stale(run_dir: Path) -> list[Path]:
+    """Remove the temporaries of writes a kill interrupted in ``run_dir``, ``checkpoints/``, ``best/``."""
+    removed = []
+    for folder in (run_dir, run_dir / "checkpoints", run_dir / "best"):
+        # evaluations.partial.npz: the temporary of evaluations.npz before tow_env.files named them all
+        removed += remove_stale_temporaries(folder, extra_names=("evaluations.partial.npz",) * (folder == run_dir))
+    return removed
+
+
 def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ()) -> Any:
     """Train (or resume) and return the model; ``extra_callbacks`` are added to ``learn``."""
     args = parse_args(argv)
+    check_path_names(args)
     if args.resume is not None:
         run_dir = args.resume
-        cfg_path = run_dir / "config.json"
-        if not cfg_path.is_file():
-            raise UsageError(f"cannot resume {run_dir}: no config.json")
-        try:
-            record = json.loads(cfg_path.read_text())
-            s = record["settings"]
-            missing = sorted((set(DEFAULTS) | set(SECTIONS)) - set(s))
-            if missing or "command" not in record:
-                raise KeyError(f"missing {missing[0] if missing else 'command'!r}")
-        except (ValueError, KeyError, TypeError) as exc:
-            raise UsageError(f"cannot resume {run_dir}: corrupt config.json ({exc})") from None
+        record = read_run_record(run_dir)
+        s = record["settings"]
         for key in ("algo", "action_set", "n_envs", "seed", "config"):
             if getattr(args, key) is not None:
                 raise UsageError(
@@ -231,7 +294,6 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         for key in ("total_timesteps", "eval_freq", "checkpoint_freq"):
             if getattr(args, key) is not None:
                 s[key] = getattr(args, key)
-        start_steps, ckpt_model, ckpt_vecnorm = last_checkpoint(run_dir)
     else:
         s = resolve_settings(args)
         name = f"{ENV_ID}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
@@ -240,33 +302,26 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         while run_dir.exists():  # two runs started within the same second
             run_dir, k = args.run_dir / f"{name}_{k}", k + 1
         record = {"env_id": ENV_ID, "settings": s, "train_road_split": "train", "eval_road_split": "validation"}
-        start_steps = 0
 
     # Seeding: python, numpy, torch (CPU, deterministic kernels), the policy, the roads.
     warnings.filterwarnings("ignore", message="rich is experimental")  # tqdm's note on SB3's progress bar
     torch.set_num_threads(s["torch_threads"])
     torch.use_deterministic_algorithms(True)
-    seed = s["seed"] + start_steps  # a resumed run draws new training roads
-    set_random_seed(seed)
+    set_random_seed(s["seed"])
     algo_cls = PPO if s["algo"] == "ppo" else SAC
     hyper = build_hyperparams(s["hyperparams"])
-    train_env, val_env = make_envs(s, seed)
+    train_env, val_env = make_envs(s, s["seed"])
     tb = str(run_dir / "tb")
-    if start_steps:
-
-        def load(path: Path, loader):  # a truncated or foreign file: one line naming it
-            try:
-                return loader()
-            except Exception as exc:  # noqa: BLE001
-                raise UsageError(
-                    f"cannot resume {run_dir}: corrupt checkpoint {path.name} ({type(exc).__name__}: {exc})"
-                ) from None
-
-        norm = load(ckpt_vecnorm, lambda: VecNormalize.load(str(ckpt_vecnorm), train_env.venv))
-        model = load(ckpt_model, lambda: algo_cls.load(ckpt_model, env=norm, device="cpu"))
-        train_env = norm
-        model.set_random_seed(seed)
+    if args.resume is not None:
+        # The newest checkpoint pair that loads (newer ones that do not are skipped, said on stdout).
+        start_steps, ckpt_model, model, train_env = load_checkpoint(
+            run_dir, algo_cls, train_env.venv, report=lambda line: print(line, flush=True)
+        )
+        seed = s["seed"] + start_steps  # a resumed run draws new training roads
+        set_random_seed(seed)
+        model.set_random_seed(seed)  # seeds the training env too
         model.tensorboard_log = tb
+        print(f"train.py: resuming {run_dir} from {ckpt_model.name} ({start_steps} steps)", flush=True)
         record.setdefault("resumes", []).append(
             {
                 "from_checkpoint": str(ckpt_model),
@@ -276,11 +331,12 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
             }
         )
     else:
+        start_steps = 0
         try:
             model = algo_cls(
                 POLICIES[s["policy"]],
                 train_env,
-                seed=seed,
+                seed=s["seed"],
                 device="cpu",
                 tensorboard_log=tb,
                 verbose=args.verbose,
@@ -298,7 +354,23 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         )
     callbacks = [Checkpoint(run_dir, s["checkpoint_freq"], start_steps), EpisodeLog(run_dir, start_steps)]
     if s["eval_freq"]:
-        callbacks.append(make_eval_callback(run_dir, s, val_env, start_steps))
+        eval_cb = make_eval_callback(
+            run_dir,
+            s,
+            val_env,
+            start_steps,
+            report=(lambda line: print(line, flush=True)) if args.eval_report else None,
+        )
+        callbacks.append(eval_cb)
+    # SB3 stops between whole rollouts: say so when that trains more than asked.
+    trained, unit, why = planned_timesteps(model, s["total_timesteps"], start_steps)
+    if trained != max(s["total_timesteps"], start_steps):
+        print(
+            f"train.py: total_timesteps {s['total_timesteps']} asked, {trained} will be trained: "
+            f"{s['algo'].upper()} stops only after whole rollouts of {why} = {unit} steps"
+            + (f" (counted from the checkpoint of {start_steps} steps)" if start_steps else ""),
+            flush=True,
+        )
     # Everything is checked and built: only now does the run directory appear.
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -306,17 +378,42 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         raise UsageError(f"cannot create run directory {run_dir}: {exc.strerror or exc}") from None
     if not os.access(run_dir, os.W_OK):
         raise UsageError(f"run directory {run_dir} is not writable")
+    if start_steps:
+        removed = remove_stale(run_dir)
+        if removed:
+            print(
+                f"train.py: removed {len(removed)} temporary file(s) of writes a kill interrupted: "
+                + ", ".join(str(p.relative_to(run_dir)) for p in removed),
+                flush=True,
+            )
+    try:
+        _run(model, record, s, run_dir, args, callbacks + list(extra_callbacks), start_steps, val_env, trained)
+    except OSError as exc:  # a full disk, mostly: one line naming the file
+        hint = ""
+        if any(steps for steps, (m, v) in checkpoints(run_dir).items() if m and v):
+            hint = f" (once that is fixed, train.py --resume {run_dir} goes on from its last checkpoint)"
+        raise UsageError(one_line(exc) + hint) from exc
+    train_env.close()
+    val_env.close()
+    return model
+
+
+def _run(model, record, s, run_dir, args, callbacks, start_steps, val_env, trained) -> None:
+    """The run's records, ``learn`` and the final save (every file written atomically)."""
     record["settings"] = s
+    record["total_timesteps_asked"], record["total_timesteps_trained"] = s["total_timesteps"], trained
     if s["eval_freq"] and "passive_validation" not in record:
         record["passive_validation"] = passive_validation(s, val_env)
+    for cb in callbacks:
+        if isinstance(cb, AtomicEvalCallback):
+            cb.passive_returns = record.get("passive_validation", {}).get("returns")
     write_json(run_dir / "config.json", record)
     atomic_write(
         run_dir / "COMMAND.txt",
         "\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n",
     )
-    callbacks += list(extra_callbacks)
     print(
-        f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {s['total_timesteps']} steps -> {run_dir}",
+        f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {trained} steps -> {run_dir}",
         flush=True,
     )
     t0 = time.time()
@@ -329,12 +426,10 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
     )
     save_pair(model, model.get_vec_normalize_env(), run_dir / "model.zip", run_dir / "vecnormalize.pkl")
     plot_training_curve(run_dir)
+    record["total_timesteps_trained"] = model.num_timesteps
     record.setdefault("wall_time_s", []).append(round(time.time() - t0, 1))
     write_json(run_dir / "config.json", record)
     print(f"train.py: done, {model.num_timesteps} steps in {time.time() - t0:.0f} s -> {run_dir}", flush=True)
-    train_env.close()
-    val_env.close()
-    return model
 
 
 def cli(argv: Sequence[str] | None = None) -> int:

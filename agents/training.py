@@ -3,7 +3,8 @@ envs, and what SB3 calls back (checkpoints, the episode log, validation written 
 best model kept, passive's validation reference), the training curve and the run's records.
 
 Every file is written atomically (``tow_env.files.atomic_write``), so a killed run leaves the last
-complete checkpoint, log and curve behind and ``train.py --resume`` can go on from them.
+complete checkpoint, log and curve behind and ``train.py --resume`` can go on from them; it takes the
+newest checkpoint pair that loads (``load_checkpoint``), saying which newer ones it skipped and why.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
 from stable_baselines3.sac.policies import SACPolicy
 
-from tow_env.cli import UsageError
+from tow_env.cli import UsageError, one_line
 from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 from tow_env.files import atomic_write
 
@@ -156,23 +157,75 @@ def save_pair(model, vecnorm, model_path: Path, vecnorm_path: Path) -> None:
     atomic_write(vecnorm_path, lambda f: pickle.dump(vecnorm, f))
 
 
-def last_checkpoint(run_dir: Path) -> tuple[int, Path, Path]:
-    """(steps, model, vecnormalize) of the newest complete checkpoint of ``run_dir``."""
+def checkpoints(run_dir: Path) -> dict[int, tuple[Path | None, Path | None]]:
+    """``{steps: (model_{steps}.zip, vecnormalize_{steps}.pkl)}`` in ``run_dir/checkpoints``; a
+    missing half of a pair (a run killed between the two writes) is None."""
     folder = run_dir / "checkpoints"
-    found = []
-    for p in folder.glob("model_*.zip") if folder.is_dir() else []:
-        try:
-            steps = int(p.stem.split("_")[1])
-        except (IndexError, ValueError):
-            continue
-        vn = folder / f"vecnormalize_{steps}.pkl"
-        if vn.is_file():
-            found.append((steps, p, vn))
-    if not found:
+    found: dict[int, list[Path | None]] = {}
+    for pattern, k in (("model_*.zip", 0), ("vecnormalize_*.pkl", 1)):
+        for p in folder.glob(pattern) if folder.is_dir() else []:
+            steps = p.stem.split("_", 1)[1]
+            if steps.isdigit() and p.is_file():
+                found.setdefault(int(steps), [None, None])[k] = p
+    return {steps: (pair[0], pair[1]) for steps, pair in found.items()}
+
+
+def load_checkpoint(run_dir: Path, algo_cls: type, venv: VecEnv, report=print) -> tuple[int, Path, Any, VecNormalize]:
+    """(steps, model path, model, VecNormalize on ``venv``) of the newest checkpoint pair of ``run_dir``
+    that loads; each newer one that does not (a half pair, a truncated or foreign file) is skipped
+    with a line to ``report`` saying why. UsageError if there is none, or none loads.
+    """
+    pairs = checkpoints(run_dir)
+    if not pairs:
         raise UsageError(
             f"cannot resume {run_dir}: no checkpoint (checkpoints/model_<steps>.zip with vecnormalize_<steps>.pkl)"
         )
-    return max(found)
+    reasons = []
+    for steps in sorted(pairs, reverse=True):
+        model_path, vecnorm_path = pairs[steps]
+        if model_path is None or vecnorm_path is None:
+            missing = f"model_{steps}.zip" if model_path is None else f"vecnormalize_{steps}.pkl"
+            reason = f"{missing} is missing"
+        else:
+            loaded = _load_pair(algo_cls, model_path, vecnorm_path, venv)
+            if not isinstance(loaded, str):
+                return (steps, model_path, *loaded)
+            reason = loaded
+        reasons.append((steps, reason))
+        report(f"train.py: --resume skips the checkpoint of {steps} steps: {reason}")
+    steps, reason = reasons[0]
+    raise UsageError(
+        f"cannot resume {run_dir}: no checkpoint loads ({len(pairs)} tried; newest, {steps} steps: {reason})"
+    )
+
+
+def _load_pair(algo_cls: type, model_path: Path, vecnorm_path: Path, venv: VecEnv) -> tuple[Any, VecNormalize] | str:
+    """(model, VecNormalize) of one checkpoint pair, or why it does not load."""
+    path = vecnorm_path
+    try:
+        norm = VecNormalize.load(str(vecnorm_path), venv)
+        path = model_path
+        return algo_cls.load(model_path, env=norm, device="cpu"), norm
+    except Exception as exc:  # noqa: BLE001  (a truncated or foreign file)
+        return f"corrupt checkpoint {path.name} ({type(exc).__name__}: {one_line(exc)})"
+
+
+def planned_timesteps(model: Any, total: int, start: int) -> tuple[int, int | None, str]:
+    """(env steps ``learn`` will have run when asked for ``total`` from ``start``, its unit, why).
+
+    SB3 stops only between whole collection chunks: PPO's rollouts of ``n_steps`` x ``n_envs``,
+    SAC's ``train_freq`` steps x ``n_envs`` (unknown for a ``train_freq`` in episodes: None).
+    """
+    if hasattr(model, "n_steps") and not hasattr(model, "train_freq"):
+        unit, why = model.n_steps * model.n_envs, f"n_steps {model.n_steps} x n_envs {model.n_envs}"
+    else:
+        freq = getattr(model, "train_freq", None)
+        if freq is None or getattr(freq.unit, "value", freq.unit) != "step":
+            return max(total, start), None, "train_freq in episodes"
+        unit, why = freq.frequency * model.n_envs, f"train_freq {freq.frequency} x n_envs {model.n_envs}"
+    if total <= start:
+        return start, unit, why
+    return start + -(-(total - start) // unit) * unit, unit, why
 
 
 def versions() -> dict[str, str]:

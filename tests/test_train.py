@@ -6,7 +6,9 @@ subprocess checks the real command line: a one-line error and exit status 2, no 
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import pickle
 import shutil
 import subprocess
@@ -44,10 +46,9 @@ def _tiny_config(folder: Path, **changes) -> Path:
     return path
 
 
-def _train(folder: Path, *extra: str, seed: int = 0, callbacks=()):
-    """A 256-step run (2 envs) in ``folder/runs``; returns (model, run dir)."""
-    cfg = _tiny_config(folder)
-    argv = [
+def _argv(folder: Path, *extra: str, seed: int = 0) -> list[str]:
+    """Arguments of a 256-step run (2 envs) in ``folder/runs``."""
+    return [
         "--action-set",
         "active",
         "--n-envs",
@@ -57,7 +58,7 @@ def _train(folder: Path, *extra: str, seed: int = 0, callbacks=()):
         "--seed",
         str(seed),
         "--config",
-        str(cfg),
+        str(_tiny_config(folder)),
         "--run-dir",
         str(folder / "runs"),
         "--eval-freq",
@@ -66,6 +67,11 @@ def _train(folder: Path, *extra: str, seed: int = 0, callbacks=()):
         "128",
         *extra,
     ]
+
+
+def _train(folder: Path, *extra: str, seed: int = 0, callbacks=()):
+    """A 256-step run (2 envs) in ``folder/runs``; returns (model, run dir)."""
+    argv = _argv(folder, *extra, seed=seed)
     before = set((folder / "runs").glob("*")) if (folder / "runs").is_dir() else set()
     model = train.main(argv, extra_callbacks=callbacks)
     (run_dir,) = set((folder / "runs").glob("*")) - before
@@ -255,17 +261,194 @@ def test_unusable_run_dir_is_one_line(tmp_path, capsys):
 
 def test_resume_names_the_damaged_file(run, tmp_path, capsys):
     _, run_dir, _ = run
-    for damage, message in (
-        ("vecnormalize_256.pkl", "corrupt checkpoint vecnormalize_256.pkl"),
-        ("evaluations.npz", "corrupt evaluations.npz"),
-    ):
-        copy = tmp_path / damage / run_dir.name
-        shutil.copytree(run_dir, copy)
-        target = copy / "checkpoints" / damage if damage.startswith("vecnorm") else copy / damage
-        target.write_bytes(target.read_bytes()[:100])
-        assert train.cli(["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"]) == 2
-        err = capsys.readouterr().err
-        assert err.count("\n") == 1 and message in err, err
+    copy = tmp_path / run_dir.name
+    shutil.copytree(run_dir, copy)
+    target = copy / "evaluations.npz"
+    target.write_bytes(target.read_bytes()[:100])
+    assert train.cli(["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "corrupt evaluations.npz" in err, err
+
+
+class _Start(BaseCallback):
+    """Records the step count and parameters ``learn`` starts from."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen = {}
+
+    def _on_training_start(self) -> None:
+        self.seen["steps"] = self.model.num_timesteps
+        self.seen["params"] = [p.detach().clone() for p in self.model.policy.parameters()]
+
+    def _on_step(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize(
+    "damage, reason",
+    [
+        ("model_256.zip", "corrupt checkpoint model_256.zip ("),
+        ("vecnormalize_256.pkl", "corrupt checkpoint vecnormalize_256.pkl (UnpicklingError"),
+        ("no vecnormalize_256.pkl", "vecnormalize_256.pkl is missing"),
+    ],
+)
+def test_resume_falls_back_to_the_newest_checkpoint_that_loads(run, tmp_path, capsys, damage, reason):
+    """A truncated newest checkpoint (a kill, a full disk) is skipped, said on stdout; the previous one is used."""
+    _, run_dir, _ = run
+    copy = tmp_path / run_dir.name
+    shutil.copytree(run_dir, copy)
+    ckpt = copy / "checkpoints"
+    if damage.startswith("no "):
+        (ckpt / damage[3:]).unlink()
+    else:
+        (ckpt / damage).write_bytes((ckpt / damage).read_bytes()[:100])
+    start = _Start()
+    model = train.main(
+        ["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"], extra_callbacks=[start]
+    )
+    out = capsys.readouterr().out
+    assert f"train.py: --resume skips the checkpoint of 256 steps: {reason}" in out, out
+    assert "from model_128.zip (128 steps)" in out
+    assert start.seen["steps"] == 128 and model.num_timesteps == 384
+    for p, q in zip(start.seen["params"], train.PPO.load(ckpt / "model_128.zip", device="cpu").policy.parameters()):
+        assert torch.equal(p, q)
+    assert json.loads((copy / "config.json").read_text())["resumes"][-1]["timesteps"] == 128
+
+
+def test_resume_without_a_loadable_checkpoint_is_one_line(run, tmp_path, capsys):
+    _, run_dir, _ = run
+    copy = tmp_path / run_dir.name
+    shutil.copytree(run_dir, copy)
+    for steps in (128, 256):
+        path = copy / "checkpoints" / f"model_{steps}.zip"
+        path.write_bytes(path.read_bytes()[:100])
+    assert train.cli(["--resume", str(copy), "--total-timesteps", "384", "--no-progress-bar"]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1, captured.err
+    assert captured.err.startswith(
+        f"train.py: error: cannot resume {copy}: no checkpoint loads (2 tried; newest, 256 steps: corrupt checkpoint model_256.zip"
+    )
+    assert "skips the checkpoint of 256 steps" in captured.out and "skips the checkpoint of 128 steps" in captured.out
+
+
+def _full_disk(monkeypatch, runs: Path, rel: str) -> None:
+    """Writing ``rel`` of a run in ``runs`` fails half-way with ENOSPC, as on a full disk."""
+    from agents import callbacks, training
+    from tow_env import files
+
+    real = files.atomic_write
+
+    def atomic_write(path, data):
+        if Path(path).relative_to(runs).parts[1:] != Path(rel).parts:
+            return real(path, data)
+
+        def half_then_full(fh):
+            fh.write(b"half a file")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        return real(path, half_then_full)
+
+    for module in (train, training, callbacks):
+        monkeypatch.setattr(module, "atomic_write", atomic_write)
+
+
+@pytest.mark.parametrize(
+    "rel, resumable", [("config.json", False), ("checkpoints/model_128.zip", False), ("model.zip", True)]
+)
+def test_a_full_disk_is_one_line_naming_the_file(tmp_path, monkeypatch, capsys, rel, resumable):
+    _full_disk(monkeypatch, tmp_path / "runs", rel)
+    assert train.cli([*_argv(tmp_path), "--no-progress-bar"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("train.py: error: cannot write "), err
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    target = run_dir / rel
+    assert f"cannot write {target}: No space left on device" in err, err
+    assert ("--resume" in err) == resumable, err
+    if resumable:
+        assert f"train.py --resume {run_dir} goes on from its last checkpoint" in err
+    assert not target.exists() and not [p for p in run_dir.rglob("*.tmp")]  # no half file, no temporary
+
+
+def test_a_non_utf8_config_file_is_one_line(tmp_path, capsys):
+    named = tmp_path / os.fsdecode(b"tiny-\xff.json")  # a file name that is not UTF-8
+    named.write_text(json.dumps(TINY))
+    assert train.cli(["--config", str(named), "--run-dir", str(tmp_path / "runs"), "--no-progress-bar"]) == 2
+    err = capsys.readouterr().err
+    shown = str(named).encode("utf-8", "backslashreplace").decode()  # .../tiny-\udcff.json
+    assert err.count("\n") == 1 and err.startswith(f"train.py: error: --config {shown}: the name is not valid UTF-8")
+    latin = tmp_path / "latin1.yaml"  # and a file whose text is not UTF-8
+    latin.write_bytes("env_kwargs:\n  preview_points: 3 # für\n".encode("latin-1"))
+    assert train.cli(["--config", str(latin), "--run-dir", str(tmp_path / "runs"), "--no-progress-bar"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot read config file {latin}: 'utf-8' codec can't decode" in err, err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_resume_removes_the_temporaries_a_kill_left(run, tmp_path, capsys):
+    """Atomic writes go through ``.<name>.<random>.tmp`` files; a kill leaves them: resuming removes them."""
+    _, run_dir, _ = run
+    copy = tmp_path / run_dir.name
+    shutil.copytree(run_dir, copy)
+    stale = [
+        copy / ".config.json.tow-a1b2c3d4.tmp",
+        copy / "checkpoints" / ".model_384.zip.tow-0z9y8x7w.tmp",
+        copy / "checkpoints" / ".vecnormalize_384.pkl.q1w2e3r4.tmp",  # the naming of earlier versions
+        copy / "best" / ".model.zip.tow-abcdefgh.tmp",
+        copy / "evaluations.partial.npz",  # evaluations.npz's temporary in earlier versions
+    ]
+    mine = [
+        copy / "notes.tmp",
+        copy / "checkpoints" / "model_final.zip.tmp",
+        copy / ".my.tmp",
+        copy / "tb" / ".x.tow-abcdefgh.tmp",
+    ]
+    for p in stale + mine:
+        p.write_bytes(b"half")
+    train.main(["--resume", str(copy), "--total-timesteps", "256", "--no-progress-bar"])
+    out = capsys.readouterr().out
+    assert f"train.py: removed {len(stale)} temporary file(s) of writes a kill interrupted: " in out, out
+    assert not [p for p in stale if p.exists()]
+    assert all(p.exists() for p in mine)  # never a file that is not one of ours
+
+
+def test_eval_lines_compare_with_passive(tmp_path, capsys):
+    """Each evaluation prints its validation return against passive's on the same validation episodes."""
+    _, run_dir = _train(tmp_path, "--no-progress-bar")
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("eval at ")]
+    passive = np.mean(json.loads((run_dir / "config.json").read_text())["passive_validation"]["returns"])
+    with np.load(run_dir / "evaluations.npz") as d:
+        expected = [
+            f"eval at {t} steps: validation return {r.mean():.1f} (passive {passive:.1f}, {100 * (r.mean() - passive) / abs(passive):+.1f} %)"
+            for t, r in zip(d["timesteps"], d["results"])
+        ]
+    assert lines == expected and len(lines) == 2
+    _train(tmp_path, "--no-progress-bar", "--no-eval-report")
+    assert "eval at " not in capsys.readouterr().out
+
+
+def test_rounding_up_to_whole_rollouts_is_said_and_recorded(run, tmp_path, capsys):
+    """PPO learns in whole rollouts (n_steps x n_envs): an asked total in between trains more; say so."""
+    model, _, _ = run
+    rollout = model.n_steps * model.n_envs
+    asked = rollout + rollout // 2
+    argv = _argv(tmp_path, "--no-progress-bar")
+    argv[argv.index("--total-timesteps") + 1] = str(asked)
+    model = train.main(argv)
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    out = capsys.readouterr().out
+    assert model.num_timesteps == 2 * rollout
+    assert (
+        f"train.py: total_timesteps {asked} asked, {2 * rollout} will be trained: PPO stops only after whole "
+        f"rollouts of n_steps {model.n_steps} x n_envs {model.n_envs} = {rollout} steps"
+    ) in out, out
+    record = json.loads((run_dir / "config.json").read_text())
+    assert (record["total_timesteps_asked"], record["total_timesteps_trained"]) == (asked, 2 * rollout)
+    assert record["settings"]["total_timesteps"] == asked
+    # from a checkpoint, counted from its steps; a whole number of rollouts says nothing
+    assert train.planned_timesteps(model, 3 * rollout + 1, rollout)[0] == 4 * rollout
+    assert train.planned_timesteps(model, 2 * rollout, 0)[0] == 2 * rollout
+    assert train.planned_timesteps(model, rollout, 2 * rollout)[0] == 2 * rollout
 
 
 def test_resume_survives_a_torn_episode_log(run, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -13,8 +14,18 @@ class UsageError(Exception):
 
 
 def one_line(exc: BaseException) -> str:
-    """The first line of an error's message (its type's name if it has none)."""
-    text = str(exc).strip()
+    """The first line of an error's message (its type's name if it has none).
+
+    An ``OSError`` naming a file reads ``<file>: <reason>`` (``cannot write <file>: <reason>`` when
+    ``tow_env.files.atomic_write`` raised it), without Python's ``[Errno n]`` and quotes. A file name
+    that is not UTF-8 shows its undecodable bytes as ``\\udcff`` escapes (printable on any stream).
+    """
+    if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
+        name = os.fsdecode(exc.filename)
+        text = f"cannot write {name}: {exc.strerror}" if getattr(exc, "writing", False) else f"{name}: {exc.strerror}"
+    else:
+        text = str(exc).strip()
+    text = text.encode("utf-8", "backslashreplace").decode("utf-8")  # a non-UTF-8 file name prints as \udcff
     return text.splitlines()[0] if text else type(exc).__name__
 
 
