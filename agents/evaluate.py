@@ -11,10 +11,15 @@ env, through ``agents.evaluation.evaluate``. Default agents:
 ``passive``, ``best_fixed``, ``skyhook`` and ``lqr`` (the last two on ``"active"`` only) and
 ``ppo`` where a policy is shipped in ``agents/policies/ppo_<action_set>/``; what is skipped is said.
 
-Outputs in ``--out`` (default ``out/evaluate``), each written atomically:
+Outputs in ``--out`` (default ``out/evaluate``), each written atomically. evaluate.py owns the
+files it writes there: a run into an ``--out`` that holds an earlier run's results replaces them,
+and the earlier run's files that this run does not write (say ``time_domain_active.png`` after a
+run with ``--action-set clamp`` only) are removed, in one line on stdout, so that the folder never
+mixes two runs. Which files those are, the earlier ``results.json`` says (``files``); nothing else
+in the folder is touched (no other name, no subfolder, nothing without a readable results.json).
 
 * ``results.json``, keys:
-  ``command``, ``version`` (tow_env), ``runtime_s``;
+  ``command``, ``version`` (tow_env), ``runtime_s``; ``files``: the names this run wrote in ``--out``;
   ``config``: ``agents``, ``action_sets``, ``speeds_kmh``, ``road_classes``, ``roads``, ``seed``,
   ``steps``, ``road_split`` ("test"), ``cradle`` (bool), ``road_seeds``, ``dt_s`` (control step, s);
   ``skipped``: ``{action_set: {agent: reason}}``;
@@ -43,6 +48,7 @@ unknown road class) prints a one-line error naming it and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from pathlib import Path
@@ -414,13 +420,49 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
             )
             results["episodes"][aset] = {n: {k: e[k] for k in keep} for n, e in res["episodes"].items()}
             traces[aset] = {n: {k: e[k] for k in ("tractor_acc", "nose_acc")} for n, e in res["episodes"].items()}
+    figs = figures(results, traces, dt=results["config"]["dt_s"])
+    results["files"] = ["results.json", "results.md", *figs]
     results["runtime_s"] = round(time.perf_counter() - t0, 1)
     out = args.out
+    stale = sorted({n for n in earlier_files(out) if n not in results["files"] and (out / n).is_file()})
+    for name in stale:
+        (out / name).unlink()
+    if stale:
+        print(f"evaluate.py: removed {', '.join(stale)} from {out}: an earlier run's, not written by this one")
     atomic_write(out / "results.json", to_json(results))
     atomic_write(out / "results.md", markdown(results))
-    for name, data in figures(results, traces, dt=results["config"]["dt_s"]).items():
+    for name, data in figs.items():
         atomic_write(out / name, data)
     return results
+
+
+FIGURE_NAME = re.compile(r"^(?:rms_vs_speed|time_domain|psd)_[A-Za-z0-9_.-]+\.png$")
+
+
+def is_own_name(name: str) -> bool:
+    """Whether evaluate.py writes files of this name (results.json, results.md, its figures)."""
+    return name in ("results.json", "results.md") or FIGURE_NAME.match(name) is not None
+
+
+def earlier_files(out: Path) -> list[str]:
+    """The files an earlier run wrote in ``out``: its ``results.json``'s ``files`` (for a results.json
+    of an earlier version, without them: ``results.md`` and the figures of its action sets); none
+    if there is no readable results.json. Only names evaluate.py writes are ever listed.
+    """
+    import json
+
+    try:
+        earlier = json.loads((out / "results.json").read_text(encoding="utf-8"))
+        names = earlier.get("files")
+        if names is None:
+            sets = earlier["config"]["action_sets"]
+            names = [
+                "results.md",
+                *(f"{kind}_{aset}.png" for aset in sets for kind in ("rms_vs_speed", "time_domain", "psd")),
+            ]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return []
+    return [n for n in names if isinstance(n, str) and is_own_name(n)] if isinstance(names, list) else []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

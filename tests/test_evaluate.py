@@ -207,3 +207,40 @@ def test_evaluate_cli_bad_policy_files(what, tmp_path):
     assert {"missing_model": "model.zip", "corrupt_model": "model.zip", "corrupt_config": "config.json"}[what] in lines[
         0
     ]
+
+
+def test_a_second_run_into_the_same_out_replaces_the_first(tmp_path, capsys):
+    """evaluate.py owns its output folder: an earlier run's files that a new run does not write go
+    (named on stdout); the user's files stay."""
+    from agents.evaluate import main
+
+    out = tmp_path / "ev"
+    quick = ["--speeds", "10", "40", "--roads", "2", "--steps", "20", "--out", str(out), "--no-progress"]
+    own = {"results.json", "results.md"}
+    assert main(["--agents", "passive", "lqr", "--action-set", "active", *quick]) == 0
+    first = set(json.loads((out / "results.json").read_text())["files"])
+    assert first == own | {"rms_vs_speed_active.png", "time_domain_active.png", "psd_active.png"}
+    user = [out / "notes.txt", out / "psd_mine.png.bak", out / "keep" / "time_domain_active.png"]
+    for p in user:
+        p.parent.mkdir(exist_ok=True)
+        p.write_text("mine")
+    capsys.readouterr()
+
+    def second(argv, earlier):
+        assert main(argv) == 0
+        written = set(json.loads((out / "results.json").read_text())["files"])
+        gone = sorted(earlier - written)
+        line = f"evaluate.py: removed {', '.join(gone)} from {out}: an earlier run's, not written by this one"
+        stdout = capsys.readouterr().out
+        assert (line in stdout) == bool(gone), stdout
+        assert {p.name for p in out.iterdir() if p.is_file()} == written | {"notes.txt", "psd_mine.png.bak"}
+        assert all(p.read_text() == "mine" for p in user)
+        return written
+
+    # a results.json of an earlier version (no "files"): its action sets' figures are evaluate.py's
+    legacy = json.loads((out / "results.json").read_text())
+    del legacy["files"]
+    (out / "results.json").write_text(json.dumps(legacy))
+    written = second(["--agents", "passive", "--action-set", "clamp", *quick], first)
+    assert written == own | {"rms_vs_speed_clamp.png"}
+    second(["--agents", "passive", "lqr", "--action-set", "active", *quick], written)
