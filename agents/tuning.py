@@ -4,10 +4,17 @@ Both score candidates with the env's own reward (the mean episode return over sp
 seeds of ``road_split="train"``), through ``agents.evaluation.rollout`` with one env per
 (candidate, speed, road) in the native vector env, and never look at validation or test roads.
 
-    python -m agents.tuning best-fixed --action-set clamp    # -> agents/data/best_fixed_clamp.json
-    python -m agents.tuning best-fixed --action-set active   # -> agents/data/best_fixed_active.json
-    python -m agents.tuning skyhook                          # -> agents/data/skyhook_active.json
-    python -m agents.tuning lqr                              # -> agents/data/lqr_active.json
+    python -m agents.tuning best-fixed --action-set clamp    # -> out/tuning/best_fixed_clamp.json
+    python -m agents.tuning best-fixed --action-set active   # -> out/tuning/best_fixed_active.json
+    python -m agents.tuning skyhook                          # -> out/tuning/skyhook_active.json
+    python -m agents.tuning lqr                              # -> out/tuning/lqr_active.json
+    python -m agents.tuning lqr --replace-shipped            # -> agents/data/lqr_active.json (what lqr loads)
+    python -m agents.tuning lqr --out sweeps/lqr.json        # -> anywhere else
+
+A sweep writes ``out/tuning/<name>.json`` (in the working folder) unless told otherwise: the
+shipped file in ``agents/data``, which the baseline loads, is replaced only with
+``--replace-shipped`` (or an ``--out`` naming it). The progress bar counts env steps against the
+sweep's planned total and shows the time left (best-fixed: about 3 minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -116,16 +123,22 @@ def sweep_fixed(
     road_class: str = "A",
     steps: int = 1000,
     on_step: Callable[[int], None] | None = None,
+    on_plan: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Best constant clamp setting by mean return on training roads: a grid, then a finer grid around its best.
 
     The active force (``"active"``) is held at zero: a constant force only shifts the equilibrium.
+    ``on_plan`` gets the env steps planned (at most: an episode may end early), at the start (the
+    fine grid's largest size, 3^4 - 1) and again once the fine grid is known.
     :return: the JSON record shipped in ``agents/data`` (without ``command``).
     """
     cfg = {"action_set": action_set}
     n_act = len(ACTION_SETS[action_set])
     seeds = list(range(n_roads))
     coarse = clamp_grid(levels, n_act)
+    per_setting = len(speeds) * n_roads * steps
+    if on_plan is not None:
+        on_plan((len(coarse) + 3**4 - 1) * per_setting)
     res = score_fixed(coarse, cfg, speeds, seeds, road_class, steps, on_step)
     best = coarse[int(np.argmax(res["return"].mean(axis=(1, 2))))]
     fine = np.unique(
@@ -133,6 +146,8 @@ def sweep_fixed(
     )
     fine = np.concatenate([fine, np.zeros((len(fine), n_act - 4))], axis=1)
     fine = fine[~(fine[:, None, :] == coarse[None]).all(axis=2).any(axis=1)]  # only new settings
+    if on_plan is not None:
+        on_plan((len(coarse) + len(fine)) * per_setting)
     res_fine = score_fixed(fine, cfg, speeds, seeds, road_class, steps, on_step)
     cands = np.concatenate([coarse, fine])
     metrics = {k: np.concatenate([res[k], res_fine[k]]) for k in res}
@@ -178,10 +193,16 @@ def sweep_skyhook(
     road_class: str = "A",
     steps: int = 1000,
     on_step: Callable[[int], None] | None = None,
+    on_plan: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
-    """Skyhook gain (accelerometer estimator, ``"active"`` set) of best mean return on training roads."""
+    """Skyhook gain (accelerometer estimator, ``"active"`` set) of best mean return on training roads.
+
+    ``on_plan`` gets the env steps planned (at most: an episode may end early).
+    """
     cfg = {"action_set": "active"}
     seeds = list(range(n_roads))
+    if on_plan is not None:
+        on_plan(len(gains) * len(speeds) * n_roads * steps)
     res = score_skyhook(gains, cfg, speeds, seeds, road_class, steps, on_step)
     if 0.0 not in list(gains):
         raise ValueError("sweep_skyhook: gains must include 0 (passive, the reference)")
@@ -229,10 +250,16 @@ def sweep_lqr(
     road_class: str = "A",
     steps: int = 1000,
     on_step: Callable[[int], None] | None = None,
+    on_plan: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
-    """LQR design effort weight of best mean return on training roads (the reward scores every design)."""
+    """LQR design effort weight of best mean return on training roads (the reward scores every design).
+
+    ``on_plan`` gets the env steps planned (every design and passive; at most: an episode may end early).
+    """
     cfg = {"action_set": "active"}
     seeds = list(range(n_roads))
+    if on_plan is not None:
+        on_plan((len(effort_weights) + 1) * len(speeds) * n_roads * steps)
     table = []
     for w in effort_weights:
         res = score(LQRAgent(cfg, effort_weight=float(w)), 1, cfg, speeds, seeds, road_class, steps, on_step)
@@ -264,8 +291,20 @@ def sweep_lqr(
     }
 
 
+OUT_DIR = Path("out/tuning")  # default output folder, in the working folder
+
+
+def shipped_path(what: str, action_set: str) -> Path:
+    """The shipped file of a sweep in ``agents/data`` (the one its baseline loads)."""
+    return {
+        "best-fixed": lambda: best_fixed_path(action_set),
+        "skyhook": lambda: SKYHOOK_PATH,
+        "lqr": lambda: LQR_PATH,
+    }[what]()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry point: run a sweep and write its JSON into ``agents/data``."""
+    """Command-line entry point: run a sweep and write its JSON (``out/tuning/<name>.json`` by default)."""
     from tqdm import tqdm
 
     parser = argparse.ArgumentParser(prog="python -m agents.tuning", description=__doc__.split("\n\n")[0])
@@ -274,34 +313,46 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--action-set", choices=tuple(ACTION_SETS), default="clamp", help="for best-fixed (default clamp)"
     )
     parser.add_argument("--roads", type=int, default=8, help="training road seeds 0..N-1 per speed (default 8)")
-    parser.add_argument("--out", type=Path, default=None, help="output JSON (default agents/data/...)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help=f"output JSON (default {OUT_DIR}/<name of the shipped file>)"
+    )
+    parser.add_argument(
+        "--replace-shipped",
+        action="store_true",
+        help="write the shipped file in agents/data that the baseline loads (default: leave it alone)",
+    )
     args = parser.parse_args(argv)
     if args.roads < 1:
         parser.error(f"--roads must be at least 1, got {args.roads}")
-    if args.out is not None:
-        from tow_env.files import output_dir_problem
+    shipped = shipped_path(args.what, args.action_set if args.what == "best-fixed" else "active")
+    if args.replace_shipped and args.out is not None:
+        parser.error("--out and --replace-shipped exclude each other (--replace-shipped writes " + str(shipped) + ")")
+    out = shipped if args.replace_shipped else args.out if args.out is not None else OUT_DIR / shipped.name
+    from tow_env.files import output_dir_problem
 
-        problem = output_dir_problem(args.out.parent)
-        if problem or args.out.is_dir():
-            parser.error(f"--out: {problem or f'{args.out} is a folder, not a file'}")
+    problem = output_dir_problem(out.parent)
+    if problem or out.is_dir():
+        parser.error(f"--out: {problem or f'{out} is a folder, not a file'}")
     command = "python -m agents.tuning " + " ".join(sys.argv[1:] if argv is None else argv)
     bar = tqdm(unit="env-step", unit_scale=True, desc=args.what, mininterval=2.0)
+
+    def plan(total: int) -> None:  # a total gives the bar its time left
+        bar.total = total
+        bar.refresh()
+
     try:
         if args.what == "best-fixed":
-            data, out = (
-                sweep_fixed(args.action_set, n_roads=args.roads, on_step=bar.update),
-                args.out or best_fixed_path(args.action_set),
-            )
+            data = sweep_fixed(args.action_set, n_roads=args.roads, on_step=bar.update, on_plan=plan)
         elif args.what == "skyhook":
-            data, out = sweep_skyhook(n_roads=args.roads, on_step=bar.update), args.out or SKYHOOK_PATH
+            data = sweep_skyhook(n_roads=args.roads, on_step=bar.update, on_plan=plan)
         else:
-            data, out = sweep_lqr(n_roads=args.roads, on_step=bar.update), args.out or LQR_PATH
+            data = sweep_lqr(n_roads=args.roads, on_step=bar.update, on_plan=plan)
     finally:
         bar.close()
     data["command"] = command.strip()
     atomic_write(out, to_json(data))
     print(json.dumps(data["best"], indent=1))
-    print(f"wrote {out}")
+    print(f"wrote {out}" + ("" if out.resolve() == shipped.resolve() else f" (the shipped {shipped} is unchanged)"))
     return 0
 
 
