@@ -77,7 +77,7 @@ def build(run_dir: Path, final: bool) -> tuple[dict[str, bytes], dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m agents.ship", description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path, help="the train.py run directory, e.g. runs/<run>")
     ap.add_argument("name", help="folder under agents/policies/, e.g. ppo_clamp")
     ap.add_argument("--final", action="store_true", help="ship the final model, not best/")

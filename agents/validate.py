@@ -1,6 +1,6 @@
 """Check a trained policy on VALIDATION roads (model selection; ``evaluate.py`` owns the test roads).
 
-Run from the repository root::
+Run from anywhere (it is installed with the package)::
 
     python -m agents.validate agents/policies/ppo_active            # a shipped policy
     python -m agents.validate runs/<run>/best --roads 32      # a run's best checkpoint
@@ -32,7 +32,7 @@ from tow_env.envs.task import SPEED_RANGE_KMH
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m agents.validate", description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "policy_dir",
         type=Path,

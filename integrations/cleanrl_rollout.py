@@ -37,7 +37,7 @@ from gymnasium.wrappers.vector import ClipAction, NormalizeObservation, Normaliz
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 from tow_env.channels import ACTION_SETS
 
-ENV_ID = "TowSlipOut-v0"
+ENV_ID = "tow_env:TowSlipOut-v0"  # the module prefix imports tow_env wherever the id is made
 MODES = ("sync", "native")
 
 
