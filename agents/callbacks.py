@@ -305,10 +305,13 @@ def plot_training_curve(run_dir: Path, out: Path | None = None) -> Path:
         ax.set_ylim(lo - pad, hi + pad)
     ax.set_ylabel("episode return (20 s)")
     ax.set_title(run_dir.name, fontsize=8)
-    ax.legend(fontsize=7, loc="lower right")
     bx.set_ylabel("change vs passive (%)")
     bx.set_xlabel("env steps")
-    bx.legend(fontsize=7, loc="lower right")
+    for a in (ax, bx):
+        if a.get_legend_handles_labels()[0]:  # a run too short for an episode or an evaluation has none
+            a.legend(fontsize=7, loc="lower right")
+        else:
+            a.text(0.5, 0.5, "no finished episode or evaluation yet", ha="center", va="center", transform=a.transAxes)
     for a in (ax, bx):
         a.grid(alpha=0.3)
     fig.tight_layout()

@@ -138,6 +138,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         "--config", type=Path, help="YAML or JSON file: hyperparams, env_kwargs, normalize, top-level options"
     )
     ap.add_argument("--run-dir", type=Path, default=Path("runs"), help="folder of run directories (default runs/)")
+    ap.add_argument(
+        "--run-name",
+        help="the run directory's name under --run-dir (default {env}__{action_set}__{algo}__seed{seed}__{unix time}); "
+        "an existing run of that name is an error (continue it with --resume)",
+    )
     ap.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
     ap.add_argument("--eval-freq", type=int, help="env steps between validation runs (default 100000; 0: none)")
     ap.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default 250000)")
@@ -282,6 +287,12 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
     """Train (or resume) and return the model; ``extra_callbacks`` are added to ``learn``."""
     args = parse_args(argv)
     check_path_names(args)
+    if args.run_name is not None and (
+        args.resume is not None or Path(args.run_name).name != args.run_name or args.run_name in ("", ".", "..")
+    ):
+        raise UsageError(
+            f"--run-name must be a plain folder name, without --resume, got {args.run_name!r}"
+        )  # fmt: skip
     if args.resume is not None:
         run_dir = args.resume
         record = read_run_record(run_dir)
@@ -296,11 +307,18 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
                 s[key] = getattr(args, key)
     else:
         s = resolve_settings(args)
-        name = f"{ENV_ID}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
-        run_dir = args.run_dir / name
-        k = 1
-        while run_dir.exists():  # two runs started within the same second
-            run_dir, k = args.run_dir / f"{name}_{k}", k + 1
+        if args.run_name is not None:
+            run_dir = args.run_dir / args.run_name
+            if run_dir.exists():
+                raise UsageError(
+                    f"run directory {run_dir} exists: continue it with --resume {run_dir}, or choose another --run-name"
+                )
+        else:
+            name = f"{ENV_ID}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
+            run_dir = args.run_dir / name
+            k = 1
+            while run_dir.exists():  # two runs started within the same second
+                run_dir, k = args.run_dir / f"{name}_{k}", k + 1
         record = {"env_id": ENV_ID, "settings": s, "train_road_split": "train", "eval_road_split": "validation"}
 
     # Seeding: python, numpy, torch (CPU, deterministic kernels), the policy, the roads.

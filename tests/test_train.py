@@ -516,3 +516,26 @@ def test_yaml_reads_exponent_numbers_as_numbers(tmp_path):
     cfg.write_text("hyperparams:\n  learning_rate: 3e-x\n")
     with pytest.raises(train.UsageError, match="'hyperparams.learning_rate' in"):
         train.resolve_settings(train.parse_args(["--config", str(cfg)]))
+
+
+def test_run_name_names_the_run_directory_and_refuses_to_overwrite(tmp_path, capsys):
+    cfg = _tiny_config(tmp_path)
+    argv = ["--n-envs", "2", "--total-timesteps", "64", "--eval-freq", "0", "--config", str(cfg), "--no-progress-bar"]
+    argv += ["--run-dir", str(tmp_path / "runs"), "--run-name", "quick"]
+    assert train.cli(argv) == 0
+    run_dir = tmp_path / "runs" / "quick"
+    assert (run_dir / "model.zip").is_file() and (run_dir / "config.json").is_file()
+    before = sorted(p.name for p in run_dir.iterdir())
+    capsys.readouterr()
+    assert train.cli(argv) == 2  # a second run of that name would mix two runs' files
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"run directory {run_dir} exists" in err and "--resume" in err, err
+    assert sorted(p.name for p in run_dir.iterdir()) == before
+
+
+@pytest.mark.parametrize("name", ["a/b", "..", ""])
+def test_run_name_must_be_a_folder_name(tmp_path, capsys, name):
+    assert train.cli(["--run-name", name, "--run-dir", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--run-name must be a plain folder name" in err, err
+    assert not (tmp_path / "runs").exists()
