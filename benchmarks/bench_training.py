@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    import train
+    from agents import train
     from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 
     s = train.resolve_settings(train.parse_args(["--config", str(args.config)]))
