@@ -407,3 +407,13 @@ def test_env_drives_a_measured_profile():
         tow_env.TowSlipOutEnv(road_profile=measured[:5000])
     with pytest.raises(ValueError, match="road_profile"):
         tow_env.TowSlipOutEnv(road_profile=[0.0, float("nan"), 0.0])
+
+
+def test_docstring_info_section_names_every_info_key():
+    import re
+
+    doc = tow_env.TowSlipOutEnv.__doc__
+    section = doc[doc.index("## Info") : doc.index("## Arguments")]
+    named = set(re.findall(r"``([a-z_]+)``", section)) - {"step", "interface"}
+    _, info = make().reset(seed=0)
+    assert named == set(info), (sorted(named - set(info)), sorted(set(info) - named))

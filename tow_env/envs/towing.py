@@ -123,7 +123,9 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Episode End
 
-    Termination, with ``info["termination_reason"]`` ("" while running; in this precedence):
+    Termination, with ``info["termination_reason"]`` an integer code: -1 while running, else the
+    index of the reason in ``step.TERMINATION_REASONS`` (``interface.termination_name`` decodes
+    it). The reasons, in this precedence:
     ``"numerical_failure"`` (non-finite state: the last finite observation is returned and
     ``info["numerical_failure"]`` is True), ``"wheel_disengaged"`` (platform contact and every rod
     open at once), ``"wheel_displacement"`` (``|u|`` > ``wheel_displacement_limit``, 0.03 m: about
@@ -132,6 +134,19 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     ``rod_force_limit``, 30 kN: 3 times the top preload). The limits are our choice. Truncation:
     by the time limit only, 1000 steps (20 s) as registered (``TimeLimit``; the vector env counts
     ``max_episode_steps`` itself). The unwrapped env never truncates.
+
+    ## Info
+
+    Numbers only, and the same keys at every reset and step (so that vector envs, SB3 and
+    TorchRL stack them): the reward's terms ``cost_tractor``, ``cost_nose``, ``cost_effort``,
+    ``cost_contact``, ``cost_termination``; the step's mean squares ``tractor_acc_ms``,
+    ``nose_gear_acc_ms`` and the episode's running RMS ``tractor_acc_rms``, ``nose_gear_acc_rms``
+    (m/s^2); ``contact_open_fraction``, ``wheel_displacement_max`` (m), ``nose_strut_force_max``,
+    ``rod_force_max`` (N), ``speed_kmh``, ``time`` (s); ``termination_reason`` (code, above) and
+    ``numerical_failure``; and the episode's draw: ``road_class`` (index into
+    ``interface.ROAD_CLASS_NAMES``, "ABCDEFGH"), ``road_split`` (index into
+    ``interface.ROAD_SPLIT_NAMES``), ``road_seed``, ``cruise_speed_kmh``, ``aircraft_mass``,
+    ``aircraft_cg``, ``nose_tyre_stiffness``. The vector env gives the same keys as arrays.
 
     ## Arguments
 
