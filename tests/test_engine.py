@@ -242,3 +242,30 @@ def test_read_only_install_caches_in_numbas_user_cache(tmp_path):
     assert res.stdout.strip().startswith(str(pkg))
     cached = list(xdg.rglob("*.nbi"))
     assert any("step" in p.name for p in cached) and any("dynamics" in p.name for p in cached), cached
+
+
+COLD_START = """
+import warnings
+warnings.simplefilter("error")  # any warning at all, while every kernel compiles from nothing
+import numpy as np, gymnasium as gym, tow_env
+from agents import make_agent
+# the order of a user's evaluate.py: the tables and simulate compile first, then the envs
+for cradle in (False, True):
+    tow_env.simulate(speed_kmh=20, duration=2.0, settle_time=0.5, seed=0)
+    make_agent("lqr", {"action_set": "active", "cradle": cradle})
+    env = gym.make("tow_env:TowSlipOut-v0", action_set="active", preview_points=3, cradle=cradle)
+    env.reset(seed=0)
+    env.step(np.zeros(5, dtype=np.float32))
+    for n in (3, 130):  # one block of lanes, and the threaded kernel over several
+        envs = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n, vectorization_mode="vector_entry_point", cradle=cradle)
+        envs.reset(seed=0)
+        envs.step(np.zeros((n, 4), dtype=np.float32))
+print("ok")
+"""
+
+
+def test_first_compile_warns_nothing(tmp_path):
+    """A fresh install's first run (an empty cache: every kernel compiles) prints no warning."""
+    run = _python(COLD_START, {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}, cwd=tmp_path)
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-3000:]
+    assert "Warning" not in run.stderr, run.stderr[-3000:]

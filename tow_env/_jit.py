@@ -66,6 +66,18 @@ def _drop_stale_caches() -> None:
 
 if not DISABLE_JIT:
     _drop_stale_caches()
+    # The kernels take records whose leading fields are those of a smaller record (an env's
+    # block starts with its physics state), and numba types that as a subtype, warning each time
+    # it compiles one such call that the feature is experimental: pages of text on a user's first
+    # run. It is what the engine is built on (tests/test_golden.py, test_engine.py check the
+    # results), so that one warning is silenced; numba's other warnings are not.
+    import warnings
+
+    warnings.filterwarnings(
+        "ignore",
+        message=r"Record\(.*\) has been considered a subtype of Record\(",
+        category=numba.NumbaExperimentalFeatureWarning,
+    )
 
 prange = range if numba is None else numba.prange
 
