@@ -23,6 +23,7 @@ import argparse
 import itertools
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -52,24 +53,50 @@ LQR_EFFORT_WEIGHTS = (
 )  # design weight of (f/f_max)^2; 0.01 = the reward's
 
 
+@dataclass(frozen=True)
+class TrainingRoads:
+    """The training episodes every candidate of a sweep drives: each speed x road seeds 0..n_roads-1."""
+
+    speeds: tuple[float, ...] = TRAIN_SPEEDS  # km/h
+    n_roads: int = 8
+    road_class: str = "A"
+    steps: int = 1000  # control steps per episode (1000 = 20 s)
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(range(self.n_roads))
+
+    @property
+    def steps_per_candidate(self) -> int:
+        """Env steps one candidate takes over all the episodes (at most: an episode may end early)."""
+        return len(self.speeds) * self.n_roads * self.steps
+
+    def record(self) -> dict[str, Any]:
+        """What a sweep's JSON says of its episodes."""
+        return {
+            "road_split": "train",
+            "road_class": self.road_class,
+            "speeds_kmh": [float(v) for v in self.speeds],
+            "road_seeds": self.seeds,
+            "steps": self.steps,
+        }
+
+
 def score(
     agent: Any,
     n_cand: int,
     env_config: dict[str, Any],
-    speeds: Sequence[float],
-    road_seeds: Sequence[int],
-    road_class: str,
-    steps: int,
-    on_step: Callable[[int], None] | None,
+    roads: TrainingRoads = TrainingRoads(),
+    on_step: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Metrics (n_cand, n_speeds, n_roads) of an agent over candidate x speed x road episodes, on training roads.
 
     ``agent`` acts per env (a sweep: candidate-major episode order) or is shared (n_cand = 1).
     """
     cfg = {**env_config, "road_split": "train"}
-    episodes = [(road_class, float(v), int(s)) for _ in range(n_cand) for v in speeds for s in road_seeds]
-    res = rollout(agent, episodes, cfg, steps=steps, on_step=on_step)
-    shape = (n_cand, len(speeds), len(road_seeds))
+    episodes = [(roads.road_class, float(v), s) for _ in range(n_cand) for v in roads.speeds for s in roads.seeds]
+    res = rollout(agent, episodes, cfg, steps=roads.steps, on_step=on_step)
+    shape = (n_cand, len(roads.speeds), roads.n_roads)
     assert set(res["road_split"]) == {"train"}
     return {k: res[k].reshape(shape) for k in ("return", "tractor_rms", "nose_rms", "terminated")}
 
@@ -77,35 +104,25 @@ def score(
 def score_fixed(
     actions: np.ndarray,
     env_config: dict[str, Any],
-    speeds: Sequence[float] = TRAIN_SPEEDS,
-    road_seeds: Sequence[int] = range(8),
-    road_class: str = "A",
-    steps: int = 1000,
+    roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Metrics (n_settings, n_speeds, n_roads) of constant actions (n_settings, n_act) on training roads."""
     actions = np.asarray(actions, dtype=float)
-    per_env = np.repeat(actions, len(speeds) * len(road_seeds), axis=0)
-    return score(
-        FixedAgent(env_config, per_env), len(actions), env_config, speeds, road_seeds, road_class, steps, on_step
-    )
+    per_env = np.repeat(actions, len(roads.speeds) * roads.n_roads, axis=0)
+    return score(FixedAgent(env_config, per_env), len(actions), env_config, roads, on_step)
 
 
 def score_skyhook(
     gains: Sequence[float],
     env_config: dict[str, Any],
-    speeds: Sequence[float] = TRAIN_SPEEDS,
-    road_seeds: Sequence[int] = range(8),
-    road_class: str = "A",
-    steps: int = 1000,
+    roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
     **kw: Any,
 ) -> dict[str, np.ndarray]:
     """Metrics (n_gains, n_speeds, n_roads) of skyhook gains (N s/m) on training roads."""
-    per_env = np.repeat(np.asarray(gains, dtype=float), len(speeds) * len(road_seeds))
-    return score(
-        SkyhookAgent(env_config, per_env, **kw), len(gains), env_config, speeds, road_seeds, road_class, steps, on_step
-    )
+    per_env = np.repeat(np.asarray(gains, dtype=float), len(roads.speeds) * roads.n_roads)
+    return score(SkyhookAgent(env_config, per_env, **kw), len(gains), env_config, roads, on_step)
 
 
 def clamp_grid(levels: Sequence[float], n_act: int) -> np.ndarray:
@@ -118,10 +135,7 @@ def sweep_fixed(
     action_set: str = "clamp",
     levels: Sequence[float] = GRID_LEVELS,
     refine_step: float = 0.25,
-    speeds: Sequence[float] = TRAIN_SPEEDS,
-    n_roads: int = 8,
-    road_class: str = "A",
-    steps: int = 1000,
+    roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
     on_plan: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
@@ -134,12 +148,11 @@ def sweep_fixed(
     """
     cfg = {"action_set": action_set}
     n_act = len(ACTION_SETS[action_set])
-    seeds = list(range(n_roads))
     coarse = clamp_grid(levels, n_act)
-    per_setting = len(speeds) * n_roads * steps
+    per_setting = roads.steps_per_candidate
     if on_plan is not None:
         on_plan((len(coarse) + 3**4 - 1) * per_setting)
-    res = score_fixed(coarse, cfg, speeds, seeds, road_class, steps, on_step)
+    res = score_fixed(coarse, cfg, roads, on_step)
     best = coarse[int(np.argmax(res["return"].mean(axis=(1, 2))))]
     fine = np.unique(
         np.clip(best[:4] + refine_step * np.array(list(itertools.product((-1, 0, 1), repeat=4))), -1.0, 1.0), axis=0
@@ -148,7 +161,7 @@ def sweep_fixed(
     fine = fine[~(fine[:, None, :] == coarse[None]).all(axis=2).any(axis=1)]  # only new settings
     if on_plan is not None:
         on_plan((len(coarse) + len(fine)) * per_setting)
-    res_fine = score_fixed(fine, cfg, speeds, seeds, road_class, steps, on_step)
+    res_fine = score_fixed(fine, cfg, roads, on_step)
     cands = np.concatenate([coarse, fine])
     metrics = {k: np.concatenate([res[k], res_fine[k]]) for k in res}
     mean_return = metrics["return"].mean(axis=(1, 2))
@@ -170,11 +183,7 @@ def sweep_fixed(
     return {
         "kind": "best_fixed",
         "action_set": action_set,
-        "road_split": "train",
-        "road_class": road_class,
-        "speeds_kmh": list(speeds),
-        "road_seeds": seeds,
-        "steps": steps,
+        **roads.record(),
         "objective": "maximum mean episode return (the env reward) over speeds x training roads",
         "search": f"grid {list(levels)} on the 4 clamp channels ({len(coarse)} settings), then a grid of step {refine_step} around its best ({len(fine)})",
         "note": "active force held at 0: a constant force only shifts the static equilibrium"
@@ -188,10 +197,7 @@ def sweep_fixed(
 
 def sweep_skyhook(
     gains: Sequence[float] = SKYHOOK_GAINS,
-    speeds: Sequence[float] = TRAIN_SPEEDS,
-    n_roads: int = 8,
-    road_class: str = "A",
-    steps: int = 1000,
+    roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
     on_plan: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
@@ -200,10 +206,9 @@ def sweep_skyhook(
     ``on_plan`` gets the env steps planned (at most: an episode may end early).
     """
     cfg = {"action_set": "active"}
-    seeds = list(range(n_roads))
     if on_plan is not None:
-        on_plan(len(gains) * len(speeds) * n_roads * steps)
-    res = score_skyhook(gains, cfg, speeds, seeds, road_class, steps, on_step)
+        on_plan(len(gains) * roads.steps_per_candidate)
+    res = score_skyhook(gains, cfg, roads, on_step)
     if 0.0 not in list(gains):
         raise ValueError("sweep_skyhook: gains must include 0 (passive, the reference)")
     mean_return = res["return"].mean(axis=(1, 2))
@@ -228,11 +233,7 @@ def sweep_skyhook(
     return {
         "kind": "skyhook",
         "action_set": "active",
-        "road_split": "train",
-        "road_class": road_class,
-        "speeds_kmh": list(speeds),
-        "road_seeds": seeds,
-        "steps": steps,
+        **roads.record(),
         "estimator": "accelerometer (leaky integrator, 0.15 Hz)",
         "objective": "maximum mean episode return (the env reward) over speeds x training roads",
         "best": table[best],
@@ -245,10 +246,7 @@ def sweep_skyhook(
 
 def sweep_lqr(
     effort_weights: Sequence[float] = LQR_EFFORT_WEIGHTS,
-    speeds: Sequence[float] = TRAIN_SPEEDS,
-    n_roads: int = 8,
-    road_class: str = "A",
-    steps: int = 1000,
+    roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
     on_plan: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
@@ -257,12 +255,11 @@ def sweep_lqr(
     ``on_plan`` gets the env steps planned (every design and passive; at most: an episode may end early).
     """
     cfg = {"action_set": "active"}
-    seeds = list(range(n_roads))
     if on_plan is not None:
-        on_plan((len(effort_weights) + 1) * len(speeds) * n_roads * steps)
+        on_plan((len(effort_weights) + 1) * roads.steps_per_candidate)
     table = []
     for w in effort_weights:
-        res = score(LQRAgent(cfg, effort_weight=float(w)), 1, cfg, speeds, seeds, road_class, steps, on_step)
+        res = score(LQRAgent(cfg, effort_weight=float(w)), 1, cfg, roads, on_step)
         table.append(
             {
                 "effort_weight": float(w),
@@ -273,16 +270,12 @@ def sweep_lqr(
                 "terminated": int(res["terminated"].sum()),
             }
         )
-    passive = score(FixedAgent(cfg), 1, cfg, speeds, seeds, road_class, steps, on_step)
+    passive = score(FixedAgent(cfg), 1, cfg, roads, on_step)
     best = max(range(len(table)), key=lambda i: table[i]["mean_return"])
     return {
         "kind": "lqr",
         "action_set": "active",
-        "road_split": "train",
-        "road_class": road_class,
-        "speeds_kmh": list(speeds),
-        "road_seeds": seeds,
-        "steps": steps,
+        **roads.record(),
         "reward_w_effort": LQRAgent(cfg, effort_weight="reward").effort_weight,
         "objective": "maximum mean episode return (the env reward, with its own w_effort) over speeds x training roads",
         "best": table[best],
@@ -334,6 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if problem or out.is_dir():
         parser.error(f"--out: {problem or f'{out} is a folder, not a file'}")
     command = "python -m agents.tuning " + " ".join(sys.argv[1:] if argv is None else argv)
+    roads = TrainingRoads(n_roads=args.roads)
     bar = tqdm(unit="env-step", unit_scale=True, desc=args.what, mininterval=2.0)
 
     def plan(total: int) -> None:  # a total gives the bar its time left
@@ -342,11 +336,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         if args.what == "best-fixed":
-            data = sweep_fixed(args.action_set, n_roads=args.roads, on_step=bar.update, on_plan=plan)
+            data = sweep_fixed(args.action_set, roads=roads, on_step=bar.update, on_plan=plan)
         elif args.what == "skyhook":
-            data = sweep_skyhook(n_roads=args.roads, on_step=bar.update, on_plan=plan)
+            data = sweep_skyhook(roads=roads, on_step=bar.update, on_plan=plan)
         else:
-            data = sweep_lqr(n_roads=args.roads, on_step=bar.update, on_plan=plan)
+            data = sweep_lqr(roads=roads, on_step=bar.update, on_plan=plan)
     finally:
         bar.close()
     data["command"] = command.strip()

@@ -46,7 +46,7 @@ from agents.evaluation import interval  # noqa: E402
 from agents.fixed import FixedAgent  # noqa: E402
 from agents.lqr import LQRAgent  # noqa: E402
 from agents.report import atomic_write, to_json  # noqa: E402
-from agents.tuning import score, score_fixed, score_skyhook  # noqa: E402
+from agents.tuning import TrainingRoads, score, score_fixed, score_skyhook  # noqa: E402
 from tow_env.files import output_dir_problem  # noqa: E402
 from tow_env.plots import png, pyplot  # noqa: E402
 
@@ -131,7 +131,7 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     """All measurements; see the module docstring."""
     from tqdm import tqdm
 
-    seeds = list(range(n_roads))
+    roads = TrainingRoads(speeds=tuple(speeds), n_roads=n_roads, steps=steps)
     settings = clamp_settings()
     n_eps = len(speeds) * n_roads
     total = (len(settings) + len(SKYHOOK_GAINS) + 5) * n_eps * steps
@@ -139,19 +139,14 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     with tqdm(
         total=total, unit="env-step", unit_scale=True, desc="authority", disable=not progress, mininterval=1.0
     ) as bar:
-        fixed = score_fixed(settings, {"action_set": "clamp"}, speeds, seeds, steps=steps, on_step=bar.update)
-        sky = score_skyhook(SKYHOOK_GAINS, {"action_set": "active"}, speeds, seeds, steps=steps, on_step=bar.update)
-        lqr = score(
-            LQRAgent({"action_set": "active"}), 1, {"action_set": "active"}, speeds, seeds, "A", steps, bar.update
-        )
+        fixed = score_fixed(settings, {"action_set": "clamp"}, roads, bar.update)
+        sky = score_skyhook(SKYHOOK_GAINS, {"action_set": "active"}, roads, bar.update)
+        lqr = score(LQRAgent({"action_set": "active"}), 1, {"action_set": "active"}, roads, bar.update)
         lqr_reward = score(
             LQRAgent({"action_set": "active"}, effort_weight="reward"),
             1,
             {"action_set": "active"},
-            speeds,
-            seeds,
-            "A",
-            steps,
+            roads,
             bar.update,
         )
         cradle = {"action_set": "active", "cradle": True}
@@ -170,8 +165,7 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
             ),
         ]
         cradle_res = [
-            (lever, setting, score(agent, 1, cradle, speeds, seeds, "A", steps, bar.update))
-            for lever, setting, agent in cradle_runs
+            (lever, setting, score(agent, 1, cradle, roads, bar.update)) for lever, setting, agent in cradle_runs
         ]
     ref = {k: v[0] for k, v in fixed.items()}  # settings[0] is nominal: passive
     names = [describe_setting(FixedAgent({"action_set": "clamp"}, a)) for a in settings]
@@ -200,7 +194,7 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
         ref,
     )
     rows_cradle = [lever_row(lever, setting, r, 0, ref) for lever, setting, r in cradle_res]
-    travel = cradle_travel(speeds, seeds, steps, w_shipped)
+    travel = cradle_travel(speeds, roads.seeds, steps, w_shipped)
     best_t = min(min(r["d_tractor"]["mean_pct"]) for r in rows_fixed)
     best_n = min(min(r["d_nose"]["mean_pct"]) for r in rows_fixed)
     verdict = [
@@ -243,7 +237,7 @@ def run(speeds: Sequence[float], n_roads: int, steps: int, progress: bool) -> di
     return {
         "config": {
             "speeds_kmh": list(speeds),
-            "road_seeds": seeds,
+            "road_seeds": roads.seeds,
             "road_split": "train",
             "road_class": "A",
             "steps": steps,

@@ -68,7 +68,11 @@ def test_the_fixed_sweeps_plan_matches_its_steps():
     plans, steps = [], []
     levels = (-1.0, 0.0, 1.0)
     tuning.sweep_fixed(
-        "clamp", levels=levels, speeds=(20.0,), n_roads=1, steps=3, on_step=steps.append, on_plan=plans.append
+        "clamp",
+        levels=levels,
+        roads=tuning.TrainingRoads(speeds=(20.0,), n_roads=1, steps=3),
+        on_step=steps.append,
+        on_plan=plans.append,
     )
     coarse = len(levels) ** 4
     assert len(plans) == 2 and plans[0] == (coarse + 3**4 - 1) * 3  # at the start: the largest fine grid
