@@ -43,12 +43,15 @@ in the folder is touched (no other name, no subfolder, nothing without a readabl
 
 Bad input (unknown agent, a missing or corrupt model file, a speed outside 10-40 km/h, an
 unknown road class) prints a one-line error naming it and exits with status 2.
+
+The module reads top to bottom as one command (arguments, agents, scoring, tables, figures,
+files); a sixth of it is this specification of its outputs, hence its ~450 lines. The scoring
+itself is ``agents.evaluation``'s.
 """
 
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from pathlib import Path
@@ -353,7 +356,7 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     import tow_env
     from agents.base import ObsLayout
     from agents.evaluation import evaluate, held_out_road_seeds, summarise
-    from agents.report import atomic_write, to_json
+    from agents.report import atomic_write, earlier_files, to_json
 
     t0 = time.perf_counter()
     names = list(args.agents) if args.agents is not None else list(DEFAULT_AGENTS)
@@ -434,35 +437,6 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     for name, data in figs.items():
         atomic_write(out / name, data)
     return results
-
-
-FIGURE_NAME = re.compile(r"^(?:rms_vs_speed|time_domain|psd)_[A-Za-z0-9_.-]+\.png$")
-
-
-def is_own_name(name: str) -> bool:
-    """Whether evaluate.py writes files of this name (results.json, results.md, its figures)."""
-    return name in ("results.json", "results.md") or FIGURE_NAME.match(name) is not None
-
-
-def earlier_files(out: Path) -> list[str]:
-    """The files an earlier run wrote in ``out``: its ``results.json``'s ``files`` (for a results.json
-    of an earlier version, without them: ``results.md`` and the figures of its action sets); none
-    if there is no readable results.json. Only names evaluate.py writes are ever listed.
-    """
-    import json
-
-    try:
-        earlier = json.loads((out / "results.json").read_text(encoding="utf-8"))
-        names = earlier.get("files")
-        if names is None:
-            sets = earlier["config"]["action_sets"]
-            names = [
-                "results.md",
-                *(f"{kind}_{aset}.png" for aset in sets for kind in ("rms_vs_speed", "time_domain", "psd")),
-            ]
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return []
-    return [n for n in names if isinstance(n, str) and is_own_name(n)] if isinstance(names, list) else []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

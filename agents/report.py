@@ -1,8 +1,10 @@
-"""Small helpers for the scripts' outputs: atomic files, number formatting, PNG bytes."""
+"""Small helpers for the scripts' outputs: atomic files, number formatting, which files ``evaluate.py`` owns."""
 
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -41,3 +43,30 @@ def pct(mean: float, interval: Sequence[float]) -> str:
     """A signed percentage with its interval, ``-1.2 % [-1.5, -0.9]``."""
     lo, hi = interval
     return f"{mean:+.1f} % [{lo:+.1f}, {hi:+.1f}]"
+
+
+FIGURE_NAME = re.compile(r"^(?:rms_vs_speed|time_domain|psd)_[A-Za-z0-9_.-]+\.png$")
+
+
+def is_own_name(name: str) -> bool:
+    """Whether evaluate.py writes files of this name (results.json, results.md, its figures)."""
+    return name in ("results.json", "results.md") or FIGURE_NAME.match(name) is not None
+
+
+def earlier_files(out: Path) -> list[str]:
+    """The files an earlier run wrote in ``out``: its ``results.json``'s ``files`` (for a results.json
+    of an earlier version, without them: ``results.md`` and the figures of its action sets); none
+    if there is no readable results.json. Only names evaluate.py writes are ever listed.
+    """
+    try:
+        earlier = json.loads((out / "results.json").read_text(encoding="utf-8"))
+        names = earlier.get("files")
+        if names is None:
+            sets = earlier["config"]["action_sets"]
+            names = [
+                "results.md",
+                *(f"{kind}_{aset}.png" for aset in sets for kind in ("rms_vs_speed", "time_domain", "psd")),
+            ]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return []
+    return [n for n in names if isinstance(n, str) and is_own_name(n)] if isinstance(names, list) else []

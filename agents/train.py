@@ -52,7 +52,6 @@ import argparse
 import json
 import math
 import os
-import re
 import sys
 import time
 import warnings
@@ -60,7 +59,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import torch
-import yaml
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.utils import set_random_seed
 
@@ -77,10 +75,13 @@ from agents.training import (
     POLICIES,
     build_hyperparams,
     check_hyperparams,
+    check_path_names,
     checkpoints,
     load_checkpoint,
     make_envs,
     planned_timesteps,
+    read_config,
+    remove_stale,
     resolved_algo_kwargs,
     save_pair,
     versions,
@@ -90,7 +91,7 @@ from tow_env.channels import ACTION_SETS
 from tow_env.cli import UsageError, command_line, one_line
 from tow_env.cli import run as cli_run
 from tow_env.envs.config import defaults as env_defaults
-from tow_env.files import atomic_write, remove_stale_temporaries
+from tow_env.files import atomic_write
 
 ENV_ID = "TowSlipOut-v0"
 ALGOS = ("ppo", "sac")
@@ -159,36 +160,6 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, reading ``3e-4`` as the number it is (YAML 1.1 wants ``3.0e-4``)."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+|\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$"
-        r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
-    ),
-    list("-+0123456789."),
-)
-
-
-def read_config(path: Path) -> dict[str, Any]:
-    """The config file as a dict (YAML or JSON by suffix; YAML is a superset of JSON)."""
-    if not path.is_file():
-        raise UsageError(f"config file not found: {path}")
-    try:
-        text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix == ".json" else yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
-    except Exception as exc:  # noqa: BLE001  (any read or parse error is bad input)
-        raise UsageError(f"cannot read config file {path}: {one_line(exc)}") from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise UsageError(f"config file {path} must hold a mapping, got {type(data).__name__}")
-    return data
-
-
 def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
     """Merge ``DEFAULTS`` < config file < command line; check every key and value."""
     config = read_config(args.config) if args.config is not None else {}
@@ -243,19 +214,6 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------ main
-def check_path_names(args: argparse.Namespace) -> None:
-    """UsageError for a path option whose name is not UTF-8 (the run records it as UTF-8 text)."""
-    for key in ("config", "run_dir", "resume"):
-        value = getattr(args, key)
-        try:
-            str(value).encode("utf-8")
-        except UnicodeEncodeError:
-            raise UsageError(
-                f"--{key.replace('_', '-')} {value}: the name is not valid UTF-8 (train.py records its paths "
-                "and command line as UTF-8 text); rename it"
-            ) from None
-
-
 def read_run_record(run_dir: Path) -> dict[str, Any]:
     """The ``config.json`` of a run to resume; UsageError if missing or corrupt."""
     cfg_path = run_dir / "config.json"
@@ -272,15 +230,6 @@ def read_run_record(run_dir: Path) -> dict[str, Any]:
     except OSError as exc:
         raise UsageError(f"cannot resume {run_dir}: {one_line(exc)}") from None
     return record
-
-
-def remove_stale(run_dir: Path) -> list[Path]:
-    """Remove the temporaries of writes a kill interrupted in ``run_dir``, ``checkpoints/``, ``best/``."""
-    removed = []
-    for folder in (run_dir, run_dir / "checkpoints", run_dir / "best"):
-        # evaluations.partial.npz: the temporary of evaluations.npz before tow_env.files named them all
-        removed += remove_stale_temporaries(folder, extra_names=("evaluations.partial.npz",) * (folder == run_dir))
-    return removed
 
 
 def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ()) -> Any:

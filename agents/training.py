@@ -9,15 +9,18 @@ newest checkpoint pair that loads (``load_checkpoint``), saying which newer ones
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import json
 import math
 import pickle
 import platform
+import re
 from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import LinearSchedule
@@ -26,7 +29,7 @@ from stable_baselines3.sac.policies import SACPolicy
 
 from tow_env.cli import UsageError, one_line
 from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
-from tow_env.files import atomic_write
+from tow_env.files import atomic_write, remove_stale_temporaries
 
 from .ppo import BoundedMeanPolicy
 
@@ -252,3 +255,56 @@ def resolved_algo_kwargs(algo_cls: type, hyper: dict[str, Any]) -> dict[str, Any
     }
     out.update(hyper)
     return {k: v if isinstance(v, (int, float, str, bool, list, dict, type(None))) else repr(v) for k, v in out.items()}
+
+
+# --------------------------------------------------------------- config files and run folders
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``3e-4`` as the number it is (YAML 1.1 wants ``3.0e-4``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+|\.[0-9_]+(?:[eE][-+]?[0-9]+)?)$"
+        r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"
+    ),
+    list("-+0123456789."),
+)
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """The config file as a dict (YAML or JSON by suffix; YAML is a superset of JSON)."""
+    if not path.is_file():
+        raise UsageError(f"config file not found: {path}")
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = json.loads(text) if path.suffix == ".json" else yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
+    except Exception as exc:  # noqa: BLE001  (any read or parse error is bad input)
+        raise UsageError(f"cannot read config file {path}: {one_line(exc)}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise UsageError(f"config file {path} must hold a mapping, got {type(data).__name__}")
+    return data
+
+
+def check_path_names(args: argparse.Namespace) -> None:
+    """UsageError for a path option whose name is not UTF-8 (the run records it as UTF-8 text)."""
+    for key in ("config", "run_dir", "resume"):
+        value = getattr(args, key)
+        try:
+            str(value).encode("utf-8")
+        except UnicodeEncodeError:
+            raise UsageError(
+                f"--{key.replace('_', '-')} {value}: the name is not valid UTF-8 (train.py records its paths "
+                "and command line as UTF-8 text); rename it"
+            ) from None
+
+
+def remove_stale(run_dir: Path) -> list[Path]:
+    """Remove the temporaries of writes a kill interrupted in ``run_dir``, ``checkpoints/``, ``best/``."""
+    removed = []
+    for folder in (run_dir, run_dir / "checkpoints", run_dir / "best"):
+        # evaluations.partial.npz: the temporary of evaluations.npz before tow_env.files named them all
+        removed += remove_stale_temporaries(folder, extra_names=("evaluations.partial.npz",) * (folder == run_dir))
+    return removed

@@ -7,6 +7,9 @@ clamp-angle sweep (Fig. 8), the clamp-force sweep (Fig. 10) and the PSD peak fre
 is the mean over road seeds, with the standard deviation between seeds beside it. The paper's
 "constrained" case is compared with ``"both-ends"`` and with the two hypothesis modes; its
 "unconstrained" case with ``"none"``.
+
+One module for one comparison, in the order of the paper's tables and figures (``run`` is most
+of it), hence its ~450 lines; the physics is ``simulate``'s and the plots ``tow_env.plots``'.
 """
 
 from __future__ import annotations

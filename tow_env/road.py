@@ -5,6 +5,10 @@ Conventions (shared with the rest of ``tow_env``):
   * a profile is sampled on a uniform grid ``x_k = k * dx`` (last axis of the array);
   * spatial frequency ``n`` in cycle/m, one-sided PSDs.
 All bad input raises ``ValueError`` whose message names the offending argument.
+
+The one road pipeline of the package (``simulate`` and the env both build their roads here,
+from the ISO 8608 synthesis through events and measured profiles to an episode's faded road),
+hence its ~430 lines.
 """
 
 from __future__ import annotations
