@@ -224,9 +224,12 @@ class RewardConfig:
     w_effort: float = 0.01
     w_contact: float = 1.0
     termination_penalty: float = 2000.0
+    w_lift_off: float = 0.0
+    """Cost per step of the share of its physics steps with either tractor tyre off the road
+    (0: off, so that every earlier configuration keeps its reward bit for bit)."""
 
     def __post_init__(self) -> None:
-        for name in ("w_tractor", "w_nose", "w_effort", "w_contact", "termination_penalty"):
+        for name in ("w_tractor", "w_nose", "w_effort", "w_contact", "termination_penalty", "w_lift_off"):
             _set(self, name, validate.number(name, getattr(self, name), 0.0))
         for name in ("a_ref_tractor", "a_ref_nose"):
             _set(self, name, validate.number(name, getattr(self, name), 0.0, strict=True))
@@ -236,7 +239,8 @@ class RewardConfig:
         """Every term of the per-step penalty, and their sum, finite and <= ``PENALTY_BOUND`` at its
         largest: accelerations up to ``ACC_BOUND``, the lever cost at 4, the active force at
         ``force_ratio`` times its range's top (``TaskConfig`` gives the actuator's), every contact
-        open, terminated. Computed as ``step.reward`` computes them; ValueError names the arguments.
+        open and both tractor tyres off the road, terminated. Computed as ``step.reward`` computes
+        them; ValueError names the arguments.
         """
         ms = ACC_BOUND * ACC_BOUND
         terms = {}
@@ -259,7 +263,8 @@ class RewardConfig:
         terms["w_effort"] = self.w_effort * (EFFORT_LEVER_MAX + force_ratio * force_ratio)
         terms["w_contact"] = self.w_contact  # times the share of substeps with a contact open, <= 1
         terms["termination_penalty"] = self.termination_penalty
-        for name in ("w_effort", "w_contact", "termination_penalty"):
+        terms["w_lift_off"] = self.w_lift_off  # times the share of substeps with a tractor tyre off the road, <= 1
+        for name in ("w_effort", "w_contact", "termination_penalty", "w_lift_off"):
             if not terms[name] <= PENALTY_BOUND:
                 raise ValueError(
                     f"{name}={getattr(self, name):g} gives a penalty of up to {terms[name]:.3g} per step, over "
@@ -285,10 +290,30 @@ class TerminationConfig:
     """N in the nose-gear strut (2.7 times its static 36.8 kN)."""
     rod_force_limit: float = 3.0e4
     """N in a clamp rod (3 times the top preload)."""
+    tractor_lift_off_limit: float | None = None
+    """None (off, the default) or a share in [0, 1): end the episode (``"tractor_lift_off"``) when
+    the running episode share of the physics steps with the tractor's front tyre, or its rear
+    tyre, off the road exceeds it, once the episode has run ``tractor_lift_off_min_time``."""
+    tractor_lift_off_min_time: float = 5.0
+    """s of episode before ``tractor_lift_off_limit`` is checked (a share over a shorter time rests
+    on a bounce or two)."""
 
     def __post_init__(self) -> None:
         for name in ("wheel_displacement_limit", "nose_strut_force_limit", "rod_force_limit"):
             _set(self, name, validate.number(name, getattr(self, name), 0.0, strict=True))
+        limit = self.tractor_lift_off_limit
+        if limit is not None:
+            limit = validate.number("tractor_lift_off_limit", limit, 0.0)
+            if limit >= 1.0:
+                raise ValueError(
+                    f"tractor_lift_off_limit must be None or a share in [0, 1) (a share never exceeds 1), got {limit:g}"
+                )
+            _set(self, "tractor_lift_off_limit", limit)
+        _set(
+            self,
+            "tractor_lift_off_min_time",
+            validate.number("tractor_lift_off_min_time", self.tractor_lift_off_min_time, 0.0),
+        )
 
 
 GROUPS = {

@@ -72,9 +72,13 @@ def task_record(task: Task, interface: Interface) -> np.ndarray:
         w_effort=rw.w_effort,
         w_contact=rw.w_contact,
         termination_penalty=rw.termination_penalty,
+        w_lift_off=rw.w_lift_off,
         wheel_displacement_limit=tm.wheel_displacement_limit,
         nose_strut_force_limit=tm.nose_strut_force_limit,
         rod_force_limit=tm.rod_force_limit,
+        lift_off_limit=-1.0 if tm.tractor_lift_off_limit is None else tm.tractor_lift_off_limit,
+        lift_off_min_time=tm.tractor_lift_off_min_time,
+        seat_x=task.params.tractor_cg_to_front_axle,
         n_sensors=len(interface.sensors),
         preview_points=task.observation.preview_points,
         preview_distance=task.observation.preview_distance,
@@ -95,6 +99,7 @@ def task_record(task: Task, interface: Interface) -> np.ndarray:
         ("act_max_step", act.max_step),
     ):
         rec[key][0, :n_act] = arr
+    rec["wk_b"][0], rec["wk_a"][0] = kernels.wk_sections(task.physics_dt)
     rec["sensor_scale"][0, : len(interface.sensor_scale)] = interface.sensor_scale
     rec["state_scale"][0, : len(interface.state_scales)] = interface.state_scales
     return rec

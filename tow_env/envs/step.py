@@ -14,7 +14,8 @@ Records (numpy structured arrays; ``core.TowingCore`` fills them):
   weights, termination limits, observation scales), from ``task.Task`` and ``interface``.
 * ``env_dtype(lanes)`` (a block of envs): the physics states (``dynamics.state_fields``) plus the
   actuators, each episode's speed and speed profile, the step counter, the running sums of the
-  RMS values and the road heights carried to the next step.
+  RMS values, the road tyres' lift-off counts, the state of the seat's ISO 2631-1 W_k filter
+  (``wk_sections``) and the road heights carried to the next step.
 * ``dynamics.system_dtype(lanes)``: the models of the envs' parameters; ``sys`` indexes it.
 
 Outputs per env: the observation row (float32, written in place; kept at its last finite value
@@ -27,6 +28,7 @@ place beside it, compiled as one unit.
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import numpy as np
 
@@ -48,17 +50,26 @@ from ..dynamics import (
 MAX_ACT = 8  # actuator channels an action set may have
 MAX_SENSORS = 8
 SPEED_MIN_KMH, SPEED_MAX_KMH = 10.0, 40.0  # task.SPEED_RANGE_KMH: a speed profile starts and ends at the first
-TRACTOR, NOSE_GEAR = 0, 2  # DOF indices of the tractor CG and the nose-gear unsprung mass
+TRACTOR, TRACTOR_PITCH, NOSE_GEAR = 0, 1, 2  # DOF indices of the tractor CG, its pitch, the nose-gear unsprung mass
 PLATFORM, FRONT_ROD, REAR_ROD, NOSE_STRUT = 2, 3, 4, 5  # element indices (model.ELEMENT_NAMES)
+ROAD_TYRES = FRONT_TYRE, REAR_TYRE, MAIN_TYRE = (0, 1, 7)
+"""Elements of the tyres on the road (``model.ELEMENT_NAMES``): tractor front, tractor rear, main
+gear, in the order of the ``lift_off_*`` info keys (the nose tyre is on the platform, not the road)."""
 
-TERMINATION_REASONS = ("numerical_failure", "wheel_disengaged", "wheel_displacement", "nose_strut_force", "rod_force")
-"""Termination codes 0.. in order of precedence (-1: running)."""
-INFO_KEYS = (
-    "cost_tractor",
-    "cost_nose",
-    "cost_effort",
-    "cost_contact",
-    "cost_termination",
+TERMINATION_REASONS = (
+    "numerical_failure",
+    "wheel_disengaged",
+    "wheel_displacement",
+    "nose_strut_force",
+    "rod_force",
+    "tractor_lift_off",
+)
+"""Termination codes 0.. in order of precedence (-1: running); a new reason is appended, so that
+the codes of the others keep their values."""
+COSTS = ("cost_tractor", "cost_nose", "cost_effort", "cost_contact", "cost_termination", "cost_lift_off")
+"""The reward's terms, in the order ``reward`` writes them (the first entries of ``INFO_KEYS``)."""
+N_COSTS = len(COSTS)
+INFO_KEYS = COSTS + (
     "tractor_acc_ms",
     "nose_gear_acc_ms",
     "tractor_acc_rms",
@@ -69,10 +80,111 @@ INFO_KEYS = (
     "rod_force_max",
     "speed_kmh",
     "time",
+    "lift_off_tractor_front",
+    "lift_off_tractor_rear",
+    "lift_off_main_gear",
+    "lift_off_tractor_front_episode",
+    "lift_off_tractor_rear_episode",
+    "lift_off_main_gear_episode",
+    "seat_wk_ms",
+    "seat_wk_rms",
 )
 """Numeric ``info`` entries, in the order of ``out[2:]``."""
+I_LIFT_OFF = INFO_KEYS.index("lift_off_tractor_front") - N_COSTS  # offsets in ``info`` (``out[OUT_INFO + N_COSTS:]``)
+I_LIFT_OFF_EPISODE = INFO_KEYS.index("lift_off_tractor_front_episode") - N_COSTS
+I_SEAT = INFO_KEYS.index("seat_wk_ms") - N_COSTS
 OUT_REWARD, OUT_REASON, OUT_INFO = 0, 1, 2
 N_OUT = OUT_INFO + len(INFO_KEYS)
+
+
+# ------------------------------------------------------------- ISO 2631-1 W_k at the seat
+ISO_2631_WK = {
+    "f1": 0.4,  # Hz, band-limiting high-pass (2nd-order Butterworth)
+    "q1": 1.0 / np.sqrt(2.0),
+    "f2": 100.0,  # Hz, band-limiting low-pass (2nd-order Butterworth)
+    "q2": 1.0 / np.sqrt(2.0),
+    "f3": 12.5,  # Hz, acceleration-velocity transition
+    "f4": 12.5,
+    "q4": 0.63,
+    "f5": 2.37,  # Hz, upward step
+    "q5": 0.91,
+    "f6": 3.35,
+    "q6": 0.91,
+}
+"""ISO 2631-1:1997, Annex A (Table A.1), the parameters of the vertical weighting W_k."""
+WK_SECTIONS = 4
+
+
+def wk_analog_sections(wk: dict[str, float] = ISO_2631_WK) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The analog W_k of ISO 2631-1:1997 Annex A as four sections ``(num, den, w0)``: polynomials
+    in s (rad/s), highest power first, and each one's characteristic frequency (rad/s, where
+    ``wk_sections`` prewarps it).
+
+    ``H_h = s^2 / (s^2 + w1 s/Q1 + w1^2)`` (high-pass), ``H_l = w2^2 / (s^2 + w2 s/Q2 + w2^2)``
+    (low-pass), ``H_t = (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2)`` (acceleration-velocity
+    transition), ``H_s = (w5/w6)^2 (1 + s/(Q5 w5) + s^2/w5^2) / (1 + s/(Q6 w6) + s^2/w6^2)``
+    (upward step). The gain ``(w5/w6)^2`` = 0.5005 is the step's low-frequency value, so that the
+    step rises to 1 above f6; with it the product reproduces the standard's Table 3 (0.482 at
+    1 Hz, 1.054 at 6.3 Hz) to within 0.3 % from 0.1 to 160 Hz (``tests/test_comfort.py``).
+    """
+    w = {k: 2.0 * np.pi * v for k, v in wk.items() if k.startswith("f")}
+    w1, w2, w3, w4, w5, w6 = (w[f"f{i}"] for i in range(1, 7))
+    q1, q2, q4, q5, q6 = (wk[k] for k in ("q1", "q2", "q4", "q5", "q6"))
+    return [
+        (np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / q1, w1 * w1]), w1),
+        (np.array([0.0, 0.0, w2 * w2]), np.array([1.0, w2 / q2, w2 * w2]), w2),
+        (np.array([0.0, 1.0 / w3, 1.0]), np.array([1.0 / w4**2, 1.0 / (q4 * w4), 1.0]), w4),
+        (
+            (w5 / w6) ** 2 * np.array([1.0 / w5**2, 1.0 / (q5 * w5), 1.0]),
+            np.array([1.0 / w6**2, 1.0 / (q6 * w6), 1.0]),
+            np.sqrt(w5 * w6),
+        ),
+    ]
+
+
+def wk_sections(h: float, wk: dict[str, float] = ISO_2631_WK) -> tuple[np.ndarray, np.ndarray]:
+    """W_k discretised for the physics step ``h`` (s): ``(b, a)``, (4, 3) and (4, 2), each row a
+    biquad ``(b0 + b1/z + b2/z^2) / (1 + a1/z + a2/z^2)``.
+
+    Each analog section of ``wk_analog_sections`` goes through the bilinear transform
+    ``s = K (1 - 1/z) / (1 + 1/z)`` prewarped at its own characteristic frequency w0,
+    ``K = w0 / tan(w0 h / 2)``, so that every corner (0.4, 100, 12.5 Hz and the step's
+    sqrt(f5 f6) = 2.82 Hz) keeps its analog response exactly. The bilinear transform maps the
+    whole analog frequency axis onto 0 .. 1/(2h) without aliasing, but compresses it: with
+    h = 4 ms the 100 Hz band limit sits at 0.8 of the 125 Hz Nyquist frequency, and the digital
+    weighting falls to zero at 125 Hz (the analog one is 0.054 there), so it reads low above
+    ~30 Hz (docs/model.md gives the errors). ``docs/model.md`` says why not zero-order hold.
+    """
+    b = np.zeros((WK_SECTIONS, 3))
+    a = np.zeros((WK_SECTIONS, 2))
+    for k, (num, den, w0) in enumerate(wk_analog_sections(wk)):
+        c = w0 / np.tan(0.5 * w0 * h)
+        n2, n1, n0 = num[0] * c * c, num[1] * c, num[2]
+        d2, d1, d0 = den[0] * c * c, den[1] * c, den[2]
+        norm = d2 + d1 + d0
+        b[k] = np.array([n2 + n1 + n0, 2.0 * (n0 - n2), n2 - n1 + n0]) / norm
+        a[k] = np.array([2.0 * (d0 - d2), d2 - d1 + d0]) / norm
+    return b, a
+
+
+def wk_response(f: Any, h: float, wk: dict[str, float] = ISO_2631_WK) -> np.ndarray:
+    """The complex frequency response of ``wk_sections(h)`` at frequencies ``f`` (Hz)."""
+    b, a = wk_sections(h, wk)
+    zi = np.exp(-2j * np.pi * np.asarray(f, dtype=float) * h)  # 1/z on the unit circle
+    out = np.ones_like(zi)
+    for k in range(WK_SECTIONS):
+        out = out * (b[k, 0] + zi * (b[k, 1] + zi * b[k, 2])) / (1.0 + zi * (a[k, 0] + zi * a[k, 1]))
+    return out
+
+
+def wk_analog_response(f: Any, wk: dict[str, float] = ISO_2631_WK) -> np.ndarray:
+    """The complex response of the analog W_k (``wk_analog_sections``) at ``f`` (Hz)."""
+    s = 2j * np.pi * np.asarray(f, dtype=float)
+    out = np.ones_like(s)
+    for num, den, _ in wk_analog_sections(wk):
+        out = out * np.polyval(num, s) / np.polyval(den, s)
+    return out
+
 
 TASK = np.dtype(
     [
@@ -110,9 +222,15 @@ TASK = np.dtype(
         ("w_effort", np.float64),
         ("w_contact", np.float64),
         ("termination_penalty", np.float64),
+        ("w_lift_off", np.float64),
         ("wheel_displacement_limit", np.float64),
         ("nose_strut_force_limit", np.float64),
         ("rod_force_limit", np.float64),
+        ("lift_off_limit", np.float64),  # tractor_lift_off_limit; -1: no such termination
+        ("lift_off_min_time", np.float64),  # s of episode before it is checked
+        ("seat_x", np.float64),  # the seat's distance ahead of the tractor CG (m): the front axle's
+        ("wk_b", np.float64, (WK_SECTIONS, 3)),  # W_k's digital sections (wk_sections): b0, b1, b2
+        ("wk_a", np.float64, (WK_SECTIONS, 2)),  # and a1, a2 (a0 = 1)
         ("n_sensors", np.int64),  # 5, or 7 with the cradle's stroke
         ("sensor_scale", np.float64, (MAX_SENSORS,)),
         ("preview_points", np.int64),
@@ -129,6 +247,16 @@ TASK = np.dtype(
 HEIGHT_ROWS = 128  # physics steps of road heights computed at once (25 control steps of 5)
 MAX_PREVIEW = 64  # preview points an observation may have
 MAX_OBS = MAX_SENSORS + MAX_ACT + 1 + MAX_PREVIEW + MAX_STATE
+
+
+# the per-step summary in STEP_WORK.summary: what reward, termination and info read
+S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN, S_DISENGAGED, S_U_MAX, S_STRUT_MAX, S_ROD_MAX = range(8)
+S_LIFT = 8  # S_LIFT + i: share of the physics steps road tyre ROAD_TYRES[i] was off the road
+S_LIFT_TRACTOR = S_LIFT + N_ROAD  # share with either tractor tyre off the road (the lift-off cost's)
+S_SEAT_MS = S_LIFT_TRACTOR + 1  # mean square of the W_k-weighted seat acceleration
+N_SUMMARY = S_SEAT_MS + 1
+SHARES = (S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN, S_LIFT, S_LIFT + 1, S_LIFT + 2, S_LIFT_TRACTOR, S_SEAT_MS)
+"""Summary rows that are sums over the physics steps, divided by their number at the step's end."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -158,6 +286,9 @@ def env_dtype(lanes: int = LANES, rows: int = HEIGHT_ROWS) -> np.dtype:
             ("has_profile", np.int64, (L,)),
             ("sum_sq", np.float64, (2, L)),  # running sums of tractor and nose-gear acceleration^2 (samples)
             ("n_samples", np.int64, (L,)),
+            ("lift_count", np.float64, (N_ROAD, L)),  # physics steps each road tyre (ROAD_TYRES) was off the road
+            ("wk", np.float64, (2 * WK_SECTIONS, L)),  # the seat's W_k filter: two states per section
+            ("wk_sum_sq", np.float64, (L,)),  # running sum of the weighted seat acceleration^2
             ("hp", np.int64),  # row of ``heights`` that holds the road after n_sub physics steps (every lane's)
             ("heights", np.float64, (rows, N_ROAD, L)),  # road under the wheels (m)
         ],
@@ -177,21 +308,17 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
         ("r_next", N_ROAD),
         ("rate", N_ROAD),
         ("rate_next", N_ROAD),
-        ("summary", 8),
+        ("summary", N_SUMMARY),
         ("rod_preload", 2),
         ("rod_angle", 2),
     )
-    vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front")
+    vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front", "seat")
     return np.dtype(
         dynamics.work_fields(L)
         + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
         + [(name, np.float64, (L,)) for name in vectors],
         align=True,
     )
-
-
-# the per-step summary in STEP_WORK.summary: what reward, termination and info read
-S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN, S_DISENGAGED, S_U_MAX, S_STRUT_MAX, S_ROD_MAX = range(8)
 
 
 # ------------------------------------------------------------------------------------- road
@@ -352,11 +479,15 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
 
 @jit
 def reward(task, summary, t, action, prev_action, code, failed, costs):
-    """Lane ``t``'s reward and its five cost terms (into ``costs``), per the spec's formula.
+    """Lane ``t``'s reward and its six cost terms (into ``costs``, in the order of ``COSTS``),
+    per the spec's formula.
 
     ``r = -(w_tractor <a_t^2>/a_ref_t^2 + w_nose <a_n^2>/a_ref_n^2 + w_effort (lever + force)
-    + w_contact open + termination_penalty terminated)``; ``lever`` is the mean squared change of
-    the clamp actions. A failed state's terms are meaningless, so only its penalty counts.
+    + w_contact open + termination_penalty terminated + w_lift_off tractor_off)``; ``lever`` is
+    the mean squared change of the clamp actions, ``tractor_off`` the share of the step's physics
+    steps with either tractor tyre off the road. The lift-off term is added last, so that with
+    ``w_lift_off = 0`` (+0.0) the sum is the five-term one bit for bit. A failed state's terms
+    are meaningless, so only its penalty counts.
     """
     lever = 0.0
     for k in range(task.n_rod_channels):
@@ -369,15 +500,23 @@ def reward(task, summary, t, action, prev_action, code, failed, costs):
     costs[2] = task.w_effort * (lever + summary[S_FORCE_MS, t])
     costs[3] = task.w_contact * summary[S_OPEN, t]
     costs[4] = task.termination_penalty if code >= 0 else 0.0
+    costs[5] = task.w_lift_off * summary[S_LIFT_TRACTOR, t]
     if failed:
         for i in range(4):
             costs[i] = 0.0
-    return -(costs[0] + costs[1] + costs[2] + costs[3] + costs[4])
+        costs[5] = 0.0
+    return -(costs[0] + costs[1] + costs[2] + costs[3] + costs[4] + costs[5])
 
 
 @jit
-def termination(task, summary, t, failed):
-    """Index into ``TERMINATION_REASONS`` of the first check lane ``t`` fails this step, or -1."""
+def termination(task, env, summary, t, failed):
+    """Index into ``TERMINATION_REASONS`` of the first check lane ``t`` fails this step, or -1.
+
+    ``tractor_lift_off``: once the episode has run ``lift_off_min_time`` (its ``time`` info at
+    least that), the running episode share of the physics steps with the tractor's front or
+    its rear tyre off the road (``lift_off_tractor_*_episode``, the same division) over
+    ``lift_off_limit``; the check is off when the limit is negative (None).
+    """
     if failed:
         return 0
     if summary[S_DISENGAGED, t] > 0.0:
@@ -388,6 +527,10 @@ def termination(task, summary, t, failed):
         return 3
     if summary[S_ROD_MAX, t] > task.rod_force_limit:
         return 4
+    if task.lift_off_limit >= 0.0 and env.n_sub[t] * task.h >= task.lift_off_min_time:
+        samples = max(env.n_samples[t], 1)
+        if max(env.lift_count[0, t], env.lift_count[1, t]) / samples > task.lift_off_limit:
+            return 5
     return -1
 
 
@@ -398,9 +541,10 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
 
     Each of the ``substeps`` physics steps moves the actuators, takes an ETD2RK step
     (``dynamics.etd2_step``), moves the rods whose actuators moved, and evaluates the
-    accelerations and forces at the new state; the step's summary (mean squares over its physics
-    steps, open contacts, maxima) then gives reward, termination, ``info`` (``out``) and the
-    observation.
+    accelerations and forces at the new state, counts the road tyres off the road and runs the
+    seat acceleration through the W_k filter; the step's summary (mean squares over its physics
+    steps, open contacts, lift-off shares, maxima) then gives reward, termination, ``info``
+    (``out``) and the observation.
     """
     n_dof, n_act, h, nl = sys.n_dof, task.n_act, task.h, lanes_in_use(env)
     inv_h = 1.0 / h
@@ -410,7 +554,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
             w.action[i, t] = a
             w.setpoint[i, t] = task.act_nominal[i] + a * (task.act_up[i] if a >= 0.0 else task.act_down[i])
     s = w.summary
-    for i in range(8):
+    for i in range(N_SUMMARY):
         for t in range(nl):
             s[i, t] = 0.0
     for t in range(nl):
@@ -486,13 +630,44 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
                 u[t] += sys.u_row[m, t] * env.x[m, t]
         for t in range(nl):
             s[S_U_MAX, t] = max(s[S_U_MAX, t], abs(u[t]))
+        # the road tyres off the road (a one-sided contact carrying no load)
+        for t in range(nl):
+            front, rear = f[FRONT_TYRE, t] <= 0.0, f[REAR_TYRE, t] <= 0.0
+            s[S_LIFT, t] += 1.0 if front else 0.0
+            s[S_LIFT + 1, t] += 1.0 if rear else 0.0
+            s[S_LIFT + 2, t] += 1.0 if f[MAIN_TYRE, t] <= 0.0 else 0.0
+            s[S_LIFT_TRACTOR, t] += 1.0 if (front or rear) else 0.0
+        # the seat's vertical acceleration through W_k (transposed direct form II per section)
+        seat = w.seat
+        for t in range(nl):
+            seat[t] = env.acc[TRACTOR, t] + task.seat_x * env.acc[TRACTOR_PITCH, t]
+        for k in range(WK_SECTIONS):
+            b0, b1, b2 = task.wk_b[k, 0], task.wk_b[k, 1], task.wk_b[k, 2]
+            a1, a2 = task.wk_a[k, 0], task.wk_a[k, 1]
+            z1, z2 = env.wk[2 * k], env.wk[2 * k + 1]
+            for t in range(nl):
+                xv = seat[t]
+                y = b0 * xv + z1[t]
+                z1[t] = b1 * xv - a1 * y + z2[t]
+                z2[t] = b2 * xv - a2 * y
+                seat[t] = y
+        for t in range(nl):
+            s[S_SEAT_MS, t] += seat[t] * seat[t]
     n_sub = task.substeps
     env.hp += n_sub
     for t in range(nl):
         env.n_sub[t] += n_sub
-        for i in (S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN):
-            s[i, t] /= n_sub
         failed = env.failed[t] != 0
+        for k in range(N_ROAD):  # the counts themselves, before they become shares
+            env.lift_count[k, t] += s[S_LIFT + k, t]
+        if failed:  # the weighted acceleration of a failed state means nothing; keep the filter finite
+            s[S_SEAT_MS, t] = 0.0
+            for i in range(2 * WK_SECTIONS):
+                if not np.isfinite(env.wk[i, t]):
+                    env.wk[i, t] = 0.0
+        env.wk_sum_sq[t] += s[S_SEAT_MS, t]
+        for i in SHARES:
+            s[i, t] /= n_sub
         if failed:
             s[S_TRACTOR_MS, t] = 0.0
             s[S_NOSE_MS, t] = 0.0
@@ -500,10 +675,12 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         env.sum_sq[1, t] += s[S_NOSE_MS, t] * n_sub
         env.n_samples[t] += n_sub
         row = out[base + t]
-        code = termination(task, s, t, failed)
-        row[OUT_REWARD] = reward(task, s, t, w.action, env.prev_action, code, failed, row[OUT_INFO : OUT_INFO + 5])
+        code = termination(task, env, s, t, failed)
+        row[OUT_REWARD] = reward(
+            task, s, t, w.action, env.prev_action, code, failed, row[OUT_INFO : OUT_INFO + N_COSTS]
+        )
         row[OUT_REASON] = code
-        info = row[OUT_INFO + 5 :]
+        info = row[OUT_INFO + N_COSTS :]
         info[0] = s[S_TRACTOR_MS, t]
         info[1] = s[S_NOSE_MS, t]
         samples = max(env.n_samples[t], 1)
@@ -515,6 +692,11 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         info[7] = s[S_ROD_MAX, t]
         info[8] = speed_now(task, env, t) * 3.6
         info[9] = env.n_sub[t] * h
+        for k in range(N_ROAD):
+            info[I_LIFT_OFF + k] = s[S_LIFT + k, t]
+            info[I_LIFT_OFF_EPISODE + k] = env.lift_count[k, t] / samples
+        info[I_SEAT] = s[S_SEAT_MS, t]
+        info[I_SEAT + 1] = np.sqrt(env.wk_sum_sq[t] / samples)
         if failed:  # no NaN or inf leaves a failed env
             for i in range(OUT_INFO, N_OUT):
                 row[i] = _finite(row[i])
@@ -649,6 +831,11 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
         env.sum_sq[0, t] = 0.0
         env.sum_sq[1, t] = 0.0
         env.n_samples[t] = 0
+        for k in range(N_ROAD):
+            env.lift_count[k, t] = 0.0
+        for i in range(2 * WK_SECTIONS):
+            env.wk[i, t] = 0.0
+        env.wk_sum_sq[t] = 0.0
         env.failed[t] = 0
         fill_heights(task, env, row - t, profiles, t)
         for k in range(N_ROAD):
@@ -672,12 +859,13 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
         for e in range(sys.n_elem):
             env.force[e, t] = w.force_a[e, t]
         observe(task, sys, env, row - t, profiles, noise, obs, w, t)
-        # the reset's info: the step's keys at the start (no cost yet), so that every info has them all
+        # the reset's info: the step's keys at the start (no cost, no lift-off yet), so that every
+        # info has them all
         out_row = out[row]
         for i in range(N_OUT):
             out_row[i] = 0.0
         out_row[OUT_REASON] = -1
-        info = out_row[OUT_INFO + 5 :]
+        info = out_row[OUT_INFO + N_COSTS :]
         info[6] = env.force[NOSE_STRUT, t]
         info[7] = max(env.force[FRONT_ROD, t], env.force[REAR_ROD, t])
         info[8] = speed_now(task, env, t) * 3.6

@@ -11,7 +11,7 @@ import numpy as np
 from .config import ACC_BOUND, check_seed
 from .core import TowingCore
 from .interface import Interface, episode_info
-from .step import INFO_KEYS, OUT_INFO, OUT_REASON, OUT_REWARD
+from .step import COSTS, OUT_INFO, OUT_REASON, OUT_REWARD
 from .task import Task
 
 _ROW = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its engine
@@ -19,7 +19,7 @@ _ROW = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its engine
 
 def nonfinite_reward(out: Any, env: int | None = None) -> str:
     """The message of a step whose reward came out non-finite (``out``: the engine's output row)."""
-    costs = ", ".join(f"{k}={out[OUT_INFO + j]:.3g}" for j, k in enumerate(INFO_KEYS[:5]))
+    costs = ", ".join(f"{k}={out[OUT_INFO + j]:.3g}" for j, k in enumerate(COSTS))
     which = "" if env is None else f" of env {env}"
     return (
         f"the reward{which} is {out[OUT_REWARD]} ({costs}): an acceleration far beyond the "
@@ -97,10 +97,13 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
 
     *r = -( w_tractor <a_t^2> / a_ref_tractor^2 + w_nose <a_n^2> / a_ref_nose^2
     + w_effort (mean_i (Delta a_i)^2 + <(f_active / 10 kN)^2>) + w_contact * open
-    + termination_penalty * terminated )*
+    + termination_penalty * terminated + w_lift_off * tractor_off )*
 
     ``Delta a_i`` is the change of clamp action i since the last step, ``open`` the share of
-    substeps with the platform contact or a rod off the tread. Defaults: ``w_tractor = w_nose =
+    substeps with the platform contact or a rod off the tread, ``tractor_off`` the share of
+    substeps with the tractor's front or rear tyre (either, or both) off the road: carrying no
+    load, the one-sided contact open (``w_lift_off`` = 0 by default, so that term is off and every
+    earlier configuration's reward is unchanged bit for bit). Defaults: ``w_tractor = w_nose =
     0.5``, ``a_ref_tractor = 2.0``, ``a_ref_nose = 3.0`` m/s^2 (about the passive class-A RMS at
     25-40 km/h, README's results table), so a passive step at the reference levels scores -1,
     and a whole episode's return maps onto the
@@ -109,7 +112,9 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     the magnitude of a passive class-A episode's return (README's table), so ending early never
     pays. The code is ``tow_env.envs.step.reward`` (the terms) and ``step.termination``. Every term is in ``info`` (``cost_*``), with the step's mean squares
     (``tractor_acc_ms``, ``nose_gear_acc_ms``) and the running RMS of the episode so far
-    (``tractor_acc_rms``, ``nose_gear_acc_rms``, m/s^2).
+    (``tractor_acc_rms``, ``nose_gear_acc_rms``, m/s^2). The lift-off shares of the three road
+    tyres and the seat's ISO 2631-1 comfort figure are reported in ``info`` (below); only
+    ``tractor_off`` enters the reward, and only through ``w_lift_off``.
 
     ## Starting State
 
@@ -131,7 +136,13 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     open at once), ``"wheel_displacement"`` (``|u|`` > ``wheel_displacement_limit``, 0.03 m: about
     the nose tyre's static deflection), ``"nose_strut_force"`` (nose-gear strut force >
     ``nose_strut_force_limit``, 100 kN: 2.7 times its static 36.8 kN), ``"rod_force"`` (a rod force >
-    ``rod_force_limit``, 30 kN: 3 times the top preload). The limits are our choice. Truncation:
+    ``rod_force_limit``, 30 kN: 3 times the top preload), ``"tractor_lift_off"`` (off by default:
+    with ``tractor_lift_off_limit`` a share in [0, 1), the running episode share of the physics
+    steps with the tractor's front tyre off the road, or that of its rear tyre,
+    ``info["lift_off_tractor_front_episode"]`` or ``["lift_off_tractor_rear_episode"]``, exceeds
+    it, once the episode has run ``tractor_lift_off_min_time``, 5 s, by ``info["time"]``: a share
+    over a shorter time rests on a bounce or two, and the road starts flat). The limits are our
+    choice. Truncation:
     by the time limit only, 1000 steps (20 s) as registered (``TimeLimit``; the vector env counts
     ``max_episode_steps`` itself). The unwrapped env never truncates.
 
@@ -143,7 +154,18 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     ``nose_gear_acc_ms`` and the episode's running RMS ``tractor_acc_rms``, ``nose_gear_acc_rms``
     (m/s^2); ``contact_open_fraction``, ``wheel_displacement_max`` (m), ``nose_strut_force_max``,
     ``rod_force_max`` (N), ``speed_kmh``, ``time`` (s); ``termination_reason`` (code, above) and
-    ``numerical_failure``; and the episode's draw: ``road_class`` (index into
+    ``numerical_failure``; the road tyres' lift-off: the share of the step's physics steps that
+    each road tyre was off the road (its one-sided contact carrying no load, force <= 0),
+    ``lift_off_tractor_front``, ``lift_off_tractor_rear``, ``lift_off_main_gear`` (each in
+    [0, 1]; the nose tyre sits on the platform, whose contact is in ``contact_open_fraction``),
+    and the same share over the episode so far, ``lift_off_tractor_front_episode``,
+    ``lift_off_tractor_rear_episode``, ``lift_off_main_gear_episode``, with the lift-off cost
+    ``cost_lift_off``; ride comfort at the tractor driver's seat, taken above the front axle
+    (``z_t + a th_t``, a = ``params.tractor_cg_to_front_axle`` = 0.5 m ahead of the CG, pitch
+    positive nose-up), its vertical acceleration weighted by ISO 2631-1's W_k (discretised at the
+    physics step, ``docs/model.md``): the step's mean square ``seat_wk_ms`` ((m/s^2)^2) and the
+    episode's running RMS ``seat_wk_rms`` (m/s^2, the standard's a_w over the episode so far);
+    all of these are 0 at a reset; and the episode's draw: ``road_class`` (index into
     ``interface.ROAD_CLASS_NAMES``, "ABCDEFGH"), ``road_split`` (index into
     ``interface.ROAD_SPLIT_NAMES``), ``road_seed``, ``cruise_speed_kmh``, ``aircraft_mass``,
     ``aircraft_cg``, ``nose_tyre_stiffness``. The vector env gives the same keys as arrays.
@@ -196,8 +218,10 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
       enough for an episode.
     - ``preview_points`` (0), ``preview_distance`` (5 m), ``full_state`` (False), ``obs_noise`` (0).
     - ``w_tractor``, ``w_nose``, ``a_ref_tractor``, ``a_ref_nose``, ``w_effort``, ``w_contact``,
-      ``termination_penalty``: the reward above.
+      ``termination_penalty``, ``w_lift_off`` (0: no lift-off cost): the reward above.
     - ``wheel_displacement_limit``, ``nose_strut_force_limit``, ``rod_force_limit``: termination.
+    - ``tractor_lift_off_limit`` (None: off; else a share in [0, 1)) and
+      ``tractor_lift_off_min_time`` (5 s, >= 0): the ``"tractor_lift_off"`` termination above.
     - ``actuators``: overrides per kind, ``{"preload"|"angle"|"active": ActuatorSpec or dict of fields}``.
     - ``render_mode``: None or ``"rgb_array"`` (side view, displacements exaggerated).
 
