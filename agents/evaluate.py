@@ -124,6 +124,21 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         help="with the sprung cradle (env cradle=True, a seventh DOF that is not in the paper): passive, lqr and ppo "
         "(agents/policies/ppo_<set>_cradle/); best_fixed and skyhook were tuned on the six-DOF model and are skipped",
     )
+    p.add_argument(
+        "--task",
+        nargs="+",
+        default=None,
+        metavar="ID",
+        help="score on registered tasks instead (tow_env.tasks): each task's own test episodes and baselines "
+        "(agents.leaderboard); --speeds, --road-classes, --action-set and --cradle do not apply",
+    )
+    p.add_argument("--suite", action="store_true", help="every registered task: the leaderboard")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="test episodes per task with --task/--suite (default: agents.leaderboard.SUITE_EPISODES)",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p.parse_args(argv)
 
@@ -142,7 +157,20 @@ def check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"--steps must be positive, got {args.steps}")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    if args.ppo_dir is not None and len(args.action_sets) != 1:
+    from tow_env.tasks import TASKS
+
+    if args.suite and args.task is not None:
+        raise ValueError("--suite scores every task; give it without --task")
+    if args.suite:
+        args.task = list(TASKS)
+    for task in args.task or ():
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
+    if args.task is not None and args.ppo_dir is not None and len(args.task) != 1:
+        raise ValueError("--ppo-dir needs exactly one --task (a policy is trained for one)")
+    if args.episodes is not None and args.episodes < 2:
+        raise ValueError(f"--episodes must be at least 2 (for the confidence intervals), got {args.episodes}")
+    if args.task is None and args.ppo_dir is not None and len(args.action_sets) != 1:
         raise ValueError("--ppo-dir needs exactly one --action-set (a policy is trained for one)")
     if len(set(args.speeds)) != len(args.speeds) or len(set(args.road_classes)) != len(args.road_classes):
         raise ValueError("--speeds and --road-classes must not repeat a value")
@@ -439,18 +467,70 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     return results
 
 
+def run_tasks(args: argparse.Namespace, command: str) -> dict[str, Any]:
+    """``--task``/``--suite``: the leaderboard of ``agents.leaderboard``, written to ``--out``."""
+    from tqdm import tqdm
+
+    import tow_env
+    from agents import leaderboard
+    from agents.report import atomic_write, earlier_files, to_json
+
+    t0 = time.perf_counter()
+    built = {task: leaderboard.task_agents(task, args.agents, args.ppo_dir) for task in args.task}
+    episodes = {task: args.episodes or leaderboard.SUITE_EPISODES[task] for task in args.task}
+    total = sum(len(agents) * episodes[task] * args.steps for task, (agents, _) in built.items())
+    results: dict[str, Any] = {"command": command, "version": tow_env.__version__, "seed": args.seed, "tasks": {}}
+    with tqdm(total=total, unit="env-step", unit_scale=True, desc="evaluate", disable=args.no_progress) as bar:
+        for task, (agents, skipped) in built.items():
+            res = leaderboard.score_task(agents, task, episodes[task], args.seed, args.steps, bar.update)
+            keep = (
+                "return",
+                "tractor_rms",
+                "nose_rms",
+                "terminated",
+                "road_class",
+                "speed_kmh",
+                "road_seed",
+                "road_crc",
+            )
+            results["tasks"][task] = {
+                "episodes": episodes[task],
+                "steps": args.steps,
+                "road_seeds": res["road_seeds"],
+                "skipped": skipped,
+                "agents": {n: a.describe() for n, a in agents.items()},
+                "summary": leaderboard.summarise_task(res),
+                "per_episode": {n: {k: e[k] for k in keep} for n, e in res["episodes"].items()},
+            }
+    figs = {"leaderboard.png": leaderboard.figure(results)}
+    results["files"] = ["results.json", "results.md", *figs]
+    results["runtime_s"] = round(time.perf_counter() - t0, 1)
+    out = args.out
+    stale = sorted({n for n in earlier_files(out) if n not in results["files"] and (out / n).is_file()})
+    for name in stale:
+        (out / name).unlink()
+    if stale:
+        print(f"evaluate.py: removed {', '.join(stale)} from {out}: an earlier run's, not written by this one")
+    results["markdown"] = leaderboard.markdown(results)
+    atomic_write(out / "results.json", to_json({k: v for k, v in results.items() if k != "markdown"}))
+    atomic_write(out / "results.md", results["markdown"])
+    for name, data in figs.items():
+        atomic_write(out / name, data)
+    return results
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (exit status 2 with a one-line message on bad input)."""
     args = parse_args(argv)
     command = command_line("evaluate.py", argv)
     try:
         check_args(args)
-        results = run(args, command)
+        results = run_tasks(args, command) if args.task is not None else run(args, command)
     except (ValueError, FileNotFoundError, OSError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         sys.stderr.write(f"evaluate.py: error: {msg}\n")
         return 2
-    print(markdown(results))
+    print(results["markdown"] if "markdown" in results else markdown(results))
     print(f"wrote {args.out}/results.json, results.md and figures ({results['runtime_s']} s)")
     return 0
 

@@ -26,6 +26,8 @@ OBSERVATION_KEYS = ("full_state", "preview_points", "preview_distance")
 """Env options an agent may bring with it (what it observes); everything else is the evaluation's."""
 MAX_ENVS = 1024  # envs per vector env (memory: ~0.2 MB of road per env)
 METRICS = ("return", "tractor_rms", "nose_rms")
+END_INFO = ()
+"""``info`` entries recorded at each episode's end (NaN where the env has no such entry)."""
 
 
 def agent_env_config(agent: Any, env_config: Mapping[str, Any]) -> dict[str, Any]:
@@ -53,7 +55,7 @@ def agent_env_config(agent: Any, env_config: Mapping[str, Any]) -> dict[str, Any
 
 def rollout(
     agent: Any,
-    episodes: Sequence[tuple[str, float, int]],
+    episodes: Sequence[tuple[str | None, float | None, int]],
     env_config: Mapping[str, Any],
     steps: int = 1000,
     seed: int = 0,
@@ -63,21 +65,27 @@ def rollout(
 ) -> dict[str, np.ndarray]:
     """Run ``agent`` (deterministic) once through each episode ``(road_class, speed_kmh, road_seed)``.
 
+    A ``road_class`` or ``speed_kmh`` of None is the task's own draw (``env_config``'s class set,
+    speed range, events and randomisation), from the episode's env seed ``seed + road_seed``: the
+    same episode for every agent and every order of episodes.
+
     :param agent: an object with ``predict(obs, state, episode_start, deterministic)``; an agent
         whose action differs per env (a sweep) must accept batches of at most ``max_envs``, in
         episode order: give it a ``chunk(lo, hi)`` method returning the agent for episodes lo..hi.
     :param env_config: ``TowSlipOutEnv`` keyword arguments (with ``road_split``); the agent's
         observation options are added (``agent_env_config``).
     :param steps: episode length in control steps (the env's ``max_episode_steps``).
-    :param seed: env seed (``reset(seed=seed)``; env i of a chunk gets ``seed + i``): only the
-        observation noise, if any, depends on it.
+    :param seed: added to the road seed to seed each episode's env (``reset(seed=[...])``): the
+        task's draws (where the episode leaves them to it) and the observation noise depend on it.
     :param record: also return the tractor CG and nose-gear acceleration sensors (m/s^2) at each
         step, ``(n, steps)``, NaN after an episode's end.
     :param on_step: called with the number of envs after every control step (progress bars).
     :return: arrays over episodes: ``return``, ``tractor_rms``, ``nose_rms`` (m/s^2),
         ``terminated`` (bool), ``steps``, ``termination_reason``, and from the reset infos
-        ``road_seed``, ``road_split``, ``road_class``, ``speed_kmh``, plus ``road_crc`` (CRC-32
-        of the road profile, proof of pairing) and, with ``record``, ``tractor_acc``, ``nose_acc``.
+        ``road_seed``, ``road_split``, ``road_class``, ``speed_kmh``, ``aircraft_mass``,
+        ``aircraft_cg``, ``nose_tyre_stiffness``, plus ``road_crc`` (CRC-32 of the road profile,
+        proof of pairing), the episode-end values of ``END_INFO`` that the env's info has, and,
+        with ``record``, ``tractor_acc``, ``nose_acc``.
     """
     cfg = agent_env_config(agent, env_config)
     n = len(episodes)
@@ -92,7 +100,11 @@ def rollout(
         "road_split": np.full(n, "", dtype=object),
         "road_class": np.full(n, "", dtype=object),
         "speed_kmh": np.zeros(n),
+        "aircraft_mass": np.zeros(n),
+        "aircraft_cg": np.zeros(n),
+        "nose_tyre_stiffness": np.zeros(n),
         "road_crc": np.zeros(n, dtype=np.int64),
+        **{key: np.full(n, np.nan) for key in END_INFO},
     }
     if record:
         out["tractor_acc"] = np.full((n, steps), np.nan)
@@ -118,19 +130,25 @@ def _rollout_chunk(
     n = len(episodes)
     env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=steps, **cfg)
     seeds = [int(e[2]) for e in episodes]
-    groups: dict[tuple[str, float], list[int]] = {}
+    groups: dict[tuple[str | None, float | None], list[int]] = {}
     for i, (road_class, speed, _) in enumerate(episodes):
-        groups.setdefault((road_class, float(speed)), []).append(i)
+        groups.setdefault((road_class, None if speed is None else float(speed)), []).append(i)
+    env_seeds = [seed + s for s in seeds]
     for g, ((road_class, speed), rows) in enumerate(groups.items()):
-        options: dict[str, Any] = {"road_seed": seeds, "road_class": road_class, "speed_kmh": speed}
-        if g == 0:
-            obs, info = env.reset(seed=seed, options=options)
-        else:
+        options: dict[str, Any] = {"road_seed": seeds}
+        if road_class is not None:
+            options["road_class"] = road_class
+        if speed is not None:
+            options["speed_kmh"] = speed
+        if g:  # the episodes of another class or speed start again, reseeded alike
             mask = np.zeros(n, dtype=bool)
             mask[rows] = True
-            obs, info = env.reset(options={**options, "reset_mask": mask})
+            options["reset_mask"] = mask
+        obs, info = env.reset(seed=env_seeds, options=options)
         out["road_seed"][rows] = info["road_seed"][rows]
         out["speed_kmh"][rows] = info["cruise_speed_kmh"][rows]
+        for key in ("aircraft_mass", "aircraft_cg", "nose_tyre_stiffness"):
+            out[key][rows] = info[key][rows]
         out["road_split"][rows] = [ROAD_SPLIT_NAMES[c] for c in info["road_split"][rows]]
         out["road_class"][rows] = [ROAD_CLASS_NAMES[c] for c in info["road_class"][rows]]
     for i in range(n):
@@ -155,6 +173,9 @@ def _rollout_chunk(
             out["terminated"][ended] = terminated[ended]
             out["termination_reason"][ended] = termination_name(info["termination_reason"][ended])
             out["steps"][ended] = k + 1
+            for key in END_INFO:
+                if key in info:
+                    out[key][ended] = info[key][ended]
             alive &= ~ended
         if on_step is not None:
             on_step(n)

@@ -80,24 +80,27 @@ class PassiveAgent(FixedAgent):
         super().__init__(env_config, None)
 
 
-def best_fixed_path(action_set: str) -> Path:
-    """Where the sweep result of ``action_set`` is shipped."""
-    return DATA_DIR / f"best_fixed_{action_set}.json"
+def best_fixed_path(action_set: str, task: str | None = None) -> Path:
+    """Where the sweep result of ``action_set`` (class A, four speeds), or of a task's own distribution, is shipped."""
+    return DATA_DIR / (f"best_fixed_{task}.json" if task is not None else f"best_fixed_{action_set}.json")
 
 
 class BestFixedAgent(FixedAgent):
     """The best constant clamp setting of a sweep on training roads (``agents.tuning.sweep_fixed``).
 
     :param env_config: env keyword arguments; its ``action_set`` picks the file.
-    :param path: the sweep's JSON (default ``agents/data/best_fixed_<action_set>.json``). It
+    :param path: the sweep's JSON (default ``agents/data/best_fixed_<task or action_set>.json``). It
         must record ``road_split == "train"``; ValueError otherwise, or if it is missing or corrupt.
+    :param task: a registered task id: the setting swept over that task's own distribution.
     """
 
     name = "best_fixed"
 
-    def __init__(self, env_config: Mapping[str, Any] | None = None, path: str | Path | None = None) -> None:
+    def __init__(
+        self, env_config: Mapping[str, Any] | None = None, path: str | Path | None = None, task: str | None = None
+    ) -> None:
         action_set = dict(env_config or {}).get("action_set", "clamp")
-        path = best_fixed_path(action_set) if path is None else Path(path)
+        path = best_fixed_path(action_set, task) if path is None else Path(path)
         self.source = load_sweep(path, "best_fixed")
         super().__init__(env_config, self.source["best"]["action"])
         self.source_path = path

@@ -45,7 +45,7 @@ def pct(mean: float, interval: Sequence[float]) -> str:
     return f"{mean:+.1f} % [{lo:+.1f}, {hi:+.1f}]"
 
 
-FIGURE_NAME = re.compile(r"^(?:rms_vs_speed|time_domain|psd)_[A-Za-z0-9_.-]+\.png$")
+FIGURE_NAME = re.compile(r"^(?:(?:rms_vs_speed|time_domain|psd)_[A-Za-z0-9_.-]+|leaderboard)\.png$")
 
 
 def is_own_name(name: str) -> bool:

@@ -3,7 +3,7 @@
 Reads top to bottom like CleanRL's ``ppo_continuous_action.py``: arguments and config, run
 directory, seeding, envs, agent, callbacks, ``learn``, final save. Usage::
 
-    python train.py --action-set active --config configs/ppo_active.yaml
+    python train.py --config configs/ppo_active.yaml          # its task: TowSlipOutActive-v0
     python train.py --action-set clamp --n-envs 16 --total-timesteps 2000000 --seed 1
     python train.py --resume runs/TowSlipOut-v0__active__ppo__seed0__1700000000
 
@@ -92,13 +92,14 @@ from tow_env.cli import UsageError, command_line, one_line
 from tow_env.cli import run as cli_run
 from tow_env.envs.config import defaults as env_defaults
 from tow_env.files import atomic_write
+from tow_env.tasks import TASKS
 
-ENV_ID = "TowSlipOut-v0"
 ALGOS = ("ppo", "sac")
 DEFAULTS: dict[str, Any] = {
+    "task": None,  # a registered task id (tow_env.tasks): its arguments under env_kwargs, its action set
     "algo": "ppo",
     "policy": "MlpPolicy",  # or "BoundedMeanPolicy" (PPO only: agents.ppo, tanh-bounded Gaussian mean)
-    "action_set": "clamp",
+    "action_set": None,  # the task's; without a task, any (default "clamp": TowSlipOut-v0's env)
     "n_envs": 16,
     "total_timesteps": 1_000_000,
     "seed": 0,
@@ -129,6 +130,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULTS.items()),
+    )
+    ap.add_argument(
+        "--task", help="registered task id (tow_env.tasks); default none: TowSlipOut-v0's env, any action set"
     )
     ap.add_argument("--algo", choices=ALGOS, help="SB3 algorithm (default ppo)")
     ap.add_argument("--action-set", help="'clamp' (rod preloads and angles) or 'active' (+ active force)")
@@ -175,8 +179,15 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"algo must be one of {ALGOS}, got {s['algo']!r}")
     if s["policy"] not in POLICIES or (s["algo"] == "sac" and s["policy"] != "MlpPolicy"):
         raise UsageError(f"policy must be one of {tuple(POLICIES)} (SAC: MlpPolicy only), got {s['policy']!r}")
+    if s["task"] is not None and (not isinstance(s["task"], str) or s["task"] not in TASKS):
+        raise UsageError(f"unknown task {s['task']!r}; known: {', '.join(TASKS)}")
+    own_set = TASKS[s["task"]].get("action_set", "clamp") if s["task"] is not None else None
+    if s["action_set"] is None:
+        s["action_set"] = own_set or "clamp"
     if s["action_set"] not in ACTION_SETS:
         raise UsageError(f"action set must be one of {tuple(ACTION_SETS)}, got {s['action_set']!r}")
+    if own_set is not None and s["action_set"] != own_set:
+        raise UsageError(f"task {s['task']} uses action_set {own_set!r}, not {s['action_set']!r}")
     for key in DEFAULTS:
         low = 1 if key in ("n_envs", "total_timesteps", "eval_episodes", "eval_envs", "torch_threads") else 0
         if isinstance(DEFAULTS[key], int) and (isinstance(s[key], bool) or not isinstance(s[key], int) or s[key] < low):
@@ -204,9 +215,12 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
                 f"config key 'normalize.{key}'{where} must be {'true or false' if key.startswith('norm_') else 'a finite number'}, got {value!r}"
             )
     s["hyperparams"] = hyper
+    # the env's defaults < the task's arguments < the config's env_kwargs (a training
+    # distribution may be wider than the task's; the run records both)
+    task_args = {k: v for k, v in TASKS.get(s["task"], {}).items() if k != "action_set"}
     s["env_kwargs"] = {
         "action_set": s["action_set"],
-        **{k: list(v) if isinstance(v, tuple) else v for k, v in allowed.items()},
+        **{k: list(v) if isinstance(v, tuple) else v for k, v in {**allowed, **task_args}.items()},
         **env_kwargs,
     }
     s["normalize"] = {**NORMALIZE_DEFAULTS, "gamma": hyper.get("gamma", 0.99), **normalize}
@@ -222,6 +236,7 @@ def read_run_record(run_dir: Path) -> dict[str, Any]:
     try:
         record = json.loads(cfg_path.read_text(encoding="utf-8"))
         s = record["settings"]
+        s.setdefault("task", None)  # a run from before tasks had names
         missing = sorted((set(DEFAULTS) | set(SECTIONS)) - set(s))
         if missing or "command" not in record:
             raise KeyError(f"missing {missing[0] if missing else 'command'!r}")
@@ -246,7 +261,7 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
         run_dir = args.resume
         record = read_run_record(run_dir)
         s = record["settings"]
-        for key in ("algo", "action_set", "n_envs", "seed", "config"):
+        for key in ("task", "algo", "action_set", "n_envs", "seed", "config"):
             if getattr(args, key) is not None:
                 raise UsageError(
                     f"--{key.replace('_', '-')} cannot change when resuming (the run's config.json fixes it)"
@@ -263,12 +278,19 @@ def main(argv: Sequence[str] | None = None, extra_callbacks: Sequence[Any] = ())
                     f"run directory {run_dir} exists: continue it with --resume {run_dir}, or choose another --run-name"
                 )
         else:
-            name = f"{ENV_ID}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
+            name = (
+                f"{s['task'] or 'TowSlipOut-v0'}__{s['action_set']}__{s['algo']}__seed{s['seed']}__{int(time.time())}"
+            )
             run_dir = args.run_dir / name
             k = 1
             while run_dir.exists():  # two runs started within the same second
                 run_dir, k = args.run_dir / f"{name}_{k}", k + 1
-        record = {"env_id": ENV_ID, "settings": s, "train_road_split": "train", "eval_road_split": "validation"}
+        record = {
+            "env_id": s["task"] or "TowSlipOut-v0",
+            "settings": s,
+            "train_road_split": "train",
+            "eval_road_split": "validation",
+        }
 
     # Seeding: python, numpy, torch (CPU, deterministic kernels), the policy, the roads.
     warnings.filterwarnings("ignore", message="rich is experimental")  # tqdm's note on SB3's progress bar
@@ -380,7 +402,7 @@ def _run(model, record, s, run_dir, args, callbacks, start_steps, val_env, train
         "\n".join([record["command"], *(r["command"] for r in record.get("resumes", []))]) + "\n",
     )
     print(
-        f"train.py: {s['algo'].upper()} on {ENV_ID} ({s['action_set']}), {s['n_envs']} envs, {trained} steps -> {run_dir}",
+        f"train.py: {s['algo'].upper()} on {s['task'] or 'TowSlipOut-v0'} ({s['action_set']}), {s['n_envs']} envs, {trained} steps -> {run_dir}",
         flush=True,
     )
     t0 = time.time()

@@ -30,6 +30,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from tow_env.channels import ACTION_SETS, has_active_force
+from tow_env.tasks import TASKS, task_kwargs
 
 from .evaluation import rollout
 from .fixed import FixedAgent, best_fixed_path
@@ -55,24 +56,47 @@ LQR_EFFORT_WEIGHTS = (
 
 @dataclass(frozen=True)
 class TrainingRoads:
-    """The training episodes every candidate of a sweep drives: each speed x road seeds 0..n_roads-1."""
+    """The training episodes every candidate of a sweep drives.
+
+    Without ``task``: each speed x road seeds 0..n_roads-1 of one road class, at constant speed.
+    With ``task`` (a registered id, ``tow_env.tasks``): ``n_roads`` episodes of that task's own
+    distribution (its classes, speeds, events, randomisation: whatever it draws, from the
+    episode's seed), training roads 0..n_roads-1; ``speeds`` and ``road_class`` do not apply.
+    """
 
     speeds: tuple[float, ...] = TRAIN_SPEEDS  # km/h
     n_roads: int = 8
     road_class: str = "A"
     steps: int = 1000  # control steps per episode (1000 = 20 s)
+    task: str | None = None
 
     @property
     def seeds(self) -> list[int]:
         return list(range(self.n_roads))
 
     @property
+    def grid(self) -> tuple[float | None, ...]:
+        """The speeds of the grid (one None: the task draws them)."""
+        return (None,) if self.task is not None else tuple(self.speeds)
+
+    @property
     def steps_per_candidate(self) -> int:
         """Env steps one candidate takes over all the episodes (at most: an episode may end early)."""
-        return len(self.speeds) * self.n_roads * self.steps
+        return len(self.grid) * self.n_roads * self.steps
+
+    def env_config(self, env_config: dict[str, Any]) -> dict[str, Any]:
+        """``env_config`` on training roads, on the task's arguments if there is a task."""
+        return {**(task_kwargs(self.task) if self.task is not None else {}), **env_config, "road_split": "train"}
+
+    def episodes(self, n_cand: int) -> list[tuple[str | None, float | None, int]]:
+        """Candidate-major ``rollout`` episodes: every candidate drives the same ones."""
+        road_class = None if self.task is not None else self.road_class
+        return [(road_class, v, s) for _ in range(n_cand) for v in self.grid for s in self.seeds]
 
     def record(self) -> dict[str, Any]:
         """What a sweep's JSON says of its episodes."""
+        if self.task is not None:
+            return {"road_split": "train", "task": self.task, "road_seeds": self.seeds, "steps": self.steps}
         return {
             "road_split": "train",
             "road_class": self.road_class,
@@ -89,14 +113,13 @@ def score(
     roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Metrics (n_cand, n_speeds, n_roads) of an agent over candidate x speed x road episodes, on training roads.
+    """Metrics (n_cand, n_speeds, n_roads) of an agent over candidate x speed x road episodes, on training roads
+    (n_speeds = 1 for a task's own draws).
 
     ``agent`` acts per env (a sweep: candidate-major episode order) or is shared (n_cand = 1).
     """
-    cfg = {**env_config, "road_split": "train"}
-    episodes = [(roads.road_class, float(v), s) for _ in range(n_cand) for v in roads.speeds for s in roads.seeds]
-    res = rollout(agent, episodes, cfg, steps=roads.steps, on_step=on_step)
-    shape = (n_cand, len(roads.speeds), roads.n_roads)
+    res = rollout(agent, roads.episodes(n_cand), roads.env_config(env_config), steps=roads.steps, on_step=on_step)
+    shape = (n_cand, len(roads.grid), roads.n_roads)
     assert set(res["road_split"]) == {"train"}
     return {k: res[k].reshape(shape) for k in ("return", "tractor_rms", "nose_rms", "terminated")}
 
@@ -109,7 +132,7 @@ def score_fixed(
 ) -> dict[str, np.ndarray]:
     """Metrics (n_settings, n_speeds, n_roads) of constant actions (n_settings, n_act) on training roads."""
     actions = np.asarray(actions, dtype=float)
-    per_env = np.repeat(actions, len(roads.speeds) * roads.n_roads, axis=0)
+    per_env = np.repeat(actions, len(roads.grid) * roads.n_roads, axis=0)
     return score(FixedAgent(env_config, per_env), len(actions), env_config, roads, on_step)
 
 
@@ -121,7 +144,7 @@ def score_skyhook(
     **kw: Any,
 ) -> dict[str, np.ndarray]:
     """Metrics (n_gains, n_speeds, n_roads) of skyhook gains (N s/m) on training roads."""
-    per_env = np.repeat(np.asarray(gains, dtype=float), len(roads.speeds) * roads.n_roads)
+    per_env = np.repeat(np.asarray(gains, dtype=float), len(roads.grid) * roads.n_roads)
     return score(SkyhookAgent(env_config, per_env, **kw), len(gains), env_config, roads, on_step)
 
 
@@ -138,12 +161,15 @@ def sweep_fixed(
     roads: TrainingRoads = TrainingRoads(),
     on_step: Callable[[int], None] | None = None,
     on_plan: Callable[[int], None] | None = None,
+    validation_roads: int = 0,
 ) -> dict[str, Any]:
     """Best constant clamp setting by mean return on training roads: a grid, then a finer grid around its best.
 
     The active force (``"active"``) is held at zero: a constant force only shifts the equilibrium.
     ``on_plan`` gets the env steps planned (at most: an episode may end early), at the start (the
-    fine grid's largest size, 3^4 - 1) and again once the fine grid is known.
+    fine grid's largest size, 3^4 - 1) and again once the fine grid is known. With
+    ``validation_roads``, the chosen setting is then scored against passive on that many
+    validation episodes (``validate_fixed``: how much better it is, with the interval).
     :return: the JSON record shipped in ``agents/data`` (without ``command``).
     """
     cfg = {"action_set": action_set}
@@ -180,7 +206,7 @@ def sweep_fixed(
             "terminated": int(metrics["terminated"][i].sum()),
         }
 
-    return {
+    record = {
         "kind": "best_fixed",
         "action_set": action_set,
         **roads.record(),
@@ -192,6 +218,40 @@ def sweep_fixed(
         "best": entry(int(order[0])),
         "passive": entry(passive),
         "top10": [entry(int(i)) for i in order[:10]],
+    }
+    if validation_roads:
+        record["validation"] = validate_fixed(cands[int(order[0])], cfg, roads, validation_roads, on_step)
+    return record
+
+
+def validate_fixed(
+    action: np.ndarray,
+    env_config: dict[str, Any],
+    roads: TrainingRoads,
+    n_roads: int,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """A setting against passive on VALIDATION episodes (the same draws as ``roads`` but of the
+    validation split, road seeds 10^6 + i): the paired change of the return in % of passive's |mean|."""
+    from .evaluation import interval
+
+    grid = [
+        (None if roads.task is not None else roads.road_class, v, 10**6 + i) for v in roads.grid for i in range(n_roads)
+    ]
+    cfg = {**roads.env_config(env_config), "road_split": "validation"}
+    actions = np.stack([np.asarray(action, dtype=float), np.zeros_like(action, dtype=float)])
+    agent = FixedAgent(env_config, np.repeat(actions, len(grid), axis=0))
+    res = rollout(agent, grid + grid, cfg, steps=roads.steps, on_step=on_step)
+    best, passive = res["return"][: len(grid)], res["return"][len(grid) :]
+    mean, half = interval(best - passive)
+    base = abs(float(passive.mean()))
+    return {
+        "road_split": "validation",
+        "episodes": len(grid),
+        "mean_return": float(best.mean()),
+        "passive_mean_return": float(passive.mean()),
+        "change_pct": 100.0 * float(mean) / base,
+        "change_ci95_pct": [100.0 * float(mean - half) / base, 100.0 * float(mean + half) / base],
     }
 
 
@@ -287,10 +347,10 @@ def sweep_lqr(
 OUT_DIR = Path("out/tuning")  # default output folder, in the working folder
 
 
-def shipped_path(what: str, action_set: str) -> Path:
+def shipped_path(what: str, action_set: str, task: str | None = None) -> Path:
     """The shipped file of a sweep in ``agents/data`` (the one its baseline loads)."""
     return {
-        "best-fixed": lambda: best_fixed_path(action_set),
+        "best-fixed": lambda: best_fixed_path(action_set, task),
         "skyhook": lambda: SKYHOOK_PATH,
         "lqr": lambda: LQR_PATH,
     }[what]()
@@ -305,7 +365,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--action-set", choices=tuple(ACTION_SETS), default="clamp", help="for best-fixed (default clamp)"
     )
-    parser.add_argument("--roads", type=int, default=8, help="training road seeds 0..N-1 per speed (default 8)")
+    parser.add_argument(
+        "--task",
+        choices=tuple(TASKS),
+        default=None,
+        help="best-fixed over a registered task's own distribution (its action set; default: "
+        "class A at 10/20/30/40 km/h, the --action-set given)",
+    )
+    parser.add_argument(
+        "--roads", type=int, default=8, help="training road seeds 0..N-1 per speed, or episodes of --task (default 8)"
+    )
+    parser.add_argument(
+        "--validation-roads",
+        type=int,
+        default=0,
+        help="best-fixed: score the choice against passive on this many validation episodes (default 0: none)",
+    )
     parser.add_argument(
         "--out", type=Path, default=None, help=f"output JSON (default {OUT_DIR}/<name of the shipped file>)"
     )
@@ -317,7 +392,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.roads < 1:
         parser.error(f"--roads must be at least 1, got {args.roads}")
-    shipped = shipped_path(args.what, args.action_set if args.what == "best-fixed" else "active")
+    if args.task is not None:
+        if args.what != "best-fixed":
+            parser.error("--task is for best-fixed (skyhook and lqr are swept on class A at four speeds)")
+        args.action_set = TASKS[args.task].get("action_set", "clamp")
+    shipped = shipped_path(args.what, args.action_set if args.what == "best-fixed" else "active", args.task)
     if args.replace_shipped and args.out is not None:
         parser.error("--out and --replace-shipped exclude each other (--replace-shipped writes " + str(shipped) + ")")
     out = shipped if args.replace_shipped else args.out if args.out is not None else OUT_DIR / shipped.name
@@ -327,7 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if problem or out.is_dir():
         parser.error(f"--out: {problem or f'{out} is a folder, not a file'}")
     command = "python -m agents.tuning " + " ".join(sys.argv[1:] if argv is None else argv)
-    roads = TrainingRoads(n_roads=args.roads)
+    roads = TrainingRoads(n_roads=args.roads, task=args.task)
     bar = tqdm(unit="env-step", unit_scale=True, desc=args.what, mininterval=2.0)
 
     def plan(total: int) -> None:  # a total gives the bar its time left
@@ -336,7 +415,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         if args.what == "best-fixed":
-            data = sweep_fixed(args.action_set, roads=roads, on_step=bar.update, on_plan=plan)
+            data = sweep_fixed(
+                args.action_set, roads=roads, on_step=bar.update, on_plan=plan, validation_roads=args.validation_roads
+            )
         elif args.what == "skyhook":
             data = sweep_skyhook(roads=roads, on_step=bar.update, on_plan=plan)
         else:

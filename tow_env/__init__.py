@@ -38,17 +38,10 @@ __all__ = [
 
 
 def _register_envs() -> None:
-    """Register TowSlipOut-v0 with gymnasium (once), so ``gymnasium.make("tow_env:TowSlipOut-v0")``
-    and ``gymnasium.make_vec`` work; Gymnasium 1.x reads no entry-point group, only this import."""
-    import gymnasium
+    """Register the tasks (``tow_env.tasks``: TowSlipOut-v0 and the others) with gymnasium."""
+    from .tasks import register
 
-    if "TowSlipOut-v0" not in gymnasium.registry:
-        gymnasium.register(
-            id="TowSlipOut-v0",
-            entry_point="tow_env.envs.towing:TowSlipOutEnv",
-            vector_entry_point="tow_env.envs.vector:TowSlipOutVectorEnv",
-            max_episode_steps=1000,  # 20 s at the default 50 Hz control rate
-        )
+    register()
 
 
 _register_envs()

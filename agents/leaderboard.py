@@ -1,0 +1,263 @@
+"""Every registered task's held-out test episodes, every baseline: the leaderboard.
+
+``evaluate.py --task ID`` and ``evaluate.py --suite`` (every task) call this module. For each task
+(``tow_env.tasks``) every agent drives the same test episodes: road seeds ``seed * 10**6 + i`` of
+``road_split="test"`` (never used in training, sweeps or model selection), each drawn from the
+task's own distribution (road class, speed or speed profile, events, randomised parameters) with
+the episode's env seed, so the draws are the same for every agent (paired). Agents:
+
+* ``passive`` (action 0: 63/64 deg, 5 kN, no active force) on every task, the reference;
+* ``best_fixed``: the constant clamp setting swept over the task's own training distribution
+  (``python -m agents.tuning best-fixed --task ID``; ``agents/data/best_fixed_<task>.json``);
+* ``skyhook`` (active tasks without the cradle), ``lqr`` (active tasks; on the cradle task the
+  LQR of the cradle model) and ``preview_lqr`` (active tasks without the cradle, if the agent exists);
+* ``ppo``: the policy shipped for the task (``SHIPPED_PPO``), or ``ppo_dir``; a policy trained
+  for another task is an error that names its task.
+
+Per task and agent: the return (sum of rewards), tractor CG and nose-gear RMS (m/s^2, the env's
+running RMS over the episode), each with its mean and 95 % t-interval over episodes and its
+paired change against passive, plus terminations and the episode-end values of
+``agents.evaluation.END_INFO`` that the env reports. Tasks that draw several road classes get
+the same table per class as well.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from tow_env.channels import has_active_force
+from tow_env.tasks import task_kwargs
+
+from .evaluation import END_INFO, METRICS, held_out_road_seeds, interval, rollout
+
+SHIPPED_PPO = {
+    "TowSlipOut-v0": "ppo_clamp",
+    "TowSlipOutActive-v0": "ppo_active",
+    "TowSlipOutCradle-v0": "ppo_cradle",
+    "TowSlipOutRough-v0": "ppo_rough",
+}
+"""Task id -> the folder under ``agents/policies`` of the PPO policy shipped for it."""
+AGENT_ORDER = ("passive", "best_fixed", "skyhook", "lqr", "preview_lqr", "ppo")
+SUITE_EPISODES = {
+    "TowSlipOut-v0": 200,
+    "TowSlipOutActive-v0": 200,
+    "TowSlipOutCradle-v0": 200,
+    "TowSlipOutRough-v0": 600,
+}
+"""Test episodes per task in ``--suite``."""
+
+
+def policy_task(policy_dir: Path) -> str | None:
+    """The task a policy was trained for (its ``config.json``'s ``settings.task``), None if it says none."""
+    import json
+
+    try:
+        settings = json.loads((Path(policy_dir) / "config.json").read_text())["settings"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    task = settings.get("task") if isinstance(settings, dict) else None
+    return task if isinstance(task, str) else None
+
+
+def task_agents(
+    task: str,
+    names: Sequence[str] | None = None,
+    ppo_dir: Path | None = None,
+) -> tuple[dict[str, Any], dict[str, str]]:
+    """The agents of ``task`` and, for those left out, why; ValueError for bad input.
+
+    :param names: the agents to build (default ``AGENT_ORDER``: those that apply, the others
+        left out with the reason). An agent asked for by name that cannot run is an error.
+    :param ppo_dir: a policy directory instead of the task's shipped one.
+    """
+    from . import AGENTS, POLICY_DIR, make_agent
+    from .fixed import best_fixed_path
+
+    kwargs = task_kwargs(task)
+    explicit = names is not None
+    wanted = list(names) if explicit else [n for n in AGENT_ORDER if n in AGENTS]
+    action_set = kwargs.get("action_set", "clamp")
+    cradle = bool(kwargs.get("cradle"))
+    dynamics = kwargs  # the task's observation too: agents read their layout from it
+    agents: dict[str, Any] = {}
+    skipped: dict[str, str] = {}
+    for name in wanted:
+        if name not in AGENTS:
+            raise ValueError(f"unknown agent {name!r}; known: {', '.join(AGENTS)}")
+        why = None
+        kw: dict[str, Any] = {}
+        if name in ("skyhook", "lqr", "preview_lqr") and not has_active_force(action_set):
+            why = "drives the active force: active tasks only"
+        elif name in ("skyhook", "preview_lqr") and cradle:
+            why = "designed for the six-DOF model, not the cradle"
+        elif name == "best_fixed":
+            path = best_fixed_path(action_set, task)
+            if not path.is_file():
+                why = f"no sweep over this task in {path}"
+            kw["task"] = task
+        elif name == "ppo":
+            path = Path(ppo_dir) if ppo_dir is not None else POLICY_DIR / SHIPPED_PPO[task]
+            if not path.is_dir():
+                why = f"no policy in {path}"
+            else:
+                own = policy_task(path)
+                if own != task:
+                    raise ValueError(
+                        f"ppo: the policy in {path} was trained for task {own!r}, not {task!r}"
+                        if own is not None
+                        else f"ppo: the policy in {path} records no task (config.json settings.task), so it cannot be scored on {task!r}"
+                    )
+            kw["policy_dir"] = path
+        if why is not None:
+            if explicit:
+                raise ValueError(f"agent {name!r} cannot run on {task}: {why}")
+            skipped[name] = why
+            continue
+        agents[name] = make_agent(name, dynamics, **kw)
+    return agents, skipped
+
+
+def score_task(
+    agents: Mapping[str, Any],
+    task: str,
+    n_episodes: int,
+    seed: int = 0,
+    steps: int = 1000,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Every agent on the same ``n_episodes`` test episodes of ``task``: ``{"road_seeds", "episodes": {agent: arrays}}``."""
+    seeds = held_out_road_seeds(n_episodes, seed)
+    cfg = {**task_kwargs(task), "road_split": "test"}
+    episodes = [(None, None, s) for s in seeds]
+    return {
+        "task": task,
+        "road_seeds": seeds,
+        "episodes": {
+            name: rollout(agent, episodes, cfg, steps=steps, seed=seed, on_step=on_step)
+            for name, agent in agents.items()
+        },
+    }
+
+
+def _row(e: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray] | None, mask: np.ndarray) -> dict[str, Any]:
+    row: dict[str, Any] = {"episodes": int(mask.sum()), "terminated": int(e["terminated"][mask].sum())}
+    for m in METRICS:
+        mean, half = interval(e[m][mask])
+        row[m] = {"mean": float(mean), "ci95": [float(mean - half), float(mean + half)]}
+    for key in END_INFO:
+        values = e[key][mask]
+        if np.isfinite(values).all():
+            row[key] = float(values.mean())
+    if ref is not None:
+        row["paired"] = {}
+        for m in METRICS:
+            mean, half = interval(e[m][mask] - ref[m][mask])
+            base = abs(float(ref[m][mask].mean()))
+            row["paired"][m] = {
+                "mean": float(mean),
+                "ci95": [float(mean - half), float(mean + half)],
+                "mean_pct": 100.0 * float(mean) / base,
+                "ci95_pct": [100.0 * float(mean - half) / base, 100.0 * float(mean + half) / base],
+            }
+    return row
+
+
+def summarise_task(result: Mapping[str, Any], reference: str = "passive") -> dict[str, Any]:
+    """``{"all": {agent: row}, "by_class": {class: {agent: row}}}`` (``by_class`` when the task drew
+    several classes); a row has each metric's mean and 95 % interval, the paired change against
+    ``reference`` (absolute and in % of the reference's |mean|; not for the reference itself),
+    terminations and the means of ``END_INFO``."""
+    eps = result["episodes"]
+    ref = eps.get(reference)
+    first = next(iter(eps.values()))
+    classes = sorted(set(first["road_class"]))
+    everything = np.ones(len(first["return"]), dtype=bool)
+    out: dict[str, Any] = {
+        "all": {n: _row(e, ref if n != reference else None, everything) for n, e in eps.items()},
+        "classes": classes,
+    }
+    if len(classes) > 1:
+        out["by_class"] = {
+            c: {n: _row(e, ref if n != reference else None, first["road_class"] == c) for n, e in eps.items()}
+            for c in classes
+        }
+    return out
+
+
+def markdown(results: Mapping[str, Any]) -> str:
+    """The leaderboard: per task, per agent (and per road class where a task draws several)."""
+    from .report import ci, pct
+
+    lines = [
+        "# Leaderboard: every task's held-out test episodes",
+        "",
+        f"Command: `{results['command']}`",
+        "",
+        "Per task, every agent drives the same test episodes (road split `test`, each drawn from the task's own "
+        "distribution with the episode's seed). Return: sum of rewards (higher is better). RMS: the env's running "
+        "RMS over the episode (m/s²). Cells: mean [95 % t-interval over episodes]. Δ: paired change against passive, "
+        "per episode, in % of passive's mean (return: of its magnitude, positive = better), with its 95 % interval.",
+        "",
+    ]
+    for task, block in results["tasks"].items():
+        summary = block["summary"]
+        lines += [f"## {task}", "", f"{block['episodes']} test episodes, {block['steps']} control steps each.", ""]
+        for name, why in block["skipped"].items():
+            lines.append(f"- not scored, `{name}`: {why}")
+        if block["skipped"]:
+            lines.append("")
+        tables = [("all episodes", summary["all"])]
+        tables += [(f"class {c}", rows) for c, rows in summary.get("by_class", {}).items()]
+        extra = [k for k in END_INFO if any(k in r for r in summary["all"].values())]
+        for title, rows in tables:
+            if len(tables) > 1:
+                lines += [f"{title}:", ""]
+            header = (
+                "| agent | return | tractor CG RMS | nose-gear RMS | Δ return | Δ tractor | Δ nose gear | ended early |"
+            )
+            header += "".join(f" {k} |" for k in extra)
+            lines += [header, "|---" * (8 + len(extra)) + "|"]
+            for name, r in rows.items():
+                cells = [ci(r["return"]["mean"], r["return"]["ci95"], 1)]
+                cells += [ci(r[m]["mean"], r[m]["ci95"], 3) for m in ("tractor_rms", "nose_rms")]
+                if "paired" in r:
+                    cells += [pct(r["paired"][m]["mean_pct"], r["paired"][m]["ci95_pct"]) for m in METRICS]
+                else:
+                    cells += ["-", "-", "-"]
+                cells.append(f"{r['terminated']} of {r['episodes']}")
+                cells += [f"{r[k]:.3g}" if k in r else "-" for k in extra]
+                lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            lines.append("")
+        for name, info in block["agents"].items():
+            settings = "; ".join(f"{k} {v}" for k, v in info.items() if k not in ("name", "gain_scaled", "observation"))
+            lines.append(f"- `{name}`: {settings}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def figure(results: Mapping[str, Any]) -> bytes:
+    """PNG: per task, each agent's paired change of the return against passive, with its 95 % interval."""
+    from tow_env.plots import png, pyplot
+
+    plt = pyplot()
+    tasks = list(results["tasks"])
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.8), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        rows = results["tasks"][task]["summary"]["all"]
+        names = [n for n in rows if "paired" in rows[n]]
+        means = [rows[n]["paired"]["return"]["mean_pct"] for n in names]
+        lo = [rows[n]["paired"]["return"]["ci95_pct"][0] for n in names]
+        hi = [rows[n]["paired"]["return"]["ci95_pct"][1] for n in names]
+        y = np.arange(len(names))
+        ax.barh(y, means, color=["tab:red" if n == "ppo" else "tab:blue" for n in names], alpha=0.8)
+        ax.errorbar(means, y, xerr=[np.subtract(means, lo), np.subtract(hi, means)], fmt="none", color="k", capsize=3)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_yticks(y, names)
+        ax.set_xlabel("return vs passive (%)")
+        ax.set_title(task, fontsize=9)
+        ax.grid(alpha=0.3, axis="x")
+    fig.suptitle("Paired change of the return against passive, held-out test episodes (95 % intervals)")
+    return png(fig)
