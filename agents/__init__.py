@@ -10,6 +10,7 @@
 | ``best_fixed`` | clamp, active   | best constant clamp setting, swept on training roads               | agents/data JSON  |
 | ``skyhook``    | active          | active force = c * tractor CG velocity                             | agents/data JSON  |
 | ``lqr``        | active          | discrete LQR on the linearised model for the reward's objective    | ``full_state=True`` (set by the agent), agents/data JSON |
+| ``preview_lqr`` | active        | LQR plus the optimal feedforward on the previewed road (Tomizuka)  | ``preview_points`` >= 1, ``full_state=True`` (set), agents/data JSON |
 | ``ppo``        | clamp, active   | a trained SB3 PPO policy (``agents/ppo.py``)                       | ``agents/policies/ppo_<action_set>/`` |
 
 ``env_config`` is the dict of ``TowSlipOutEnv`` keyword arguments the agent acts in; each agent's
@@ -25,6 +26,7 @@ from typing import Any, Callable, Mapping
 from .base import Agent, ObsLayout
 from .fixed import BestFixedAgent, FixedAgent, PassiveAgent
 from .lqr import LQRAgent
+from .preview_lqr import PreviewLQRAgent
 from .resources import POLICY_DIR
 from .skyhook import SkyhookAgent
 
@@ -56,6 +58,7 @@ AGENTS: dict[str, Callable[..., Any]] = {
     "best_fixed": BestFixedAgent,
     "skyhook": SkyhookAgent,
     "lqr": LQRAgent,
+    "preview_lqr": PreviewLQRAgent,
     "ppo": _ppo,
 }
 """Agent name -> factory ``(env_config, **kw) -> agent``."""

@@ -172,7 +172,7 @@ def sweep_fixed(
     validation episodes (``validate_fixed``: how much better it is, with the interval).
     :return: the JSON record shipped in ``agents/data`` (without ``command``).
     """
-    cfg = {"action_set": action_set}
+    cfg = roads.env_config({"action_set": action_set})  # the agents observe what the task's env observes
     n_act = len(ACTION_SETS[action_set])
     coarse = clamp_grid(levels, n_act)
     per_setting = roads.steps_per_candidate
@@ -240,7 +240,7 @@ def validate_fixed(
     ]
     cfg = {**roads.env_config(env_config), "road_split": "validation"}
     actions = np.stack([np.asarray(action, dtype=float), np.zeros_like(action, dtype=float)])
-    agent = FixedAgent(env_config, np.repeat(actions, len(grid), axis=0))
+    agent = FixedAgent(cfg, np.repeat(actions, len(grid), axis=0))
     res = rollout(agent, grid + grid, cfg, steps=roads.steps, on_step=on_step)
     best, passive = res["return"][: len(grid)], res["return"][len(grid) :]
     mean, half = interval(best - passive)

@@ -27,6 +27,7 @@ CASES = [
     ("skyhook", ACTIVE, {}),
     ("skyhook", {**ACTIVE, "full_state": True}, {}),
     ("lqr", ACTIVE, {}),
+    ("preview_lqr", {**ACTIVE, "preview_points": 10, "preview_distance": 5.0}, {}),
 ]
 CASES += [("ppo", {"action_set": s}, {}) for s in ("clamp", "active")]  # shipped: must load
 
@@ -78,10 +79,10 @@ def test_single_env_unbatched_episode():
 
 
 def test_registry():
-    assert set(AGENTS) == {"passive", "best_fixed", "skyhook", "lqr", "ppo"}
+    assert set(AGENTS) == {"passive", "best_fixed", "skyhook", "lqr", "preview_lqr", "ppo"}
     with pytest.raises(ValueError, match="'nope'"):
         make_agent("nope", ACTIVE)
-    for name in ("skyhook", "lqr"):
+    for name in ("skyhook", "lqr", "preview_lqr"):
         with pytest.raises(ValueError, match="active"):
             make_agent(name, {"action_set": "clamp"})
     with pytest.raises(ValueError, match="policy directory"):
