@@ -10,6 +10,7 @@ last complete checkpoint, log and curve behind; ``train.py --resume`` goes on fr
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -27,6 +28,7 @@ from tow_env.files import atomic_write, write_error
 from tow_env.plots import png, pyplot
 
 from .fixed import PassiveAgent
+from .residual import find_residual
 from .training import save_pair, write_json
 
 
@@ -223,9 +225,11 @@ def make_eval_callback(
 def passive_validation(s: dict[str, Any], val_env: VecEnv) -> dict[str, list[float]]:
     """Passive's returns and lengths on the EvalCallback's validation episodes (the curve's reference)."""
     passive = PassiveAgent(s["env_kwargs"])
-    returns, lengths = evaluate_policy(
-        passive, val_env, n_eval_episodes=s["eval_episodes"], return_episode_rewards=True
-    )
+    residual = find_residual(val_env)
+    with residual.direct() if residual is not None else contextlib.nullcontext():  # passive, not the base's
+        returns, lengths = evaluate_policy(
+            passive, val_env, n_eval_episodes=s["eval_episodes"], return_episode_rewards=True
+        )
     return {"returns": [float(r) for r in returns], "lengths": [int(n) for n in lengths]}
 
 

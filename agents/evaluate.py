@@ -168,6 +168,8 @@ def check_args(args: argparse.Namespace) -> None:
             raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
     if args.task is not None and args.ppo_dir is not None and len(args.task) != 1:
         raise ValueError("--ppo-dir needs exactly one --task (a policy is trained for one)")
+    if args.ppo_dir is not None and args.agents is not None and "ppo" not in args.agents:
+        raise ValueError(f"--ppo-dir is the ppo agent's policy, but --agents ({' '.join(args.agents)}) has no ppo")
     if args.episodes is not None and args.episodes < 2:
         raise ValueError(f"--episodes must be at least 2 (for the confidence intervals), got {args.episodes}")
     if args.task is None and args.ppo_dir is not None and len(args.action_sets) != 1:

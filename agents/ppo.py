@@ -125,6 +125,8 @@ class PPOAgent(Agent):
             ValueError,
         ) as exc:
             raise ValueError(f"corrupt normalisation file {vecnorm_path}: {type(exc).__name__}: {exc}") from None
+        if config["settings"].get("residual") is not None:  # trained on top of a base controller
+            cls = ResidualPPOAgent
         return cls(model, obs_rms, clip_obs, epsilon, config, policy_dir)
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
@@ -149,4 +151,41 @@ class PPOAgent(Agent):
             "timesteps": int(self.model.num_timesteps),
             "seed": s["seed"],
             "observation": list(self.layout.names),
+        }
+
+
+class ResidualPPOAgent(PPOAgent):
+    """A policy trained as a residual on a base controller (``agents.residual``): acts as their sum.
+
+    The state is the base agent's (the preview LQR's road memory, for instance).
+    """
+
+    def __init__(self, *args: Any, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        from .residual import channel_index, check_residual, make_base
+
+        self.residual = check_residual(self.config["settings"]["residual"], self.layout.action_set)
+        self.columns = channel_index(self.residual, self.layout.action_set)
+        self.base = make_base(self.residual, self.env_kwargs)
+        if self.base.layout.names != self.layout.names:
+            raise ValueError(f"{self.policy_dir}: the base agent {self.residual['base']} observes other quantities")
+        self.stateful = self.base.stateful
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return self.base.initial_state(n)
+
+    def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        from .residual import combine
+
+        self.base.deterministic = True
+        base_action, state = self.base._act(obs, state)
+        residual, _ = super()._act(obs, None)
+        return combine(base_action, residual, self.residual["scale"], self.columns).astype(np.float64), state
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            **super().describe(),
+            "residual_on": self.residual["base"],
+            "residual_scale": self.residual["scale"],
+            "residual_channels": self.residual["channels"],
         }

@@ -71,6 +71,7 @@ from agents.callbacks import (
     passive_validation,
     plot_training_curve,
 )
+from agents.residual import check_residual, make_base
 from agents.training import (
     POLICIES,
     build_hyperparams,
@@ -109,6 +110,7 @@ DEFAULTS: dict[str, Any] = {
     "eval_seed": 0,  # seed of the validation episodes: the same roads whatever the training seed
     "checkpoint_freq": 250_000,  # env steps between checkpoints
     "torch_threads": 1,  # the env steps in numpy; one torch thread leaves it the other core
+    "residual": None,  # {"base": "preview_lqr", "scale": 1.0}: the policy's action adds to a base agent's (agents.residual)
 }
 SECTIONS = ("hyperparams", "env_kwargs", "normalize")
 NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -224,6 +226,12 @@ def resolve_settings(args: argparse.Namespace) -> dict[str, Any]:
         **env_kwargs,
     }
     s["normalize"] = {**NORMALIZE_DEFAULTS, "gamma": hyper.get("gamma", 0.99), **normalize}
+    try:
+        s["residual"] = check_residual(s["residual"], s["action_set"])
+        if s["residual"] is not None:  # the env observes what the base agent needs (full state, say)
+            s["env_kwargs"] = {**s["env_kwargs"], **make_base(s["residual"], s["env_kwargs"]).env_kwargs}
+    except ValueError as exc:
+        raise UsageError(f"{exc}{where}") from None
     return s
 
 

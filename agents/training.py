@@ -32,6 +32,7 @@ from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 from tow_env.files import atomic_write, remove_stale_temporaries
 
 from .ppo import BoundedMeanPolicy
+from .residual import ResidualVecEnv, make_base
 
 POLICIES = {"MlpPolicy": "MlpPolicy", "BoundedMeanPolicy": BoundedMeanPolicy}
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
@@ -125,6 +126,8 @@ def make_envs(s: dict[str, Any], seed: int):
     except (TypeError, ValueError) as exc:
         raise UsageError(f"bad env_kwargs: {exc}") from None
     train.seed(seed)
+    if s.get("residual") is not None:  # the policy's actions add to the base agent's
+        train, val = (ResidualVecEnv(v, make_base(s["residual"], s["env_kwargs"]), s["residual"]) for v in (train, val))
     train_env = VecNormalize(VecMonitor(train), **s["normalize"])
     frozen = {k: v for k, v in s["normalize"].items() if k in ("norm_obs", "clip_obs", "epsilon")}
     val_env = VecNormalize(VecMonitor(ReseedOnReset(val, s["eval_seed"])), training=False, norm_reward=False, **frozen)

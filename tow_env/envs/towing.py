@@ -232,9 +232,27 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
     ``seed`` must be None or an int >= 0 (else ``config.BadSeed``, a ValueError and gymnasium's
     ``error.Error``) and ``options`` None or a dict. A rejected reset changes nothing.
 
+    ## Registered tasks
+
+    ``tow_env.tasks`` registers one Gymnasium id per benchmark task; its keyword arguments are in
+    ``gymnasium.spec(id).kwargs`` (``gymnasium.make`` arguments override them), all with the
+    1000-step (20 s) time limit:
+
+    * ``TowSlipOut-v0``: the paper's task, the defaults above (clamp set, class A, 10-40 km/h).
+    * ``TowSlipOutActive-v0``: ``action_set="active"`` with a road preview of 10 heights up to
+      5 m ahead of the front axle (``preview_points=10, preview_distance=5.0``).
+    * ``TowSlipOutCradle-v0``: the active task with the sprung ``cradle`` (a seventh DOF).
+    * ``TowSlipOutRough-v0``: the active task with preview over the task distribution: classes
+      A, B, C drawn per episode, two random events, a speed profile (3 s up from 10 km/h, 14 s
+      cruise, 3 s down), aircraft mass 50-70 t, CG 14.5-15.5 m, tyre stiffness x 0.85-1.15.
+      Lift-off is frequent on class C (``info``'s ``lift_off_*``).
+
     ## Version History
 
-    * v0: initial release (the ``cradle`` option included).
+    * v0: initial release (the ``cradle`` option included). Added since, without changing any
+      return of an existing id (so no version bump): the registered tasks above; the lift-off
+      shares and the seat's ISO 2631-1 W_k acceleration in ``info``; the optional
+      ``w_lift_off`` cost and ``tractor_lift_off`` termination (both off by default).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
