@@ -26,8 +26,14 @@ OBSERVATION_KEYS = ("full_state", "preview_points", "preview_distance")
 """Env options an agent may bring with it (what it observes); everything else is the evaluation's."""
 MAX_ENVS = 1024  # envs per vector env (memory: ~0.2 MB of road per env)
 METRICS = ("return", "tractor_rms", "nose_rms")
-END_INFO = ()
-"""``info`` entries recorded at each episode's end (NaN where the env has no such entry)."""
+END_INFO = (
+    "seat_wk_rms",
+    "lift_off_tractor_front_episode",
+    "lift_off_tractor_rear_episode",
+    "lift_off_main_gear_episode",
+)
+"""``info`` entries recorded at each episode's end (NaN where the env has no such entry): the seat's
+ISO 2631-1 W_k RMS over the episode and the road tyres' lift-off shares."""
 
 
 def agent_env_config(agent: Any, env_config: Mapping[str, Any]) -> dict[str, Any]:

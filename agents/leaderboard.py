@@ -11,8 +11,10 @@ the episode's env seed, so the draws are the same for every agent (paired). Agen
   (``python -m agents.tuning best-fixed --task ID``; ``agents/data/best_fixed_<task>.json``);
 * ``skyhook`` (active tasks without the cradle), ``lqr`` (active tasks; on the cradle task the
   LQR of the cradle model) and ``preview_lqr`` (active tasks without the cradle, if the agent exists);
-* ``ppo``: the policy shipped for the task (``SHIPPED_PPO``), or ``ppo_dir``; a policy trained
-  for another task is an error that names its task.
+* ``ppo``: the stand-alone policy shipped for the task (``SHIPPED_PPO``), or ``ppo_dir``; a policy
+  trained for another task is an error that names its task;
+* ``ppo_residual``: the policy shipped for the task that was trained as a residual on a base
+  controller (``SHIPPED_RESIDUAL``, ``agents.residual``): LQR's or preview LQR's action plus its own.
 
 Per task and agent: the return (sum of rewards), tractor CG and nose-gear RMS (m/s^2, the env's
 running RMS over the episode), each with its mean and 95 % t-interval over episodes and its
@@ -39,8 +41,20 @@ SHIPPED_PPO = {
     "TowSlipOutCradle-v0": "ppo_cradle",
     "TowSlipOutRough-v0": "ppo_rough",
 }
-"""Task id -> the folder under ``agents/policies`` of the PPO policy shipped for it."""
-AGENT_ORDER = ("passive", "best_fixed", "skyhook", "lqr", "preview_lqr", "ppo")
+"""Task id -> the folder under ``agents/policies`` of the stand-alone PPO policy shipped for it."""
+SHIPPED_RESIDUAL = {
+    "TowSlipOutActive-v0": "ppo_active_residual",
+    "TowSlipOutCradle-v0": "ppo_cradle_residual",
+    "TowSlipOutRough-v0": "ppo_rough_residual",
+}
+"""Task id -> the folder under ``agents/policies`` of the residual PPO policy shipped for it."""
+AGENT_ORDER = ("passive", "best_fixed", "skyhook", "lqr", "preview_lqr", "ppo", "ppo_residual")
+END_LABELS = {
+    "seat_wk_rms": "seat W_k RMS",
+    "lift_off_tractor_front_episode": "lift-off front",
+    "lift_off_tractor_rear_episode": "lift-off rear",
+    "lift_off_main_gear_episode": "lift-off main gear",
+}
 SUITE_EPISODES = {
     "TowSlipOut-v0": 200,
     "TowSlipOutActive-v0": 200,
@@ -78,15 +92,15 @@ def task_agents(
 
     kwargs = task_kwargs(task)
     explicit = names is not None
-    wanted = list(names) if explicit else [n for n in AGENT_ORDER if n in AGENTS]
+    wanted = list(names) if explicit else list(AGENT_ORDER)
     action_set = kwargs.get("action_set", "clamp")
     cradle = bool(kwargs.get("cradle"))
     dynamics = kwargs  # the task's observation too: agents read their layout from it
     agents: dict[str, Any] = {}
     skipped: dict[str, str] = {}
     for name in wanted:
-        if name not in AGENTS:
-            raise ValueError(f"unknown agent {name!r}; known: {', '.join(AGENTS)}")
+        if name not in AGENTS and name != "ppo_residual":
+            raise ValueError(f"unknown agent {name!r}; known: {', '.join(list(AGENTS) + ['ppo_residual'])}")
         why = None
         kw: dict[str, Any] = {}
         if name in ("skyhook", "lqr", "preview_lqr") and not has_active_force(action_set):
@@ -98,9 +112,12 @@ def task_agents(
             if not path.is_file():
                 why = f"no sweep over this task in {path}"
             kw["task"] = task
-        elif name == "ppo":
-            path = Path(ppo_dir) if ppo_dir is not None else POLICY_DIR / SHIPPED_PPO[task]
-            if not path.is_dir():
+        elif name in ("ppo", "ppo_residual"):
+            shipped = SHIPPED_PPO if name == "ppo" else SHIPPED_RESIDUAL
+            path = Path(ppo_dir) if ppo_dir is not None and name == "ppo" else POLICY_DIR / shipped.get(task, "")
+            if task not in shipped and not (ppo_dir is not None and name == "ppo"):
+                why = "none shipped for this task"
+            elif not path.is_dir():
                 why = f"no policy in {path}"
             else:
                 own = policy_task(path)
@@ -116,7 +133,7 @@ def task_agents(
                 raise ValueError(f"agent {name!r} cannot run on {task}: {why}")
             skipped[name] = why
             continue
-        agents[name] = make_agent(name, dynamics, **kw)
+        agents[name] = make_agent("ppo" if name == "ppo_residual" else name, dynamics, **kw)
     return agents, skipped
 
 
@@ -218,7 +235,7 @@ def markdown(results: Mapping[str, Any]) -> str:
             header = (
                 "| agent | return | tractor CG RMS | nose-gear RMS | Δ return | Δ tractor | Δ nose gear | ended early |"
             )
-            header += "".join(f" {k} |" for k in extra)
+            header += "".join(f" {END_LABELS.get(k, k)} |" for k in extra)
             lines += [header, "|---" * (8 + len(extra)) + "|"]
             for name, r in rows.items():
                 cells = [ci(r["return"]["mean"], r["return"]["ci95"], 1)]
@@ -252,7 +269,7 @@ def figure(results: Mapping[str, Any]) -> bytes:
         lo = [rows[n]["paired"]["return"]["ci95_pct"][0] for n in names]
         hi = [rows[n]["paired"]["return"]["ci95_pct"][1] for n in names]
         y = np.arange(len(names))
-        ax.barh(y, means, color=["tab:red" if n == "ppo" else "tab:blue" for n in names], alpha=0.8)
+        ax.barh(y, means, color=["tab:red" if n.startswith("ppo") else "tab:blue" for n in names], alpha=0.8)
         ax.errorbar(means, y, xerr=[np.subtract(means, lo), np.subtract(hi, means)], fmt="none", color="k", capsize=3)
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_yticks(y, names)

@@ -312,7 +312,7 @@ class PreviewLQRAgent(Agent):
     def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
         assert state is not None
         n = obs.shape[0]
-        state = state.copy()
+        # ``state`` is this call's own copy (Agent.predict copies it): updated in place
         v = (obs[:, self._speed_col] * 0.5 * (SPEED_MAX - SPEED_MIN) + 0.5 * (SPEED_MAX + SPEED_MIN)) / 3.6  # m/s
         started = state[:, 0] > 0.0
         # distance travelled since the last observation: the trapezoid of the observed speeds (exact for the

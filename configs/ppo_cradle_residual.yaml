@@ -2,6 +2,11 @@
 # active force is LQR's plus the policy's correction. Three runs of the policy alone
 # (configs/ppo_cradle.yaml: its comments) peaked at +7 to +9 % over the passive cradle and drifted
 # back, while LQR gets +13.5 to +19.3 %; starting from LQR keeps that gain in reach from step 0.
+# Trials (2026-12-16, validation return against the passive cradle on the EvalCallback's 32
+# episodes; LQR alone: +15.4 %): residual on all five channels, scale 1: +15.3 % at 100k, then
+# down to +9.2 % by 600k; on the force only, scale 1: +14.9 % at 100k, +13.1 % at 200k, down;
+# gSDE (use_sde, sde_sample_freq 8, MlpPolicy): -1.0 % at 100k, -17.3 % at 400k; scale 0.2 on the
+# force (this file): +15.4 % at every evaluation to 400k.
 task: TowSlipOutCradle-v0
 policy: BoundedMeanPolicy
 n_envs: 16
@@ -28,5 +33,5 @@ hyperparams:
     ortho_init: true
 residual:
   base: lqr
-  scale: 1.0
+  scale: 0.2
   channels: [active_force]  # the clamp stays at LQR's nominal setting: noise on it only costs

@@ -41,8 +41,20 @@ def _zoo_evaluated() -> None:
         assert len(ev["timesteps"]) >= 1 and (ev["ep_lengths"] == 1000).all() and np.isfinite(ev["results"]).all()
 
 
+def _leaderboard_is_the_readmes() -> None:
+    """The README's leaderboard tables are ``evaluate.py --suite``'s output, row for row."""
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Leaderboard") :]
+    section = section[: section.index("\n## ", 1)]
+    shown = [line for line in section.splitlines() if line.startswith("|")]
+    produced = [
+        line for line in (ROOT / "out" / "leaderboard" / "results.md").read_text().splitlines() if line.startswith("|")
+    ]
+    assert shown and shown == produced, "README's leaderboard differs from out/leaderboard/results.md"
+
+
 # What a command must leave behind beyond its exit status 0.
-CHECKS = {"python -m rl_zoo3.train": _zoo_evaluated}
+CHECKS = {"python -m rl_zoo3.train": _zoo_evaluated, "python evaluate.py --suite": _leaderboard_is_the_readmes}
 
 
 def test_the_documents_show_commands():
