@@ -182,6 +182,24 @@ def _row(e: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray] | None, mask
     return row
 
 
+RIVALS = ("best_fixed", "lqr", "preview_lqr")
+"""The baselines each learned policy (``ppo*``) is also compared with, paired, in ``versus``."""
+
+
+def _versus(eps: Mapping[str, Any], ref: Mapping[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+    """Per learned policy and rival baseline: the paired change of the return, in % of the reference's |mean|."""
+    base = abs(float(ref["return"][mask].mean()))
+    out: dict[str, Any] = {}
+    for name in (n for n in eps if n.startswith("ppo")):
+        for rival in (r for r in RIVALS if r in eps):
+            mean, half = interval(eps[name]["return"][mask] - eps[rival]["return"][mask])
+            out.setdefault(name, {})[rival] = {
+                "mean_pct": 100.0 * float(mean) / base,
+                "ci95_pct": [100.0 * float(mean - half) / base, 100.0 * float(mean + half) / base],
+            }
+    return out
+
+
 def summarise_task(result: Mapping[str, Any], reference: str = "passive") -> dict[str, Any]:
     """``{"all": {agent: row}, "by_class": {class: {agent: row}}}`` (``by_class`` when the task drew
     several classes); a row has each metric's mean and 95 % interval, the paired change against
@@ -195,12 +213,15 @@ def summarise_task(result: Mapping[str, Any], reference: str = "passive") -> dic
     out: dict[str, Any] = {
         "all": {n: _row(e, ref if n != reference else None, everything) for n, e in eps.items()},
         "classes": classes,
+        "versus": {"all": _versus(eps, ref, everything)} if ref is not None else {},
     }
     if len(classes) > 1:
         out["by_class"] = {
             c: {n: _row(e, ref if n != reference else None, first["road_class"] == c) for n, e in eps.items()}
             for c in classes
         }
+        if ref is not None:
+            out["versus"].update({f"class {c}": _versus(eps, ref, first["road_class"] == c) for c in classes})
     return out
 
 
@@ -247,6 +268,21 @@ def markdown(results: Mapping[str, Any]) -> str:
                 cells.append(f"{r['terminated']} of {r['episodes']}")
                 cells += [f"{r[k]:.3g}" if k in r else "-" for k in extra]
                 lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            lines.append("")
+        versus = summary.get("versus", {})
+        rivals = [r for r in RIVALS if any(r in v for rows in versus.values() for v in rows.values())]
+        if rivals and any(versus.values()):
+            lines += [
+                "Learned policies against the baselines: paired Δ return in % of passive's mean |return| "
+                "(positive = the policy is better), 95 % interval:",
+                "",
+                "| episodes | policy | " + " | ".join(f"vs {r}" for r in rivals) + " |",
+                "|---" * (2 + len(rivals)) + "|",
+            ]
+            for title, rows in versus.items():
+                for name, v in rows.items():
+                    cells = [pct(v[r]["mean_pct"], v[r]["ci95_pct"]) if r in v else "-" for r in rivals]
+                    lines.append(f"| {title} | {name} | " + " | ".join(cells) + " |")
             lines.append("")
         for name, info in block["agents"].items():
             settings = "; ".join(f"{k} {v}" for k, v in info.items() if k not in ("name", "gain_scaled", "observation"))

@@ -9,6 +9,9 @@
 # stopped: the same drift. Run 3, this file: the Gaussian mean bounded by tanh
 # (BoundedMeanPolicy, agents.ppo), so that the mean cannot drift past the action bounds, where
 # clipping makes the deterministic policy bang-bang while the noisy one looks fine.
+# Run 3 (this file): +7.3 % at 300k-400k, then down to +5.1 % by 900k, where a machine restart
+# stopped it: the same drift with the mean bounded. Shipped as agents/policies/ppo_cradle (best/
+# at 400k). What kept LQR's gain instead: configs/ppo_cradle_residual.yaml.
 task: TowSlipOutCradle-v0
 policy: BoundedMeanPolicy
 n_envs: 16
