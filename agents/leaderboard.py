@@ -56,12 +56,17 @@ END_LABELS = {
     "lift_off_main_gear_episode": "lift-off main gear",
 }
 SUITE_EPISODES = {
-    "TowSlipOut-v0": 200,
+    "TowSlipOut-v0": 100,
     "TowSlipOutActive-v0": 200,
-    "TowSlipOutCradle-v0": 200,
-    "TowSlipOutRough-v0": 600,
+    "TowSlipOutCradle-v0": 300,
+    "TowSlipOutRough-v0": 720,
 }
-"""Test episodes per task in ``--suite``."""
+"""Test episodes per task in ``--suite``, from the paired variance measured on 90 test episodes per
+task (``evaluate.py --task ID --episodes 90``, 2026-12-16): the episodes the widest 95 % interval of
+the return's change against passive needs to be +-1.5 %, with a margin: TowSlipOut-v0 4 (PPO; at
+least 100 kept for the draws' spread), the active task 153 (the residual policy), the cradle 238
+(LQR), the rough task 687 (skyhook; LQR 524). Intervals on one road class of the rough task are
+wider (about a third of the episodes each)."""
 
 
 def policy_task(policy_dir: Path) -> str | None:

@@ -43,6 +43,7 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.linalg
 
+from tow_env._jit import jit
 from tow_env.envs.interface import PREVIEW_SCALE
 from tow_env.envs.step import SPEED_MAX_KMH as SPEED_MAX
 from tow_env.envs.step import SPEED_MIN_KMH as SPEED_MIN  # the speed observation's scale
@@ -220,6 +221,62 @@ def design_preview(
     return PreviewDesign(plant, float(speed_kmh), spacing, positions, wheels, rho, k_road)
 
 
+@jit
+def remember(height, quality, tag, s, preview, fresh, step, distance):  # pragma: no cover - compiled
+    """Write each env's preview (heights at ``s + step (i + 1)``) into its road memory, in place.
+
+    Every preview point is an exact sample of the road; between points the preview is linear. A cell
+    keeps the value of the observation that put a sample nearest to it (a point seen 0.5 m ahead is
+    seen again, shifted, at the next steps: their union samples the road far finer than one preview),
+    so the memory holds per cell the height, the distance to its sample (``quality``) and the cell's
+    tag (absolute index + 1; 0 = never written, and a ring cell reused 41 m on is new again). At an
+    episode's start (``fresh``) the cells from the front axle to the first point are filled too (the
+    flat start: 0 at the axle).
+    """
+    n_env, n = preview.shape
+    cells = height.shape[1]
+    span = int(math.ceil(distance / MEMORY_DX)) + 2
+    for b in range(n_env):
+        lo = s[b] if fresh[b] else s[b] + step
+        first = int(math.ceil(lo / MEMORY_DX - 1e-9))
+        for k in range(span):
+            cell = first + k
+            ahead = cell * MEMORY_DX - s[b]
+            if ahead > distance + 1e-9:
+                break
+            u = min(max(ahead / step, 0.0), float(n))
+            i = min(int(math.floor(u)), n - 1)
+            frac = u - i
+            below = 0.0 if i == 0 else preview[b, i - 1]  # the axle (0) or point i
+            h = (1.0 - frac) * below + frac * preview[b, i]
+            q = min(frac, 1.0 - frac) * step
+            ring = cell % cells
+            if tag[b, ring] != cell + 1.0 or q < quality[b, ring] - 1e-12:
+                height[b, ring], quality[b, ring], tag[b, ring] = h, q, cell + 1.0
+
+
+@jit
+def road_feedforward(height, s, positions, gains, rows):  # pragma: no cover - compiled
+    """Per env ``sum_j gains[r, j] h(s + positions[r, j])`` (r = its design row), ``h`` linear between
+    the memory's cells and 0 before the start; zero gains (the tables' padding) are skipped."""
+    n_env, cells = height.shape
+    out = np.zeros(n_env)
+    for b in range(n_env):
+        r = rows[b]
+        acc = 0.0
+        for j in range(positions.shape[1]):
+            g = gains[r, j]
+            at = s[b] + positions[r, j]
+            if g == 0.0 or at < 0.0:
+                continue
+            u = at / MEMORY_DX
+            i = int(math.floor(u))
+            frac = u - i
+            acc += g * ((1.0 - frac) * height[b, i % cells] + frac * height[b, (i + 1) % cells])
+        out[b] = acc
+    return out
+
+
 class PreviewLQRAgent(Agent):
     """Preview LQR on the active force: the LQR's state feedback plus a feedforward on the road ahead.
 
@@ -324,7 +381,7 @@ class PreviewLQRAgent(Agent):
         state[:, 0], state[:, 1], state[:, 2], state[:, 3] = 1.0, s, v, preview[:, 0]
         positions, gains = self._tables()
         row = np.clip(np.rint((v * 3.6 - SPEED_MIN) / SPEED_RESOLUTION).astype(int), 0, len(self._speeds) - 1)
-        xi = self._recall(memory, s[:, None] + positions[row]) / PREVIEW_SCALE
+        feedforward = road_feedforward(memory[:, :MEMORY_CELLS], s, positions, gains, row) / PREVIEW_SCALE
         z = np.concatenate(
             [
                 self.layout.full_state(obs) / self.layout.state_scales,
@@ -332,40 +389,15 @@ class PreviewLQRAgent(Agent):
             ],
             axis=1,
         )
-        u = -(z @ self.plant.K[0]) - np.einsum("ij,ij->i", gains[row], xi)
+        u = -(z @ self.plant.K[0]) - feedforward
         values = np.tile(self.layout.actuators.nominal, (n, 1))
         values[:, self.force] = u * self.plant.f_max
         return self.layout.actuators.normalise(values), state
 
     def _remember(self, memory: np.ndarray, s: np.ndarray, preview: np.ndarray, fresh: np.ndarray) -> None:
-        """Write the preview into the road memory (in place).
-
-        Every preview point is an exact sample of the road; between points the preview is linear. A cell
-        keeps the value of the observation that put a sample nearest to it (a point seen 0.5 m ahead is
-        seen again, shifted, at the next steps: their union samples the road far finer than one preview),
-        so ``memory`` holds three rows per cell: the height, the distance to its sample, the cell's tag
-        (absolute index + 1; 0 = never written). At an episode's start the cells from the front axle to the
-        first point are filled too (the flat start: 0 at the axle).
-        """
+        """Write the preview into the road memory (in place; ``remember``)."""
         height, quality, tag = np.split(memory, 3, axis=1)
-        step = self.preview_distance / self.n_preview
-        known = np.concatenate([np.zeros((len(s), 1)), preview], axis=1)  # at 0 (used only when fresh), d_1..d_n
-        lo = np.where(fresh, s, s + step)
-        first = np.ceil(lo / MEMORY_DX - 1e-9).astype(np.int64)
-        span = int(math.ceil(self.preview_distance / MEMORY_DX)) + 2
-        cells = first[:, None] + np.arange(span)[None]
-        ahead = cells * MEMORY_DX - s[:, None]
-        u = np.clip(ahead / step, 0.0, self.n_preview)
-        i = np.minimum(np.floor(u).astype(np.int64), self.n_preview - 1)
-        frac = u - i
-        rows = np.broadcast_to(np.arange(len(s))[:, None], cells.shape)
-        h = (1.0 - frac) * known[rows, i] + frac * known[rows, i + 1]
-        q = np.minimum(frac, 1.0 - frac) * step
-        ring = cells % MEMORY_CELLS
-        new = tag[rows, ring] != cells + 1
-        write = (ahead <= self.preview_distance + 1e-9) & (new | (q < quality[rows, ring] - 1e-12))
-        r, c = rows[write], ring[write]
-        height[r, c], quality[r, c], tag[r, c] = h[write], q[write], cells[write] + 1.0
+        remember(height, quality, tag, s, preview, fresh, self.preview_distance / self.n_preview, self.preview_distance)
 
     @staticmethod
     def _recall(memory: np.ndarray, at: np.ndarray) -> np.ndarray:
