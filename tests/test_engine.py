@@ -169,6 +169,7 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
         one(r),
         one(rr),
         np.zeros((1, 1)),
+        np.zeros((1, 1)),
         acc1,
         force1,
         np.zeros(1, dynamics.work_dtype(1)),

@@ -66,7 +66,7 @@ DAMPINGS = [
     "main_tyre_damping",
 ]
 POSITIVE = MASSES + LENGTHS + STIFFNESSES + ["gravity", "nose_tyre_exponent"]
-NUMERIC = [f.name for f in dataclasses.fields(TowingParams) if f.name not in ("clamp", "cradle")]
+NUMERIC = [f.name for f in dataclasses.fields(TowingParams) if f.name not in ("clamp", "cradle", "longitudinal")]
 
 
 def test_numeric_field_lists_cover_the_dataclass() -> None:

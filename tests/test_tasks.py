@@ -159,3 +159,16 @@ def test_tuning_task_never_touches_the_shipped_data(tmp_path):
     data = json.loads(out.read_text())
     assert data["road_split"] == "train" and data["task"] == "TowSlipOutRough-v0"
     assert (shipped.read_bytes() if shipped.exists() else None) == before
+
+
+def test_train_task_settings_and_errors(capsys):
+    from agents import train
+    from tow_env.cli import UsageError
+
+    s = train.resolve_settings(train.parse_args(["--task", "TowSlipOutRough-v0"]))
+    assert s["action_set"] == "active" and s["env_kwargs"]["road_class"] == ["A", "B", "C"]
+    assert s["env_kwargs"]["random_events"] == 2 and s["env_kwargs"]["preview_points"] == 10
+    with pytest.raises(UsageError, match="unknown task 'Nope-v0'"):
+        train.resolve_settings(train.parse_args(["--task", "Nope-v0"]))
+    with pytest.raises(UsageError, match="task TowSlipOutRough-v0 uses action_set 'active', not 'clamp'"):
+        train.resolve_settings(train.parse_args(["--task", "TowSlipOutRough-v0", "--action-set", "clamp"]))

@@ -8,7 +8,7 @@ from . import road
 from .envs import TowSlipOutEnv, TowSlipOutVectorEnv
 from .linear import ACTION_INPUTS, LinearModel, StateSpace, linear_matrices, linearize, modal_frequencies
 from .model import DOF_NAMES, ELEMENT_NAMES, ROAD_WHEELS, build_model
-from .params import CONSTRAINT_MODES, ClampParams, CradleParams, TowingParams
+from .params import CONSTRAINT_MODES, ClampParams, CradleParams, LongitudinalParams, TowingParams
 from .simulate import RMS_KEYS, SimulationResult, simulate
 
 __version__ = "0.1.0"
@@ -18,6 +18,7 @@ __all__ = [
     "CONSTRAINT_MODES",
     "ClampParams",
     "CradleParams",
+    "LongitudinalParams",
     "DOF_NAMES",
     "ELEMENT_NAMES",
     "LinearModel",

@@ -102,8 +102,16 @@ def system_blocks(model: Model, disc=None, lanes: int = dynamics.LANES) -> np.nd
     out["road_wheel"][:, : len(road_links)] = road_links[:, 1]
     out["road_h"][:, : len(road_links)] = model.H[road_links[:, 0], road_links[:, 1]][None, :, None]
     out["law"][:, :n_elem] = _law_codes(model)
-    for name, value in (("inv_mass", model.inv_mass), ("weight", model.weight), ("b_active", model.b_active)):
+    for name, value in (
+        ("inv_mass", model.inv_mass),
+        ("weight", model.weight),
+        ("b_active", model.b_active),
+        ("long_b", model.long_b),
+        ("long_r", model.long_r),
+    ):
         out[name][:, :n_dof] = value[None, :, None]
+    out["long_on"] = model.params.longitudinal is not None
+    out["long_mass"], out["long_mu"] = model.long_mass, model.long_mu
     for name in ("s", "f0", "delta0", "k", "c"):
         out[name][:, :n_elem] = to_lanes(getattr(model, name), nb, lanes)
     out["lin_k"][:, :n_elem] = to_lanes(model.k * model.s**2, nb, lanes)
@@ -117,11 +125,11 @@ def system_blocks(model: Model, disc=None, lanes: int = dynamics.LANES) -> np.nd
     return out
 
 
-def evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.ndarray]:
+def evaluate(model: Model, q, v, r, r_rate, f_active, a_long=0.0) -> tuple[np.ndarray, np.ndarray]:
     """``dynamics.accelerations`` on batched numpy inputs: ``(q'' (B, n_dof), forces (B, n_elem))``."""
     n_dof, n_elem = model.n_dof, model.G.shape[0]
     arrays = [np.asarray(a, dtype=float) for a in (q, v, r, r_rate)]
-    batch = max(model.batch, *(a.shape[0] if a.ndim == 2 else 1 for a in arrays), np.size(f_active))
+    batch = max(model.batch, *(a.shape[0] if a.ndim == 2 else 1 for a in arrays), np.size(f_active), np.size(a_long))
     if model.batch not in (1, batch):
         raise ValueError(f"the model has {model.batch} batch members, the inputs {batch}")
     q, v, r, r_rate = (np.broadcast_to(a, (batch, a.shape[-1])) for a in arrays)
@@ -130,6 +138,7 @@ def evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.nd
             f"q and v must be (B, {n_dof}), r and r_rate (B, {N_ROAD}); got {q.shape}, {v.shape}, {r.shape}, {r_rate.shape}"
         )
     fa = np.broadcast_to(np.asarray(f_active, dtype=float), (batch,))[:, None]
+    ax = np.broadcast_to(np.asarray(a_long, dtype=float), (batch,))[:, None]
     if model.batch != batch:
         model = repeat(model, batch)
     nb = n_blocks(batch)
@@ -142,6 +151,7 @@ def evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.nd
         to_lanes(r, nb),
         to_lanes(r_rate, nb),
         to_lanes(fa, nb)[:, 0],
+        to_lanes(ax, nb)[:, 0],
         acc,
         force,
         records(np.zeros(1, dynamics.work_dtype())),

@@ -77,6 +77,12 @@ def _system_fields(lanes: int) -> list:
         ("inv_mass", np.float64, (MAX_DOF, L)),
         ("weight", np.float64, (MAX_DOF, L)),  # M g per DOF (0 for pitch)
         ("b_active", np.float64, (MAX_DOF, L)),  # generalised force of a unit active force
+        # longitudinal loads (model.longitudinal_rows; long_on = 0: none, the vertical model bit for bit)
+        ("long_on", np.int64),
+        ("long_b", np.float64, (MAX_DOF, L)),  # generalised force per unit a_x
+        ("long_r", np.float64, (MAX_DOF, L)),  # per unit rolling resistance
+        ("long_mass", np.float64, (L,)),  # kg towed through the clamp
+        ("long_mu", np.float64, (L,)),  # rolling-resistance coefficient of the main tyre
         # element tables at the system's own clamp setting (model.build_model)
         ("s", np.float64, (MAX_ELEM, L)),
         ("f0", np.float64, (MAX_ELEM, L)),
@@ -126,8 +132,9 @@ def work_fields(lanes: int) -> list:
         ("d_rate", MAX_ELEM),
     )
     return [(name, np.float64, (n, L)) for name, n in names] + [
-        ("zero", np.float64, (L,))
-    ]  # zero: a lane-sized scratch vector
+        ("zero", np.float64, (L,)),  # a lane-sized scratch vector
+        ("roll", np.float64, (L,)),  # the main tyre's rolling resistance (longitudinal loads)
+    ]
 
 
 @functools.lru_cache(maxsize=None)
@@ -230,7 +237,7 @@ def sum_links(out_a, out_b, src_a, src_b, coef, take, put, n_links, n_rows, nl):
 
 
 @jit
-def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
+def accelerations(sys, st, q, v, r, r_rate, f_active, a_long, acc, g, force, w):
     """Accelerations ``q''`` (into ``acc``), the nonlinear remainder ``q'' - A_low x`` (into ``g``)
     and the element forces (into ``force``) of every lane at state ``(q, v)`` (each (n_dof, L)).
 
@@ -241,7 +248,11 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
     ``C (delta0 + d)^n + c d'`` while ``delta0 + d > 0``, else 0, clipped at zero.
     The remainder subtracts each element's term of the linearisation ``A`` (``lin_k``, ``lin_c``)
     before the sum over elements, so it costs no dense product. ``r``, ``r_rate``: road heights
-    (m) and rates (m/s) under the three road wheels, (3, L); ``f_active`` (L,).
+    (m) and rates (m/s) under the three road wheels, (3, L); ``f_active`` (L,); ``a_long`` (L,)
+    the train's longitudinal acceleration (m/s^2), read only with ``sys.long_on``: then the rod
+    facing the tow force ``H = long_mass a_x + R`` (rear rod, element 4, for H > 0) carries an extra
+    ``|H| / cos(alpha)``, ``R = long_mu F_7`` the main tyre's rolling resistance, and the pitch rows
+    gain ``a_x long_b + R long_r`` (``docs/model.md`` Sec. 13).
 
     Every loop runs over lanes and touches few arrays, so that the compiler vectorises it (a
     loop over many arrays needs more run-time overlap checks than it will emit).
@@ -278,12 +289,25 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, acc, g, force, w):
         else:
             for t in range(nl):
                 force[e, t] = st.f0[e, t] + st.k[e, t] * d[e, t] + st.c[e, t] * d_rate[e, t]
+    if sys.long_on:  # the tow force through the clamp: the rod facing it carries it (Sec. 13)
+        roll = w.roll
+        for t in range(nl):
+            roll[t] = sys.long_mu[t] * force[7, t]
+            tow = sys.long_mass[t] * a_long[t] + roll[t]
+            e = 4 if tow > 0.0 else 3
+            force[e, t] += abs(tow) / np.sqrt(1.0 - st.s[e, t] * st.s[e, t])
     for e in range(n_elem):  # d, d_rate now hold s F, and s F less the element's term of A x
         for t in range(nl):
             d[e, t] = force[e, t] * st.s[e, t]
             d_rate[e, t] = d[e, t] - (sys.lin_k[e, t] * gq[e, t] + sys.lin_c[e, t] * gv[e, t])
     # the generalised forces W^T (s F) and the remainder's W^T (s F - lin)
     sum_links(acc, g, d, d_rate, sys.link_w, sys.link_elem, sys.link_dof, sys.n_links, n_dof, nl)
+    if sys.long_on:
+        for m in range(n_dof):
+            for t in range(nl):
+                extra = a_long[t] * sys.long_b[m, t] + w.roll[t] * sys.long_r[m, t]
+                acc[m, t] += extra
+                g[m, t] += extra
     for m in range(n_dof):
         for t in range(nl):
             base = f_active[t] * sys.b_active[m, t] - sys.weight[m, t]
@@ -312,11 +336,12 @@ def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
 
 
 @jit
-def etd2_step(sys, st, r1, r_rate, f_active, w):
+def etd2_step(sys, st, r1, r_rate, f_active, a_long, w):
     """One ETD2RK step of ``h`` for every lane (``integrate`` explains the scheme) into ``w.x_new``.
 
     ``st.g`` holds the remainder at the start of the step, evaluated with this step's road rate
-    ``r_rate``; ``r1`` and ``f_active`` are the road heights and active force at its end. The
+    ``r_rate``; ``r1``, ``f_active`` and ``a_long`` are the road heights, active force and
+    longitudinal acceleration at its end. The
     corrector evaluates the forces with ``st``'s element tables, so a rod move decided for this
     step takes effect at its end (``set_rods`` after this call).
     """
@@ -329,7 +354,7 @@ def etd2_step(sys, st, r1, r_rate, f_active, w):
     add_product(a, sys.phi_t, sys.phi_s, sys.shared, st.x, n, n, nl)
     add_product(a, sys.p0_t, sys.p0_s, sys.shared, g0, n_dof, n, nl)
     # corrector: x+ = a + P1 (g(a) - g0)
-    accelerations(sys, st, a[:n_dof], a[n_dof:n], r1, r_rate, f_active, w.acc_a, w.g_a, w.force_a, w)
+    accelerations(sys, st, a[:n_dof], a[n_dof:n], r1, r_rate, f_active, a_long, w.acc_a, w.g_a, w.force_a, w)
     x_new, g_a = w.x_new, w.g_a
     for i in range(n):
         for t in range(nl):
@@ -373,7 +398,7 @@ def actuator_step(state, setpoint, gain, max_step, low, high, n, nl):
 
 # --------------------------------------------------------------------- Python-facing batches
 @jit
-def evaluate_blocks(systems, states, q, v, r, r_rate, f_active, acc, force, work):
+def evaluate_blocks(systems, states, q, v, r, r_rate, f_active, a_long, acc, force, work):
     """``accelerations`` of block b at ``q[b]`` etc. (each (n_blocks, n, L)) with the systems'
     own element tables: ``model.accelerations``, ``model.element_forces``, the reference integrator."""
     w = work[0]
@@ -381,12 +406,28 @@ def evaluate_blocks(systems, states, q, v, r, r_rate, f_active, acc, force, work
         sys, st = systems[b], states[b]
         for t in range(st.lanes):
             load_tables(sys, st, t)
-        accelerations(sys, st, q[b], v[b], r[b], r_rate[b], f_active[b], acc[b], st.g, force[b], w)
+        accelerations(sys, st, q[b], v[b], r[b], r_rate[b], f_active[b], a_long[b], acc[b], st.g, force[b], w)
 
 
 @jit_parallel
 def integrate_blocks(
-    systems, states, road, dt, f_active, window, record, xs, accs, forces, sum_sq, n_open, bad_step, work, k0, k1
+    systems,
+    states,
+    road,
+    dt,
+    f_active,
+    a_long,
+    window,
+    record,
+    xs,
+    accs,
+    forces,
+    sum_sq,
+    n_open,
+    bad_step,
+    work,
+    k0,
+    k1,
 ):
     """ETD2RK over road samples ``road`` (n_blocks, n_t, 3, L) for every block: ``integrate_fast``.
 
@@ -399,7 +440,7 @@ def integrate_blocks(
     True their squares are summed into ``sum_sq`` (n_blocks, n_dof, L) and non-positive forces
     counted in ``n_open`` (n_blocks, n_elem, L). ``bad_step[b, t]`` is the first sample whose
     state was not finite (-1 if none). ``states`` start at their ``x`` with tables loaded;
-    ``f_active`` is (n_blocks, n_t, L); ``work`` (n_blocks,) is scratch.
+    ``f_active`` and ``a_long`` are (n_blocks, n_t, L); ``work`` (n_blocks,) is scratch.
     """
     n_blocks, n_t = road.shape[0], road.shape[1]
     for b in prange(n_blocks):
@@ -419,6 +460,7 @@ def integrate_blocks(
                 road[b, k],
                 rate,
                 f_active[b, k],
+                a_long[b, k],
                 st.acc,
                 st.g,
                 st.force,
@@ -444,7 +486,7 @@ def integrate_blocks(
                             n_open[b, e, t] += 1.0
             if k == n_t - 1:
                 break
-            etd2_step(sys, st, road[b, k + 1], rate, f_active[b, k + 1], w)
+            etd2_step(sys, st, road[b, k + 1], rate, f_active[b, k + 1], a_long[b, k + 1], w)
             accept_step(sys, st, w)
             for t in range(nl):
                 if st.failed[t] and bad_step[b, t] < 0:

@@ -109,13 +109,15 @@ def integrate_fast(
     record: bool = True,
     window: np.ndarray | None = None,
     progress: Callable[[int], None] | None = None,
+    a_long: np.ndarray | None = None,
 ) -> Trajectory:
     """Integrate a batch over road samples ``road`` (B, n_t, 3) at spacing ``dt``.
 
     Each batch member is one system of ``model``, integrated by the compiled
     ``dynamics.integrate_blocks`` (ETD2RK with ``discretize(model, dt)``), blocks of members in
     parallel. ``f_active`` (B, n_t) is the active force at the samples (first-order hold, like
-    the road); ``window`` (n_t,) bool selects the samples summed into ``Trajectory.sum_sq`` and
+    the road), ``a_long`` (B, n_t) the train's longitudinal acceleration (m/s^2, read only with
+    ``params.longitudinal``); ``window`` (n_t,) bool selects the samples summed into ``Trajectory.sum_sq`` and
     ``n_open`` (all by default); ``progress(k)`` is called after every ``PROGRESS_SAMPLES``
     samples with the number done. Raises FloatingPointError naming the batch members and time if
     the state stops being finite.
@@ -135,6 +137,7 @@ def integrate_fast(
     fa = (
         np.zeros((batch, n_t)) if f_active is None else np.broadcast_to(np.asarray(f_active, dtype=float), (batch, n_t))
     )
+    ax = np.zeros((batch, n_t)) if a_long is None else np.broadcast_to(np.asarray(a_long, dtype=float), (batch, n_t))
     window = np.ones(n_t, dtype=bool) if window is None else np.ascontiguousarray(window, dtype=bool)
     shape = (nb, n_t) if record else (0, 0)
     xs, accs, forces = (np.zeros(shape + (k, dynamics.LANES)) for k in (2 * n, n, n_elem))
@@ -145,7 +148,7 @@ def integrate_fast(
         records(states),
         records(np.zeros(nb, dynamics.work_dtype())),
     )
-    road_l, fa_l = to_lanes(road, nb), to_lanes(fa, nb)
+    road_l, fa_l, ax_l = to_lanes(road, nb), to_lanes(fa, nb), to_lanes(ax, nb)
     for k0 in range(0, n_t, PROGRESS_SAMPLES):
         k1 = min(k0 + PROGRESS_SAMPLES, n_t)
         dynamics.integrate_blocks(
@@ -154,6 +157,7 @@ def integrate_fast(
             road_l,
             float(dt),
             fa_l,
+            ax_l,
             window,
             bool(record),
             xs,
@@ -189,6 +193,7 @@ def integrate_reference(
     rtol: float = 1e-10,
     atol: float = 1e-13,
     method: str = "DOP853",
+    a_long: np.ndarray | None = None,
 ) -> np.ndarray:
     """Accurate reference: scipy ``solve_ivp`` per batch member, states at the samples (B, n_t, 2 n_dof).
 
@@ -196,9 +201,11 @@ def integrate_reference(
     fast integrator and the envs step. Uses the same first-order-hold input as ``integrate_fast``.
     The input's rate jumps at every sample, so each interval ``[t_k, t_k+1]`` is solved on its
     own: the solver then never steps across a kink of the input (which costs an adaptive solver
-    dozens of rejected steps). Slow: for tests and benchmarks.
+    dozens of rejected steps). Slow: for tests and benchmarks. ``a_long`` (B, n_t): the train's
+    longitudinal acceleration, first-order hold like the road (``integrate_fast``).
     """
     batch, n_t, _ = road.shape
+    ax = np.zeros((batch, n_t)) if a_long is None else np.broadcast_to(np.asarray(a_long, dtype=float), (batch, n_t))
     rate = np.diff(road, axis=1) / dt
     m = model.n_dof
     out = np.empty((batch, n_t, 2 * m))
@@ -206,18 +213,20 @@ def integrate_reference(
     states, work = records(lane_states(1, lanes)), records(np.zeros(1, dynamics.work_dtype(lanes)))
     acc, force = np.zeros((1, m, lanes)), np.zeros((1, model.G.shape[0], lanes))
     q, v = np.zeros((1, m, lanes)), np.zeros((1, m, lanes))
-    r, rr, zero = np.zeros((1, 3, lanes)), np.zeros((1, 3, lanes)), np.zeros((1, lanes))
+    r, rr, zero, a_now = np.zeros((1, 3, lanes)), np.zeros((1, 3, lanes)), np.zeros((1, lanes)), np.zeros((1, lanes))
     for b in range(batch):
         system = records(system_blocks(select(model, b), lanes=lanes))  # member b alone
         x = np.zeros(2 * m) if x0 is None else np.array(x0, dtype=float)[b]
         out[b, 0] = x
         for k in range(n_t - 1):
             r0, rk = road[b, k], rate[b, k]
+            a0, ak = ax[b, k], (ax[b, k + 1] - ax[b, k]) / dt
             rr[0, :, 0] = rk
 
-            def rhs(tau: float, y: np.ndarray, r0: np.ndarray = r0, rk: np.ndarray = rk, system=system) -> np.ndarray:
+            def rhs(tau, y, r0=r0, rk=rk, a0=a0, ak=ak, system=system) -> np.ndarray:
                 q[0, :, 0], v[0, :, 0], r[0, :, 0] = y[:m], y[m:], r0 + tau * rk
-                dynamics.evaluate_blocks(system, states, q, v, r, rr, zero, acc, force, work)
+                a_now[0, 0] = a0 + tau * ak
+                dynamics.evaluate_blocks(system, states, q, v, r, rr, zero, a_now, acc, force, work)
                 return np.concatenate([y[m:], acc[0, :, 0]])
 
             sol = scipy.integrate.solve_ivp(rhs, (0.0, dt), x, method=method, rtol=rtol, atol=atol)

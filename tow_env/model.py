@@ -166,9 +166,18 @@ class Model:
     tyre_c: float  # nose-tyre law coefficient C (N/m^n)
     tyre_n: float  # nose-tyre law exponent n
     linear: bool = False  # True: every element linear and bilateral (the tangent model)
+    # longitudinal loads (params.longitudinal; all zero without): M q'' gains a_x long_b + R long_r,
+    # R = long_mu F_main_tyre, and the rod facing the tow force H = long_mass a_x + R carries |H|/cos(alpha)
+    long_b: np.ndarray | None = None  # (n_dof,) generalised force per unit a_x (N s^2 = kg m, pitch rows)
+    long_r: np.ndarray | None = None  # (n_dof,) generalised force per unit rolling resistance (m)
+    long_mass: float = 0.0  # kg towed through the clamp: aircraft, nose gear and main gear
+    long_mu: float = 0.0  # rolling-resistance coefficient of the main tyre
 
     def __post_init__(self) -> None:
         # Derived once, for the hot path (the dataclass is frozen, hence object.__setattr__).
+        for name in ("long_b", "long_r"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(self.mass.shape[0]))
         object.__setattr__(self, "W", -self.G)
         object.__setattr__(self, "inv_mass", 1.0 / self.mass)
         object.__setattr__(self, "present", (self.s > 0.0).astype(float))
@@ -301,7 +310,43 @@ def build_model(
     g = p.gravity
     mass = mass_vector(p)
     weight = mass * np.array([g, 0.0, g, g, 0.0, g, g][: len(mass)])
-    return Model(p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n, bool(linear))
+    long = longitudinal_rows(p)
+    if p.longitudinal is not None and any(m != "both-ends" for m in modes):
+        raise ValueError(
+            f"longitudinal loads (params.longitudinal) need constraint 'both-ends': the rods carry the tow, got {sorted(set(modes))}"
+        )
+    return Model(
+        p, modes, mass, weight, G, H, b_active, s, react, grounded, f0, delta0, k, c, tyre_c, n, bool(linear), *long
+    )
+
+
+def longitudinal_rows(p: TowingParams) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """``(long_b, long_r, long_mass, long_mu)`` of the longitudinal loads (``docs/model.md`` Sec. 13).
+
+    With the train accelerating at ``a_x`` and the tow force ``H = m_tow a_x + R`` on the nose wheel
+    through its axle (``m_tow = m_a + m_n + m_r``, ``R`` the main tyre's rolling resistance), the
+    moments about each body's CG (nose-up positive) of the horizontal forces at their heights:
+
+    * tractor: ``m_t a_x h_t + (H + m_c a_x) h_c`` (traction at the road, the clamp's reaction at
+      the nose axle, the tractor's inertia at its CG; ``m_c`` the cradle's, which rides on it);
+    * aircraft: ``m_a a_x (h_a - h_c) + m_r a_x (h_r - h_c) - R h_c`` (the tow at the nose axle, the
+      rolling resistance at the road under the main gear, the gears' inertia at their axles).
+
+    The vertical component of the rods' extra load is an element force (``dynamics.accelerations``).
+    Zeros without ``p.longitudinal``.
+    """
+    n_dof = len(mass_vector(p))
+    long_b, long_r = np.zeros(n_dof), np.zeros(n_dof)
+    lp = p.longitudinal
+    if lp is None:
+        return long_b, long_r, 0.0, 0.0
+    h_t, h_a, h_c, h_r = lp.tractor_cg_height, lp.aircraft_cg_height, lp.nose_axle_height, lp.main_axle_height
+    m_tow = p.aircraft_mass + p.nose_wheel_mass + p.main_gear_mass
+    m_c = p.cradle.mass if p.cradle is not None else 0.0
+    long_b[1] = p.tractor_mass * h_t + (m_tow + m_c) * h_c
+    long_b[4] = p.aircraft_mass * (h_a - h_c) + p.main_gear_mass * (h_r - h_c)
+    long_r[1], long_r[4] = h_c, -h_c
+    return long_b, long_r, float(m_tow), float(lp.rolling_resistance)
 
 
 def select(model: Model, b: int) -> Model:
@@ -322,10 +367,10 @@ def repeat(model: Model, batch: int) -> Model:
     return Model(**fields)
 
 
-def _evaluate(model: Model, q, v, r, r_rate, f_active) -> tuple[np.ndarray, np.ndarray]:
+def _evaluate(model: Model, q, v, r, r_rate, f_active, a_long=0.0) -> tuple[np.ndarray, np.ndarray]:
     from .blocks import evaluate  # here: blocks builds on this module's tables
 
-    return evaluate(model, q, v, r, r_rate, f_active)
+    return evaluate(model, q, v, r, r_rate, f_active, a_long)
 
 
 def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray) -> np.ndarray:
@@ -338,16 +383,24 @@ def element_forces(model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_
 
 
 def accelerations(
-    model: Model, q: np.ndarray, v: np.ndarray, r: np.ndarray, r_rate: np.ndarray, f_active: np.ndarray | float = 0.0
+    model: Model,
+    q: np.ndarray,
+    v: np.ndarray,
+    r: np.ndarray,
+    r_rate: np.ndarray,
+    f_active: np.ndarray | float = 0.0,
+    a_long: np.ndarray | float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(q'', F)``: generalised accelerations (B, n_dof) and element forces (B, n_elem).
 
     ``M q'' = sum_j s_j F_j W_j - M g + B_active f_active`` with ``W = -G``; in the hypothesis
     modes the rods' reaction on the tractor is dropped (``effective_rows``). A thin wrapper of the
     compiled ``dynamics.accelerations`` (the one copy of the equations of motion) for numpy
-    inputs: tests, ``linearize``'s clamp columns. Inputs broadcast over the batch.
+    inputs: tests, ``linearize``'s clamp columns. Inputs broadcast over the batch. ``a_long``: the
+    train's longitudinal acceleration (m/s^2, forward positive; it acts only with
+    ``params.longitudinal``, ``longitudinal_rows``).
     """
-    return _evaluate(model, q, v, r, r_rate, f_active)
+    return _evaluate(model, q, v, r, r_rate, f_active, a_long)
 
 
 def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Model:

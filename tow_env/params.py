@@ -100,6 +100,38 @@ class CradleParams:
             raise ValueError(f"cradle damping must be non-negative, got {self.damping}")
 
 
+@dataclass(frozen=True)
+class LongitudinalParams:
+    """Optional longitudinal loads: the towing force of acceleration and braking, through the clamp.
+
+    The train (tractor and aircraft) moves forward with a prescribed acceleration ``a_x`` (the
+    towing speed's derivative; no surge DOF: every body is rigid fore and aft). Each body's
+    inertia acts at its CG height, the tow force ``H = (m_a + m_n + m_r) a_x + R`` (with the
+    main gear's rolling resistance ``R = rolling_resistance * F_mt``) acts on the nose wheel
+    through the axle (a rod's radial force passes through the wheel centre), and the rod facing
+    the load carries it: the nose wheel is unbraked and rolls freely on the platform, so the
+    platform cannot hold it fore and aft; the rear rod pushes the wheel forward, the front rod
+    holds it back, each with an extra radial force ``|H| / cos(alpha)``. ``docs/model.md``
+    (Sec. 13) has the equations. ``None`` (``TowingParams.longitudinal``): today's vertical
+    model, bit for bit; so is ``a_x = 0`` with ``rolling_resistance = 0``.
+    """
+
+    tractor_cg_height: float = 1.0  # m above the road; our choice: a low towbarless tractor's heavy frame
+    aircraft_cg_height: float = 3.0  # m; our choice: near the B737-800's fuselage centreline (door sill ~2.7 m)
+    nose_axle_height: float = 0.65  # m; our choice: the 27x7.75R15 nose wheel (radius 0.34 m) on a 0.3 m platform
+    main_axle_height: float = 0.5  # m; our choice: the loaded radius of the H44.5x16.5-21 main tyre
+    rolling_resistance: float = 0.02  # -, our choice: aircraft tyres on dry concrete, 0.01-0.05 in design texts
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = check_finite(f.name, getattr(self, f.name))
+            if f.name == "rolling_resistance":
+                if not 0.0 <= value < 1.0:
+                    raise ValueError(f"rolling_resistance must be in [0, 1), got {value}")
+            elif value <= 0.0:
+                raise ValueError(f"longitudinal {f.name} must be positive, got {value}")
+
+
 # Fields that must be strictly positive (masses, inertias, lengths, stiffnesses); every other
 # numeric field (dampings) must be finite and non-negative, so damping can be switched off.
 _POSITIVE_SUFFIXES = ("_mass", "_inertia", "_stiffness", "gravity", "_exponent")
@@ -143,6 +175,7 @@ class TowingParams:
     gravity: float = 9.81  # m/s^2
     clamp: ClampParams = field(default_factory=ClampParams)
     cradle: CradleParams | None = None  # None: the paper's six DOF; a CradleParams adds the sprung cradle
+    longitudinal: LongitudinalParams | None = None  # None: vertical loads only (the paper); see LongitudinalParams
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -153,6 +186,12 @@ class TowingParams:
             if f.name == "cradle":
                 if self.cradle is not None and not isinstance(self.cradle, CradleParams):
                     raise ValueError(f"cradle must be None or a CradleParams, got {type(self.cradle).__name__}")
+                continue
+            if f.name == "longitudinal":
+                if self.longitudinal is not None and not isinstance(self.longitudinal, LongitudinalParams):
+                    raise ValueError(
+                        f"longitudinal must be None or a LongitudinalParams, got {type(self.longitudinal).__name__}"
+                    )
                 continue
             value = check_finite(f.name, getattr(self, f.name))
             positive = f.name.endswith(_POSITIVE_SUFFIXES) or f.name.startswith(_LENGTH_PREFIXES)

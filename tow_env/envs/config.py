@@ -372,6 +372,11 @@ class TaskConfig:
             )
         if not isinstance(self.params, TowingParams):
             raise ValueError(f"params must be a TowingParams, got {type(self.params).__name__}")
+        if self.params.longitudinal is not None:  # the env has no manoeuvres yet: its a_x would be 0
+            raise ValueError(
+                "params.longitudinal: the env does not drive longitudinal loads yet (no manoeuvres; "
+                "tow_env.integrate.integrate_fast takes a_long); give params without it"
+            )
         _set(self, "actuators", _actuator_overrides(self.actuators))  # checked here too if built directly
         _set(self, "control_hz", validate.number("control_hz", self.control_hz, 0.0, 1000.0, strict=True))
         _set(self, "substeps", validate.integer("substeps", self.substeps, 1))

@@ -312,7 +312,9 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
         ("rod_preload", 2),
         ("rod_angle", 2),
     )
-    vectors = ("f_active", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front", "seat")
+    # a_long: the train's longitudinal acceleration; the env's models have no longitudinal loads
+    # (sys.long_on = 0), so it is never read and stays the zero it is allocated as
+    vectors = ("f_active", "a_long", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front", "seat")
     return np.dtype(
         dynamics.work_fields(L)
         + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
@@ -586,7 +588,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         if task.active_index >= 0:
             for t in range(nl):
                 w.f_active[t] = env.act[task.active_index, t]
-        etd2_step(sys, env, r_now, w.rate, w.f_active, w)
+        etd2_step(sys, env, r_now, w.rate, w.f_active, w.a_long, w)
         accept_step(sys, env, w)  # a non-finite state is not taken: the env terminates this step
         if rods:
             for t in range(nl):
@@ -600,6 +602,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
             r_now,
             w.rate_next,
             w.f_active,
+            w.a_long,
             env.acc,
             env.g,
             env.force,
@@ -851,7 +854,18 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
         n_dof = sys.n_dof
         # the whole block is evaluated into scratch; only lane t is taken
         accelerations(
-            sys, env, env.x[:n_dof], env.x[n_dof : 2 * n_dof], w.r_now, w.rate, w.f_active, w.acc_a, w.g_a, w.force_a, w
+            sys,
+            env,
+            env.x[:n_dof],
+            env.x[n_dof : 2 * n_dof],
+            w.r_now,
+            w.rate,
+            w.f_active,
+            w.a_long,
+            w.acc_a,
+            w.g_a,
+            w.force_a,
+            w,
         )
         for m in range(n_dof):
             env.acc[m, t] = w.acc_a[m, t]
