@@ -1,0 +1,166 @@
+"""What the clamp can do under the towing force of braking and acceleration (issue 12, measured first).
+
+Run from the repository root::
+
+    python benchmarks/manoeuvre_authority.py                               # writes out/manoeuvre_authority
+    python benchmarks/manoeuvre_authority.py --out /tmp/manoeuvre
+
+The longitudinal loads of ``params.LongitudinalParams`` (``docs/model.md`` Sec. 13) driven by a
+prescribed acceleration of the train on a flat road, so that the manoeuvre alone is measured:
+from rest in equilibrium, ``a_x`` ramps from 0 to its level over 0.5 s, holds for 3 s, ramps back
+over 0.5 s, and the run goes on 3 s more (7 s at the 2 ms physics step, ``integrate_fast``), from
+the equilibrium of towing at constant speed (the rolling resistance's tow already on the rods). Each
+manoeuvre is run at fixed clamp settings: passive (63/64 deg, 5 kN), the actuators' corners of
+angle (40 and 80 deg) and preload (2 and 10 kN). Per run: the nose-gear strut force's peak and
+range, the tractor's rear axle's least load, the load-facing rod's peak force, the wheel's
+largest displacement into the platform, the tractor's and the aircraft's largest pitch, and the
+peak tractor CG and nose-gear accelerations. Prints a markdown table and writes it, with the
+settings, atomically to ``--out``: ``manoeuvre_authority.md`` and ``manoeuvre_authority.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tow_env import LongitudinalParams, TowingParams, build_model  # noqa: E402
+from tow_env.files import atomic_write, output_dir_problem  # noqa: E402
+from tow_env.integrate import integrate_fast  # noqa: E402
+
+DT = 0.002
+MANOEUVRES = {
+    "gentle acceleration +0.4": 0.4,
+    "normal braking -0.8": -0.8,
+    "emergency stop -1.5": -1.5,
+}
+"""m/s^2: a towing start (0 to 20 km/h in ~14 s), a normal stop, and about the firmest a towing
+tractor's brakes give with 60 t behind it (our choices: no published towing-braking data was found)."""
+SETTINGS = {
+    "passive 63/64 deg, 5 kN": ((63.0, 64.0), (5000.0, 5000.0)),
+    "angles 40/40 deg": ((40.0, 40.0), (5000.0, 5000.0)),
+    "angles 80/80 deg": ((80.0, 80.0), (5000.0, 5000.0)),
+    "preloads 2/2 kN": ((63.0, 64.0), (2000.0, 2000.0)),
+    "preloads 10/10 kN": ((63.0, 64.0), (10000.0, 10000.0)),
+}
+
+
+def profile(level: float, n_t: int) -> np.ndarray:
+    """a_x (n_t,): 0 -> level over 0.5 s, held 3 s, back to 0 over 0.5 s, then 0."""
+    t = np.arange(n_t) * DT
+    up = np.clip(t / 0.5, 0.0, 1.0)
+    down = np.clip((4.0 - t) / 0.5, 0.0, 1.0)
+    return level * np.minimum(up, down)
+
+
+def equilibrium(model) -> np.ndarray:
+    """States (B, 12) at rest in equilibrium while towing at constant speed (a_x = 0: the rolling
+    resistance's tow on the rear rod, the aircraft's moment from it), so that a run starts still."""
+    import scipy.optimize
+
+    from tow_env.model import accelerations, select
+
+    scale = np.array([1e-3, 1e-3, 1e-3, 1e-3, 1e-4, 1e-3])
+    out = np.zeros((model.batch, 2 * model.n_dof))
+    for b in range(model.batch):
+        one = select(model, b)
+
+        def residual(y, one=one):
+            acc, _ = accelerations(one, y * scale, np.zeros(6), np.zeros(3), np.zeros(3), a_long=0.0)
+            return acc[0] * one.mass / 1e4
+
+        out[b, :6] = scipy.optimize.root(residual, np.zeros(6), method="hybr", tol=1e-14).x * scale
+    return out
+
+
+def run(seconds: float = 7.0) -> dict[str, Any]:
+    params = TowingParams(longitudinal=LongitudinalParams())
+    angles = np.array([v[0] for v in SETTINGS.values()])
+    preloads = np.array([v[1] for v in SETTINGS.values()])
+    model = build_model(params, angles, preloads, "both-ends")
+    n_t = int(round(seconds / DT)) + 1
+    rows = []
+    x0 = equilibrium(model)
+    for name, level in MANOEUVRES.items():
+        a_x = np.broadcast_to(profile(level, n_t), (model.batch, n_t))
+        traj = integrate_fast(model, np.zeros((model.batch, n_t, 3)), DT, x0=x0, a_long=a_x)
+        f, x, acc = traj.forces, traj.x, traj.acc
+        u = x[:, :, 2] - (x[:, :, 0] - params.tractor_cg_to_clamp * x[:, :, 1])  # wheel above the platform
+        rod = 4 if level > 0 else 3
+        for i, setting in enumerate(SETTINGS):
+            rows.append(
+                {
+                    "manoeuvre": name,
+                    "a_x": level,
+                    "setting": setting,
+                    "strut_peak_kN": float(f[i, :, 5].max() / 1e3),
+                    "strut_range_kN": float(np.ptp(f[i, :, 5]) / 1e3),
+                    "rear_axle_min_kN": float(f[i, :, 1].min() / 1e3),
+                    "rod_peak_kN": float(f[i, :, rod].max() / 1e3),
+                    "wheel_into_platform_mm": float(-u[i].min() * 1e3),
+                    "tractor_pitch_deg": float(np.degrees(np.abs(x[i, :, 1]).max())),
+                    "aircraft_pitch_deg": float(np.degrees(np.abs(x[i, :, 4]).max())),
+                    "tractor_acc_peak": float(np.abs(acc[i, :, 0]).max()),
+                    "nose_acc_peak": float(np.abs(acc[i, :, 2]).max()),
+                }
+            )
+    return {"seconds": seconds, "dt": DT, "params": "TowingParams(longitudinal=LongitudinalParams())", "rows": rows}
+
+
+COLUMNS = (
+    ("strut_peak_kN", "nose strut peak (kN)", 1),
+    ("strut_range_kN", "strut range (kN)", 1),
+    ("rear_axle_min_kN", "rear axle min (kN)", 1),
+    ("rod_peak_kN", "load-facing rod peak (kN)", 1),
+    ("wheel_into_platform_mm", "wheel into platform (mm)", 1),
+    ("tractor_pitch_deg", "tractor pitch (deg)", 3),
+    ("aircraft_pitch_deg", "aircraft pitch (deg)", 3),
+    ("tractor_acc_peak", "tractor CG acc peak (m/s²)", 2),
+    ("nose_acc_peak", "nose-gear acc peak (m/s²)", 2),
+)
+
+
+def markdown(res: dict[str, Any], command: str) -> str:
+    lines = [
+        f"Measured by `{command}` (flat road, from the equilibrium at constant speed; a_x ramps over 0.5 s, holds 3 s, ramps back):",
+        "",
+        "| manoeuvre (m/s²) | clamp | " + " | ".join(c[1] for c in COLUMNS) + " |",
+        "|---" * (2 + len(COLUMNS)) + "|",
+    ]
+    for r in res["rows"]:
+        lines.append(
+            f"| {r['manoeuvre']} | {r['setting']} | " + " | ".join(f"{r[k]:.{d}f}" for k, _, d in COLUMNS) + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("out/manoeuvre_authority"), help="output folder")
+    args = ap.parse_args(argv)
+    problem = output_dir_problem(args.out)
+    if problem:
+        ap.error(f"--out: {problem}")
+    t0 = time.perf_counter()
+    res = run()
+    command = "python benchmarks/manoeuvre_authority.py" + "".join(
+        f" {a}" for a in (argv if argv is not None else sys.argv[1:])
+    )
+    text = markdown(res, command)
+    print(text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write(args.out / "manoeuvre_authority.md", text)
+    atomic_write(args.out / "manoeuvre_authority.json", json.dumps({**res, "command": command}, indent=1) + "\n")
+    print(f"wrote {args.out}/manoeuvre_authority.{{md,json}} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
