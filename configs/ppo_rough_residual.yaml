@@ -1,7 +1,7 @@
 # PPO on TowSlipOutRough-v0 as a residual on LQR (agents.residual): the env's active force
 # is LQR's plus the policy's correction, so training starts from the optimal linear state
 # feedback and learns what its nominal linear model gets wrong (lift-off on class C,
-# the randomised mass, CG and tyres). configs/ppo_rough.yaml (the policy alone, MlpPolicy, 3M
+# the randomised mass, CG and tyres). Run 1 of configs/ppo_rough.yaml (the policy alone, MlpPolicy, 3M
 # steps, stopped by a machine restart at 2.8M) peaked at +8.9 % over passive on the validation
 # roads at 700-800k steps (shipped: agents/policies/ppo_rough) and swung between +3 and +9 % after.
 # Trials on LQR's and preview LQR's base (2026-12-16, validation return against passive on the
