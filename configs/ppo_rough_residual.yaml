@@ -3,7 +3,7 @@
 # feedback and learns what its nominal linear model gets wrong (lift-off on class C,
 # the randomised mass, CG and tyres). Run 1 of configs/ppo_rough.yaml (the policy alone, MlpPolicy, 3M
 # steps, stopped by a machine restart at 2.8M) peaked at +8.9 % over passive on the validation
-# roads at 700-800k steps (shipped: agents/policies/ppo_rough) and swung between +3 and +9 % after.
+# roads at 700-800k steps (shipped as ppo_rough until run 2 replaced it) and swung between +3 and +9 % after.
 # Trials on LQR's and preview LQR's base (2026-12-16, validation return against passive on the
 # EvalCallback's episodes, noisy: +-3 % between neighbouring evaluations): preview LQR, scale 0.3,
 # lr 1e-4: +1.5 to +10.3 % over 500k; preview LQR, scale 1, lr 3e-4: +4.5 to +8.5 %; LQR (alone

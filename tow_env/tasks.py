@@ -11,8 +11,9 @@ arguments given to ``gymnasium.make`` override them) and a 1000-step (20 s) time
 | ``TowSlipOutRough-v0`` | active | classes A, B, C drawn per episode | the task distribution: random events, a speed profile, domain randomisation |
 
 The three tasks beyond the paper's observe the tractor's sensors plus a road preview (10 heights
-up to 5 m ahead of the front axle, as a forward-looking height sensor would give), the sensor
-set the shipped policies were trained with. ``TowSlipOutRough-v0`` draws, per episode: the ISO
+up to 5 m ahead of the front axle, as a forward-looking height sensor would give). An agent may
+add observations (LQR, preview LQR and some shipped policies add ``full_state=True`` through
+their ``env_kwargs``); the dynamics are the task's. ``TowSlipOutRough-v0`` draws, per episode: the ISO
 8608 class among A, B and C (equally likely), two random road events (bumps, trenches, joints),
 the cruise speed from 10-40 km/h reached from 10 km/h in 3 s and left again over the last 3 s,
 and the aircraft mass (50-70 t, the B737-800 between empty and loaded for towing), its CG
