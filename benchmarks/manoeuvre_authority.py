@@ -11,7 +11,9 @@ from rest in equilibrium, ``a_x`` ramps from 0 to its level over 0.5 s, holds fo
 over 0.5 s, and the run goes on 3 s more (7 s at the 2 ms physics step, ``integrate_fast``), from
 the equilibrium of towing at constant speed (the rolling resistance's tow already on the rods). Each
 manoeuvre is run at fixed clamp settings: passive (63/64 deg, 5 kN), the actuators' corners of
-angle (40 and 80 deg) and preload (2 and 10 kN). Per run: the nose-gear strut force's peak and
+angle (40 and 80 deg) and preload (2 and 10 kN), and with a scheduled law (``scheduled``): the rods
+driven to 40/40 deg through the angle actuators when the manoeuvre is commanded, either as it
+starts or 1.5 s ahead (a planned stop), and back once it ends. Per run: the nose-gear strut force's peak and
 range, the tractor's rear axle's least load, the load-facing rod's peak force, the wheel's
 largest displacement into the platform, the tractor's and the aircraft's largest pitch, and the
 peak tractor CG and nose-gear accelerations. Prints a markdown table and writes it, with the
@@ -52,12 +54,44 @@ SETTINGS = {
 }
 
 
-def profile(level: float, n_t: int) -> np.ndarray:
-    """a_x (n_t,): 0 -> level over 0.5 s, held 3 s, back to 0 over 0.5 s, then 0."""
-    t = np.arange(n_t) * DT
+def profile(level: float, n_t: int, start: float = 0.0) -> np.ndarray:
+    """a_x (n_t,): 0 until ``start``, then 0 -> level over 0.5 s, held 3 s, back to 0 over 0.5 s, then 0."""
+    t = np.arange(n_t) * DT - start
     up = np.clip(t / 0.5, 0.0, 1.0)
     down = np.clip((4.0 - t) / 0.5, 0.0, 1.0)
     return level * np.minimum(up, down)
+
+
+SCHEDULE_DEG = (40.0, 40.0)
+"""The scheduled law's angles while a manoeuvre is commanded (the best fixed angles above)."""
+SEGMENT = 10  # physics steps per piece of constant rod angle (20 ms: the env's control step)
+
+
+def scheduled(params, level: float, lead: float, n_t: int, x0: np.ndarray) -> dict[str, np.ndarray]:
+    """The scheduled law: at the command (t = 0) both rods are driven to ``SCHEDULE_DEG`` through the
+    angle actuators (0.5 s lag, 20 deg/s, ``envs.actuators.ANGLE``), and back to 63/64 deg when the
+    hold ends; the manoeuvre itself starts ``lead`` s after the command. The rods move every 20 ms
+    (``model.set_clamp`` between pieces of ``integrate_fast``, the state carried over)."""
+    from tow_env.envs.actuators import ANGLE, Actuators
+    from tow_env.model import set_clamp
+
+    base = build_model(params, (63.0, 64.0), (5000.0, 5000.0), "both-ends")
+    act = Actuators([ANGLE, ANGLE], DT)
+    angle = np.array([[63.0, 64.0]])
+    a_x = profile(level, n_t, lead)[None]
+    pieces = {"x": [], "forces": [], "acc": []}
+    x = x0[:1]
+    for k0 in range(0, n_t - 1, SEGMENT):
+        k1 = min(k0 + SEGMENT, n_t - 1)
+        model = set_clamp(base, angle, (5000.0, 5000.0))
+        traj = integrate_fast(model, np.zeros((1, k1 - k0 + 1, 3)), DT, x0=x, a_long=a_x[:, k0 : k1 + 1])
+        for name in pieces:
+            pieces[name].append(getattr(traj, name)[:, :-1])
+        x = traj.x[:, -1]
+        target = np.array([SCHEDULE_DEG]) if k1 * DT < lead + 3.5 else np.array([[63.0, 64.0]])
+        for _ in range(k1 - k0):
+            angle = act.step(angle, target)
+    return {name: np.concatenate(v, axis=1) for name, v in pieces.items()}
 
 
 def equilibrium(model) -> np.ndarray:
@@ -91,24 +125,29 @@ def run(seconds: float = 7.0) -> dict[str, Any]:
     for name, level in MANOEUVRES.items():
         a_x = np.broadcast_to(profile(level, n_t), (model.batch, n_t))
         traj = integrate_fast(model, np.zeros((model.batch, n_t, 3)), DT, x0=x0, a_long=a_x)
-        f, x, acc = traj.forces, traj.x, traj.acc
-        u = x[:, :, 2] - (x[:, :, 0] - params.tractor_cg_to_clamp * x[:, :, 1])  # wheel above the platform
+        runs = [(setting, traj.forces[i], traj.x[i], traj.acc[i]) for i, setting in enumerate(SETTINGS)]
+        for label, lead in (("scheduled 40/40 deg from the command", 0.0), ("scheduled, commanded 1.5 s ahead", 1.5)):
+            # the same 7 s after the manoeuvre starts, so the rows compare the same motion
+            extra = int(round(lead / DT))
+            sch = scheduled(params, level, lead, n_t + extra, x0)
+            runs.append((label, sch["forces"][0, extra:], sch["x"][0, extra:], sch["acc"][0, extra:]))
         rod = 4 if level > 0 else 3
-        for i, setting in enumerate(SETTINGS):
+        for setting, f, x, acc in runs:
+            u = x[:, 2] - (x[:, 0] - params.tractor_cg_to_clamp * x[:, 1])  # wheel above the platform
             rows.append(
                 {
                     "manoeuvre": name,
                     "a_x": level,
                     "setting": setting,
-                    "strut_peak_kN": float(f[i, :, 5].max() / 1e3),
-                    "strut_range_kN": float(np.ptp(f[i, :, 5]) / 1e3),
-                    "rear_axle_min_kN": float(f[i, :, 1].min() / 1e3),
-                    "rod_peak_kN": float(f[i, :, rod].max() / 1e3),
-                    "wheel_into_platform_mm": float(-u[i].min() * 1e3),
-                    "tractor_pitch_deg": float(np.degrees(np.abs(x[i, :, 1]).max())),
-                    "aircraft_pitch_deg": float(np.degrees(np.abs(x[i, :, 4]).max())),
-                    "tractor_acc_peak": float(np.abs(acc[i, :, 0]).max()),
-                    "nose_acc_peak": float(np.abs(acc[i, :, 2]).max()),
+                    "strut_peak_kN": float(f[:, 5].max() / 1e3),
+                    "strut_range_kN": float(np.ptp(f[:, 5]) / 1e3),
+                    "rear_axle_min_kN": float(f[:, 1].min() / 1e3),
+                    "rod_peak_kN": float(f[:, rod].max() / 1e3),
+                    "wheel_into_platform_mm": float(-u.min() * 1e3),
+                    "tractor_pitch_deg": float(np.degrees(np.abs(x[:, 1]).max())),
+                    "aircraft_pitch_deg": float(np.degrees(np.abs(x[:, 4]).max())),
+                    "tractor_acc_peak": float(np.abs(acc[:, 0]).max()),
+                    "nose_acc_peak": float(np.abs(acc[:, 2]).max()),
                 }
             )
     return {"seconds": seconds, "dt": DT, "params": "TowingParams(longitudinal=LongitudinalParams())", "rows": rows}
