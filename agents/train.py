@@ -3,7 +3,7 @@
 Reads top to bottom like CleanRL's ``ppo_continuous_action.py``: arguments and config, run
 directory, seeding, envs, agent, callbacks, ``learn``, final save. Usage::
 
-    python train.py --config configs/ppo_active.yaml          # its task: TowSlipOutActive-v0
+    python train.py --config configs/ppo_rough.yaml           # its task: TowSlipOutRough-v0
     python train.py --action-set clamp --n-envs 16 --total-timesteps 2000000 --seed 1
     python train.py --resume runs/TowSlipOut-v0__active__ppo__seed0__1700000000
 
