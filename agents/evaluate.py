@@ -386,7 +386,7 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     import tow_env
     from agents.base import ObsLayout
     from agents.evaluation import evaluate, held_out_road_seeds, summarise
-    from agents.report import atomic_write, earlier_files, to_json
+    from agents.report import write_outputs
 
     t0 = time.perf_counter()
     names = list(args.agents) if args.agents is not None else list(DEFAULT_AGENTS)
@@ -456,16 +456,7 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     figs = figures(results, traces, dt=results["config"]["dt_s"])
     results["files"] = ["results.json", "results.md", *figs]
     results["runtime_s"] = round(time.perf_counter() - t0, 1)
-    out = args.out
-    stale = sorted({n for n in earlier_files(out) if n not in results["files"] and (out / n).is_file()})
-    for name in stale:
-        (out / name).unlink()
-    if stale:
-        print(f"evaluate.py: removed {', '.join(stale)} from {out}: an earlier run's, not written by this one")
-    atomic_write(out / "results.json", to_json(results))
-    atomic_write(out / "results.md", markdown(results))
-    for name, data in figs.items():
-        atomic_write(out / name, data)
+    write_outputs(args.out, results, markdown(results), figs)
     return results
 
 
@@ -475,7 +466,7 @@ def run_tasks(args: argparse.Namespace, command: str) -> dict[str, Any]:
 
     import tow_env
     from agents import leaderboard
-    from agents.report import atomic_write, earlier_files, to_json
+    from agents.report import write_outputs
 
     t0 = time.perf_counter()
     built = {task: leaderboard.task_agents(task, args.agents, args.ppo_dir) for task in args.task}
@@ -507,17 +498,9 @@ def run_tasks(args: argparse.Namespace, command: str) -> dict[str, Any]:
     figs = {"leaderboard.png": leaderboard.figure(results)}
     results["files"] = ["results.json", "results.md", *figs]
     results["runtime_s"] = round(time.perf_counter() - t0, 1)
-    out = args.out
-    stale = sorted({n for n in earlier_files(out) if n not in results["files"] and (out / n).is_file()})
-    for name in stale:
-        (out / name).unlink()
-    if stale:
-        print(f"evaluate.py: removed {', '.join(stale)} from {out}: an earlier run's, not written by this one")
-    results["markdown"] = leaderboard.markdown(results)
-    atomic_write(out / "results.json", to_json({k: v for k, v in results.items() if k != "markdown"}))
-    atomic_write(out / "results.md", results["markdown"])
-    for name, data in figs.items():
-        atomic_write(out / name, data)
+    text = leaderboard.markdown(results)
+    write_outputs(args.out, results, text, figs)
+    results["markdown"] = text
     return results
 
 

@@ -70,3 +70,18 @@ def earlier_files(out: Path) -> list[str]:
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return []
     return [n for n in names if isinstance(n, str) and is_own_name(n)] if isinstance(names, list) else []
+
+
+def write_outputs(out: Path, results: dict[str, Any], markdown_text: str, figs: dict[str, bytes]) -> None:
+    """Write a run's ``results.json`` (``results``, whose ``files`` names everything written),
+    ``results.md`` and figures into ``out``, atomically, after removing the files an earlier run
+    wrote there that this one does not (said on stdout): a run owns its ``--out``."""
+    stale = sorted({n for n in earlier_files(out) if n not in results["files"] and (out / n).is_file()})
+    for name in stale:
+        (out / name).unlink()
+    if stale:
+        print(f"evaluate.py: removed {', '.join(stale)} from {out}: an earlier run's, not written by this one")
+    atomic_write(out / "results.json", to_json(results))
+    atomic_write(out / "results.md", markdown_text)
+    for name, data in figs.items():
+        atomic_write(out / name, data)
