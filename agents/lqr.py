@@ -99,49 +99,91 @@ def van_loan(a: np.ndarray, b: np.ndarray, q: np.ndarray, dt: float) -> tuple[np
     return phi[:n, :n], phi[:n, n:], qd[:n, :n], qd[:n, n:], qd[n:, n:]
 
 
+def actuated_plant(layout: ObsLayout, n_extra: int = 0) -> tuple[Any, ...]:
+    """The continuous plant of the LQ designs: ``(ss, a, b, c_full, e_full, w, f_max)``.
+
+    ``ss = linearize(...)`` of the env configuration (``"active"`` set), augmented with the active
+    force's actuator lag ``f' = (f_cmd - f)/tau``: state ``z = [x, f, extra]`` (``n_extra`` states
+    left zero for the caller: the preview design's road inputs), input ``f_cmd``. Without a lag the
+    force is the input itself, and a dummy decoupled stable state keeps the layout. ``c_full`` (2,
+    n + 1) and ``e_full`` (n + 1,) give the two accelerations and the force from ``[z, u]``; ``w``
+    the reward's weights on the accelerations; ``f_max`` the force scale (the actuator's upper limit).
+    """
+    task = layout.task
+    spec = task.actuators[layout.actuator_index("active_force")]
+    ss = linearize(task.params, action_set="active", constraint=task.constraint)
+    k = ss.inputs.index("active_force")
+    n_x = ss.A.shape[0]
+    n = n_x + 1 + n_extra
+    w = np.diag([task.reward.w_tractor / task.reward.a_ref_tractor**2, task.reward.w_nose / task.reward.a_ref_nose**2])
+    a, b = np.zeros((n, n)), np.zeros((n, 1))
+    c_full, e_full = np.zeros((2, n + 1)), np.zeros(n + 1)
+    a[:n_x, :n_x], c_full[:, :n_x] = ss.A, ss.C
+    if spec.time_constant > 0.0:  # z = [x, f], input f_cmd
+        a[:n_x, n_x], a[n_x, n_x], b[n_x, 0] = ss.B[:, k], -1.0 / spec.time_constant, 1.0 / spec.time_constant
+        c_full[:, n_x], e_full[n_x] = ss.D[:, k], 1.0
+    else:  # no lag: the force is the input itself
+        b[:n_x, 0], a[n_x, n_x] = ss.B[:, k], -1.0
+        c_full[:, n], e_full[n] = ss.D[:, k], 1.0
+    return ss, a, b, c_full, e_full, w, float(spec.high)
+
+
+def discrete_lq(a, b, c_full, e_full, w, w_f, dt, scales, f_max, n_z=None) -> tuple[np.ndarray, ...]:
+    """The step's mean cost of ``(a, b)`` held over ``dt`` (Van Loan, divided by ``dt`` like the reward),
+    in scaled coordinates (``scales`` per state, ``f_max`` on the input), and the discrete LQR on the
+    first ``n_z`` states (all by default): ``(A_d, B_d, Q_d, N_d, R_d, P, K)``."""
+    q = c_full.T @ w @ c_full + w_f * np.outer(e_full, e_full)
+    ad, bd, qd, nd, rd = van_loan(a, b, q, dt)
+    qd, nd, rd = qd / dt, nd / dt, rd / dt  # the step's mean, like the reward
+    ad, bd = ad * scales[None, :] / scales[:, None], bd * f_max / scales[:, None]
+    qd, nd, rd = qd * np.outer(scales, scales), nd * scales[:, None] * f_max, rd * f_max**2
+    m = len(scales) if n_z is None else n_z
+    p = scipy.linalg.solve_discrete_are(ad[:m, :m], bd[:m], qd[:m, :m], rd, s=nd[:m])
+    bz = bd[:m]
+    gain = np.linalg.solve(rd + bz.T @ p @ bz, bz.T @ p @ ad[:m, :m] + nd[:m].T)
+    return ad, bd, qd, nd, rd, p, gain
+
+
 def design_lqr(layout: ObsLayout, effort_weight: float | None = None) -> LQRDesign:
     """The LQR design for one env configuration (``"active"`` set; reward weights from the task).
 
     :param effort_weight: the weight of ``(f / f_max)^2`` in the design cost; None: the reward's
         ``w_effort`` (then the design cost is exactly the reward's objective).
     """
-    task = layout.task
-    j = layout.actuator_index("active_force")
-    spec = task.actuators[j]
-    ss = linearize(task.params, action_set="active", constraint=task.constraint)
-    k = ss.inputs.index("active_force")
-    n_x = ss.A.shape[0]
-    w = np.diag([task.reward.w_tractor / task.reward.a_ref_tractor**2, task.reward.w_nose / task.reward.a_ref_nose**2])
-    f_max = spec.high  # the reward's effort scale
-    w_f = (task.reward.w_effort if effort_weight is None else effort_weight) / f_max**2
-    if spec.time_constant > 0.0:  # z = [x, f], input f_cmd
-        tau = spec.time_constant
-        a = np.zeros((n_x + 1, n_x + 1))
-        a[:n_x, :n_x], a[:n_x, n_x] = ss.A, ss.B[:, k]
-        a[n_x, n_x] = -1.0 / tau
-        b = np.zeros((n_x + 1, 1))
-        b[n_x, 0] = 1.0 / tau
-        c_full = np.zeros((2, n_x + 2))
-        c_full[:, :n_x], c_full[:, n_x] = ss.C, ss.D[:, k]
-        e_full = np.zeros(n_x + 2)
-        e_full[n_x] = 1.0
-    else:  # no lag: the force is the input itself
-        a, b = np.zeros((n_x + 1, n_x + 1)), np.zeros((n_x + 1, 1))
-        a[:n_x, :n_x], b[:n_x, 0] = ss.A, ss.B[:, k]
-        a[n_x, n_x] = -1.0  # a dummy, decoupled, stable state keeps the layout [x, f]
-        c_full = np.zeros((2, n_x + 2))
-        c_full[:, :n_x], c_full[:, n_x + 1] = ss.C, ss.D[:, k]
-        e_full = np.zeros(n_x + 2)
-        e_full[n_x + 1] = 1.0
-    q = c_full.T @ w @ c_full + w_f * np.outer(e_full, e_full)
-    ad, bd, qd, nd, rd = van_loan(a, b, q, layout.dt)
-    qd, nd, rd = qd / layout.dt, nd / layout.dt, rd / layout.dt  # the step's mean, like the reward
-    s = np.concatenate([layout.state_scales, [f_max]])  # scaled coordinates for conditioning
-    ad, bd = ad * s[None, :] / s[:, None], bd * f_max / s[:, None]
-    qd, nd, rd = qd * np.outer(s, s), nd * s[:, None] * f_max, rd * f_max**2
-    p = scipy.linalg.solve_discrete_are(ad, bd, qd, rd, s=nd)
-    gain = np.linalg.solve(rd + bd.T @ p @ bd, bd.T @ p @ ad + nd.T)
-    return LQRDesign(ad, bd, qd, nd, rd, p, gain, float(f_max), layout.dt)
+    _, a, b, c_full, e_full, w, f_max = actuated_plant(layout)
+    w_f = (layout.task.reward.w_effort if effort_weight is None else effort_weight) / f_max**2
+    scales = np.concatenate([layout.state_scales, [f_max]])  # scaled coordinates for conditioning
+    ad, bd, qd, nd, rd, p, gain = discrete_lq(a, b, c_full, e_full, w, w_f, layout.dt, scales, f_max)
+    return LQRDesign(ad, bd, qd, nd, rd, p, gain, f_max, layout.dt)
+
+
+def full_state_config(name: str, env_config: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``env_config`` for an LQ agent ``name``: the ``"active"`` set is required, ``full_state=True`` added."""
+    cfg = dict(env_config or {})
+    if cfg.get("action_set", "clamp") != "active":
+        raise ValueError(
+            f"{name} needs action_set='active' (it drives the active force), got {cfg.get('action_set', 'clamp')!r}"
+        )
+    cfg["full_state"] = True
+    return cfg
+
+
+def resolve_effort_weight(
+    name: str, effort_weight: float | str | None, path: str | Path | None, layout: ObsLayout
+) -> float:
+    """The design effort weight an LQ agent ``name`` was given: None (the shipped LQR sweep's best,
+    from ``path`` or ``LQR_PATH``), ``"reward"`` (the reward's ``w_effort``) or a number >= 0."""
+    if effort_weight is None:
+        effort_weight = load_sweep(Path(path) if path is not None else LQR_PATH, "lqr")["best"]["effort_weight"]
+    elif effort_weight == "reward":
+        effort_weight = layout.task.reward.w_effort
+    if (
+        isinstance(effort_weight, bool)
+        or not isinstance(effort_weight, (int, float))
+        or not (math.isfinite(effort_weight) and effort_weight >= 0.0)
+    ):
+        raise ValueError(f"{name}: effort_weight must be None, 'reward' or a number >= 0, got {effort_weight!r}")
+    return float(effort_weight)
 
 
 class LQRAgent(Agent):
@@ -162,25 +204,8 @@ class LQRAgent(Agent):
         effort_weight: float | str | None = None,
         path: str | Path | None = None,
     ) -> None:
-        cfg = dict(env_config or {})
-        if cfg.get("action_set", "clamp") != "active":
-            raise ValueError(
-                f"lqr needs action_set='active' (it drives the active force), got {cfg.get('action_set', 'clamp')!r}"
-            )
-        cfg["full_state"] = True
-        super().__init__(cfg)
-        if effort_weight is None:
-            sweep = load_sweep(Path(path) if path is not None else LQR_PATH, "lqr")
-            effort_weight = sweep["best"]["effort_weight"]
-        elif effort_weight == "reward":
-            effort_weight = self.layout.task.reward.w_effort
-        if (
-            isinstance(effort_weight, bool)
-            or not isinstance(effort_weight, (int, float))
-            or not (math.isfinite(effort_weight) and effort_weight >= 0.0)
-        ):
-            raise ValueError(f"lqr: effort_weight must be None, 'reward' or a number >= 0, got {effort_weight!r}")
-        self.effort_weight = float(effort_weight)
+        super().__init__(full_state_config("lqr", env_config))
+        self.effort_weight = resolve_effort_weight("lqr", effort_weight, path, self.layout)
         self.design = design_lqr(self.layout, self.effort_weight)
         self.force = self.layout.actuator_index("active_force")
 

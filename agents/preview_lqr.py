@@ -47,19 +47,17 @@ from tow_env._jit import jit
 from tow_env.envs.interface import PREVIEW_SCALE
 from tow_env.envs.step import SPEED_MAX_KMH as SPEED_MAX
 from tow_env.envs.step import SPEED_MIN_KMH as SPEED_MIN  # the speed observation's scale
-from tow_env.linear import linearize
 from tow_env.road import N_MIN
 
 from .base import Agent, ObsLayout
-from .fixed import load_sweep
-from .lqr import LQR_PATH, van_loan
+from .lqr import actuated_plant, discrete_lq, full_state_config, resolve_effort_weight
 
 MEMORY_DX = 0.02  # m: the grid of the agent's road memory (the env's road_dx)
 MEMORY_CELLS = 2048  # 41 m of road per env: the main gear's 18.5 m behind the axle, the preview's first point, margin
 SPEED_RESOLUTION = 0.1  # km/h: one design per observed speed rounded to this (301 over 10-40 km/h)
 CORRELATION_LENGTH = 1.0 / (2.0 * math.pi * N_MIN)  # m, the first-order fit of ISO 8608's low cut-off
 TAILS = ("markov", "white")
-_STATE_HEAD = 4  # state columns before the memory: started, s (m travelled), v (m/s), the last first-point height
+STATE_HEAD = 3  # state columns before the memory: started, s (m travelled), v (m/s)
 
 
 @dataclass(frozen=True)
@@ -94,35 +92,18 @@ class PreviewPlant:
 
 def build_plant(layout: ObsLayout, effort_weight: float) -> PreviewPlant:
     """The design's plant and cost for one env configuration (the reward's weights, ``effort_weight`` on the force)."""
-    task = layout.task
-    spec = task.actuators[layout.actuator_index("active_force")]
-    ss = linearize(task.params, action_set="active", constraint=task.constraint)
-    k = ss.inputs.index("active_force")
+    ss, a, b, c_full, e_full, w, f_max = actuated_plant(layout, n_extra=6)
     n_x = ss.A.shape[0]
     n_z, n = n_x + 1, n_x + 7
-    w = np.diag([task.reward.w_tractor / task.reward.a_ref_tractor**2, task.reward.w_nose / task.reward.a_ref_nose**2])
-    f_max = spec.high
-    a, b = np.zeros((n, n)), np.zeros((n, 1))
-    c_full, e_full = np.zeros((2, n + 1)), np.zeros(n + 1)
-    a[:n_x, :n_x], a[:n_x, n_z:] = ss.A, ss.E  # E: the road's heights, then its rates
+    a[:n_x, n_z:] = ss.E  # E: the road's heights, then its rates
     a[n_z : n_z + 3, n_z + 3 :] = np.eye(3)  # r' = the (constant) rate
-    c_full[:, :n_x], c_full[:, n_z:n] = ss.C, ss.F
-    if spec.time_constant > 0.0:  # as agents.lqr: z = [x, f], input f_cmd
-        a[:n_x, n_x], a[n_x, n_x], b[n_x, 0] = ss.B[:, k], -1.0 / spec.time_constant, 1.0 / spec.time_constant
-        c_full[:, n_x], e_full[n_x] = ss.D[:, k], 1.0
-    else:  # no lag: the force is the input; a dummy decoupled state keeps the layout
-        b[:n_x, 0], a[n_x, n_x] = ss.B[:, k], -1.0
-        c_full[:, n], e_full[n] = ss.D[:, k], 1.0
-    q = c_full.T @ w @ c_full + effort_weight / f_max**2 * np.outer(e_full, e_full)
+    c_full[:, n_z:n] = ss.F
     dt = layout.dt
-    phi, gam, qd, nd, rd = van_loan(a, b, q, dt)
-    qd, nd, rd = qd / dt, nd / dt, rd / dt  # the step's mean, like the reward
-    s = np.concatenate([layout.state_scales, [f_max], np.full(6, PREVIEW_SCALE)])
-    phi, gam = phi * s[None, :] / s[:, None], gam * f_max / s[:, None]
-    qd, nd, rd = qd * np.outer(s, s), nd * s[:, None] * f_max, rd * f_max**2
-    p = scipy.linalg.solve_discrete_are(phi[:n_z, :n_z], gam[:n_z], qd[:n_z, :n_z], rd, s=nd[:n_z])
-    bz = gam[:n_z]
-    gain = np.linalg.solve(rd + bz.T @ p @ bz, bz.T @ p @ phi[:n_z, :n_z] + nd[:n_z].T)
+    scales = np.concatenate([layout.state_scales, [f_max], np.full(6, PREVIEW_SCALE)])
+    phi, gam, qd, nd, rd, p, gain = discrete_lq(
+        a, b, c_full, e_full, w, effort_weight / f_max**2, dt, scales, f_max, n_z=n_z
+    )
+    task = layout.task
     offsets = tuple(float(o) for o in task.params.wheel_offsets)
     return PreviewPlant(phi, gam, qd, nd, rd, p, gain, n_z, float(f_max), dt, offsets, float(effort_weight))
 
@@ -299,14 +280,9 @@ class PreviewLQRAgent(Agent):
         tail: str = "markov",
         path: str | Path | None = None,
     ) -> None:
-        cfg = dict(env_config or {})
-        if cfg.get("action_set", "clamp") != "active":
-            raise ValueError(
-                f"preview_lqr needs action_set='active' (it drives the active force), got {cfg.get('action_set', 'clamp')!r}"
-            )
+        cfg = full_state_config("preview_lqr", env_config)
         if cfg.get("cradle"):
             raise ValueError("preview_lqr: the design has no cradle model (use lqr on the cradle)")
-        cfg["full_state"] = True
         super().__init__(cfg)
         obs = self.layout.task.observation
         if obs.preview_points < 1:
@@ -315,19 +291,8 @@ class PreviewLQRAgent(Agent):
             raise ValueError("preview_lqr: the design assumes noise-free observations (obs_noise = 0)")
         if tail not in TAILS:
             raise ValueError(f"preview_lqr: tail must be one of {TAILS}, got {tail!r}")
-        if effort_weight is None:
-            effort_weight = load_sweep(Path(path) if path is not None else LQR_PATH, "lqr")["best"]["effort_weight"]
-        elif effort_weight == "reward":
-            effort_weight = self.layout.task.reward.w_effort
-        if (
-            isinstance(effort_weight, bool)
-            or not isinstance(effort_weight, (int, float))
-            or not (math.isfinite(effort_weight) and effort_weight >= 0.0)
-        ):
-            raise ValueError(
-                f"preview_lqr: effort_weight must be None, 'reward' or a number >= 0, got {effort_weight!r}"
-            )
-        self.effort_weight, self.tail = float(effort_weight), tail
+        self.effort_weight = resolve_effort_weight("preview_lqr", effort_weight, path, self.layout)
+        self.tail = tail
         self.plant = build_plant(self.layout, self.effort_weight)
         self.force = self.layout.actuator_index("active_force")
         self.preview_distance = obs.preview_distance
@@ -364,7 +329,7 @@ class PreviewLQRAgent(Agent):
         return self._positions, self._gains
 
     def initial_state(self, n: int) -> np.ndarray:
-        return np.zeros((n, _STATE_HEAD + 3 * MEMORY_CELLS))
+        return np.zeros((n, STATE_HEAD + 3 * MEMORY_CELLS))
 
     def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
         assert state is not None
@@ -376,9 +341,9 @@ class PreviewLQRAgent(Agent):
         # speed profiles' piecewise-linear ramps within a step)
         s = np.where(started, state[:, 1] + 0.5 * (state[:, 2] + v) * self.layout.dt, 0.0)
         preview = obs[:, self._preview_cols] * PREVIEW_SCALE  # m, at s + D (i + 1) / n
-        memory = state[:, _STATE_HEAD:]
+        memory = state[:, STATE_HEAD:]
         self._remember(memory, s, preview, fresh=~started)
-        state[:, 0], state[:, 1], state[:, 2], state[:, 3] = 1.0, s, v, preview[:, 0]
+        state[:, 0], state[:, 1], state[:, 2] = 1.0, s, v
         positions, gains = self._tables()
         row = np.clip(np.rint((v * 3.6 - SPEED_MIN) / SPEED_RESOLUTION).astype(int), 0, len(self._speeds) - 1)
         feedforward = road_feedforward(memory[:, :MEMORY_CELLS], s, positions, gains, row) / PREVIEW_SCALE

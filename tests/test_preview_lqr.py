@@ -8,7 +8,7 @@ import pytest
 
 from agents.evaluation import interval, rollout
 from agents.lqr import LQRAgent, design_lqr
-from agents.preview_lqr import MEMORY_DX, PreviewLQRAgent, design_preview
+from agents.preview_lqr import MEMORY_DX, STATE_HEAD, PreviewLQRAgent, design_preview
 from tow_env import TowSlipOutEnv
 from tow_env.tasks import task_kwargs
 
@@ -59,7 +59,7 @@ def test_memory_recalls_the_road_the_preview_showed(agent):
     action, state = agent.predict(obs[None], state=state)
     s = state[0, 1]
     assert s == pytest.approx(20.0, abs=1e-4)  # 100 steps of 0.2 m
-    memory = state[:, 4:]
+    memory = state[:, STATE_HEAD:]
     heights = agent._recall(memory, np.array([[s - 4.0, s - 18.5, s + 1.0]]))[0]
     assert heights[0] == pytest.approx(previews[70][3], abs=1e-9 + 1e-4 * MEMORY_DX)
     assert heights[1] == pytest.approx(previews[5][0], abs=1e-9)  # 1.5 m from the start
