@@ -118,9 +118,12 @@ def task_agents(
                 why = f"no sweep over this task in {path}"
             kw["task"] = task
         elif name in ("ppo", "ppo_residual"):
-            shipped = SHIPPED_PPO if name == "ppo" else SHIPPED_RESIDUAL
-            path = Path(ppo_dir) if ppo_dir is not None and name == "ppo" else POLICY_DIR / shipped.get(task, "")
-            if task not in shipped and not (ppo_dir is not None and name == "ppo"):
+            shipped = (SHIPPED_PPO if name == "ppo" else SHIPPED_RESIDUAL).get(task)
+            if ppo_dir is not None and name == "ppo":
+                path = Path(ppo_dir)
+            else:
+                path = POLICY_DIR / shipped if shipped is not None else None
+            if path is None:
                 why = "none shipped for this task"
             elif not path.is_dir():
                 why = f"no policy in {path}"
