@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tow_env import LongitudinalParams, TowingParams, build_model  # noqa: E402
 from tow_env.files import atomic_write, output_dir_problem  # noqa: E402
 from tow_env.integrate import integrate_fast  # noqa: E402
+from tow_env.model import equilibrium  # noqa: E402
 
 DT = 0.002
 MANOEUVRES = {
@@ -94,26 +95,6 @@ def scheduled(params, level: float, lead: float, n_t: int, x0: np.ndarray) -> di
     return {name: np.concatenate(v, axis=1) for name, v in pieces.items()}
 
 
-def equilibrium(model) -> np.ndarray:
-    """States (B, 12) at rest in equilibrium while towing at constant speed (a_x = 0: the rolling
-    resistance's tow on the rear rod, the aircraft's moment from it), so that a run starts still."""
-    import scipy.optimize
-
-    from tow_env.model import accelerations, select
-
-    scale = np.array([1e-3, 1e-3, 1e-3, 1e-3, 1e-4, 1e-3])
-    out = np.zeros((model.batch, 2 * model.n_dof))
-    for b in range(model.batch):
-        one = select(model, b)
-
-        def residual(y, one=one):
-            acc, _ = accelerations(one, y * scale, np.zeros(6), np.zeros(3), np.zeros(3), a_long=0.0)
-            return acc[0] * one.mass / 1e4
-
-        out[b, :6] = scipy.optimize.root(residual, np.zeros(6), method="hybr", tol=1e-14).x * scale
-    return out
-
-
 def run(seconds: float = 7.0) -> dict[str, Any]:
     params = TowingParams(longitudinal=LongitudinalParams())
     angles = np.array([v[0] for v in SETTINGS.values()])
@@ -121,7 +102,9 @@ def run(seconds: float = 7.0) -> dict[str, Any]:
     model = build_model(params, angles, preloads, "both-ends")
     n_t = int(round(seconds / DT)) + 1
     rows = []
-    x0 = equilibrium(model)
+    # at rest in equilibrium while towing at constant speed (a_x = 0: the rolling resistance's tow
+    # on the rear rod, the aircraft's moment from it), so that a run starts still
+    x0 = np.concatenate([equilibrium(model), np.zeros((model.batch, model.n_dof))], axis=1)
     for name, level in MANOEUVRES.items():
         a_x = np.broadcast_to(profile(level, n_t), (model.batch, n_t))
         traj = integrate_fast(model, np.zeros((model.batch, n_t, 3)), DT, x0=x0, a_long=a_x)

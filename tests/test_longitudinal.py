@@ -18,7 +18,7 @@ import scipy.optimize
 
 from tow_env import LongitudinalParams, TowingParams, build_model
 from tow_env.integrate import integrate_fast, integrate_reference
-from tow_env.model import accelerations
+from tow_env.model import accelerations, equilibrium
 
 ANGLES, PRELOADS = (63.0, 64.0), (5000.0, 5000.0)
 
@@ -44,16 +44,8 @@ def test_no_acceleration_no_rolling_resistance_is_todays_model():
 
 def _static(model, a_x):
     """The equilibrium q of the compiled equations under a constant a_x (flat road), and its forces."""
-    zero3 = np.zeros(3)
-    scale = np.array([1e-3, 1e-3, 1e-3, 1e-3, 1e-4, 1e-3])
-
-    def residual(y):
-        acc, _ = accelerations(model, y * scale, np.zeros(6), zero3, zero3, a_long=a_x)
-        return acc[0] * model.mass / 1e4  # generalised forces, scaled to ~1
-
-    sol = scipy.optimize.root(residual, np.zeros(6), method="hybr", tol=1e-14)  # converged: checked below
-    q = sol.x * scale
-    acc, forces = accelerations(model, q, np.zeros(6), zero3, zero3, a_long=a_x)
+    q = equilibrium(model, a_long=a_x)[0]
+    acc, forces = accelerations(model, q, np.zeros(6), np.zeros(3), np.zeros(3), a_long=a_x)
     assert np.abs(acc[0] * model.mass).max() < 1e-6  # N (N m): the generalised forces balance
     return q, forces[0]
 

@@ -434,3 +434,29 @@ def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Mod
         arr[:, _RODS] = value
         object.__setattr__(moved, name, arr)
     return moved
+
+
+def equilibrium(model: Model, a_long: float = 0.0) -> np.ndarray:
+    """Static equilibrium ``q`` (B, n_dof) of each batch member on a flat road under a constant
+    longitudinal acceleration ``a_long`` (with ``params.longitudinal``: the rolling resistance's tow
+    and the manoeuvre's loads; without, q = 0 is the equilibrium by construction).
+
+    Solved on the compiled ``accelerations`` (scipy ``root``, generalised forces scaled to ~1 N,
+    displacements to ~1 mm); the caller checks the residual if it needs a bound on it.
+    """
+    import scipy.optimize  # here: the hot paths never need it
+
+    n = model.n_dof
+    scale = np.full(n, 1e-3)
+    scale[4] = 1e-4  # the aircraft's pitch (rad): 1e-4 rad moves its main gear as 1 mm moves a body
+    zero_dof, zero_road = np.zeros(n), np.zeros(N_ROAD)
+    out = np.zeros((model.batch, n))
+    for b in range(model.batch):
+        one = select(model, b)
+
+        def residual(y: np.ndarray, one: Model = one) -> np.ndarray:
+            acc, _ = accelerations(one, y * scale, zero_dof, zero_road, zero_road, a_long=a_long)
+            return acc[0] * one.mass / 1e4
+
+        out[b] = scipy.optimize.root(residual, np.zeros(n), method="hybr", tol=1e-14).x * scale
+    return out
