@@ -56,8 +56,18 @@ def test_env_episode_matches_numpy_engine(name):
     kwargs, seed, steps = record.ENV_CASES[name]
     ref = load(name)
     got = record.record_env(kwargs, seed, steps)
-    assert int(got.pop("road_crc")) == int(ref.pop("road_crc")), "the road itself changed"
-    check(name, got, ref)
+    # The road's CRC says whether a failure is the road's or the engine's, but it cannot be a
+    # check of its own: numpy's float64 transcendental ufuncs (the ISO 8608 synthesis's power and
+    # exponential) run SVML code on a CPU with AVX-512 and other code without it
+    # (numpy.show_runtime: X86_V4), and their last bits may differ. On an AVX2-only machine the
+    # roads of all six cases miss the recording's CRC while every trajectory driven over
+    # them still agrees to RTOL (checked 2026-12-18): the roads differ in their last bits only.
+    same_road = int(got.pop("road_crc")) == int(ref.pop("road_crc"))
+    try:
+        check(name, got, ref)
+    except AssertionError as exc:
+        road = "bit for bit" if same_road else "not bit for bit (see above: a last-bit difference is the CPU's)"
+        raise AssertionError(f"{exc}\n(the road equals the recording's {road})") from None
 
 
 def test_randomised_vector_env_matches_numpy_engine():

@@ -273,3 +273,20 @@ def test_other_bad_input() -> None:
         iso8608_psd(np.array([0.1, np.inf]), "A")
     with pytest.raises(ValueError, match="dx"):
         add_events(prof, math.inf, [])
+
+
+def test_episode_profile_surface_memo_gives_the_same_road() -> None:
+    """``surfaces`` (a batch's memo of the random surfaces) changes no bit: the same seed at
+    another speed places its random events from the same generator state, a new seed or class
+    is synthesised afresh, and a caller's edit of a road does not reach the memo."""
+    args = dict(dx=0.05, points=4096, start=10.0, random_events=2)
+    memo: dict = {}
+    for road_class, seed, speed in (("A", 3, 10.0), ("A", 3, 40.0), ("B", 3, 40.0), ("A", 4, 25.0), ("A", 3, 25.0)):
+        fresh = road.episode_profile(road_class, 2, seed, speed_kmh=speed, **args)
+        memoised = road.episode_profile(road_class, 2, seed, speed_kmh=speed, surfaces=memo, **args)
+        assert_array_equal(memoised, fresh)
+        memoised[:] = 1.0  # the env writes into its own buffer; the memo keeps its copy
+    assert len(memo) == 3  # (A, 3), (B, 3), (A, 4)
+    ten = road.episode_profile("A", 2, 3, speed_kmh=10.0, **args)
+    forty = road.episode_profile("A", 2, 3, speed_kmh=40.0, **args)
+    assert not np.array_equal(ten, forty)  # the events moved with the speed: the test sees them

@@ -16,7 +16,7 @@ reads by field name:
   compression rows), masses, and the ETD2RK matrices of the linearisation for the step ``h``.
 * ``STATE_FIELDS``: the 8 states ``x = [q, q']``, the accelerations, element forces and
   nonlinear remainder at them, and the element tables in use (the rods' entries move with the
-  clamp actuators during an episode, ``set_rods``).
+  clamp actuators during an episode, ``set_rod``).
 
 Each lane's arithmetic is the same sequence of IEEE operations whatever the other lanes hold
 (no sums across lanes, no fused multiply-adds, no fast-math), so a system gives the same bits
@@ -111,7 +111,7 @@ def state_fields(lanes: int) -> list:
         ("acc", np.float64, (MAX_DOF, L)),  # q'' at x (right limit: the road rate of the step ahead)
         ("g", np.float64, (MAX_DOF, L)),  # q'' - A_low x at x: the nonlinear remainder the next step starts from
         ("force", np.float64, (MAX_ELEM, L)),  # element forces at x, compression positive (N)
-        ("s", np.float64, (MAX_ELEM, L)),  # element tables in use: the system's, rods moved by set_rods
+        ("s", np.float64, (MAX_ELEM, L)),  # element tables in use: the system's, rods moved by set_rod
         ("f0", np.float64, (MAX_ELEM, L)),
         ("delta0", np.float64, (MAX_ELEM, L)),
         ("k", np.float64, (MAX_ELEM, L)),
@@ -182,34 +182,33 @@ def lanes_in_use(st):
 
 
 @jit
-def power_law_tangent(force, coef, n, eta):
+def power_law_tangent(force, coef, n, eta, inv_n):
     """Static compression, local stiffness and damping of a power-law contact ``F = C delta^n``
     carrying ``force``: ``delta0 = (F/C)^(1/n)``, ``k = n F / delta0``, ``c = eta k``.
 
-    Scalars or arrays (numba compiles one version of each); ``force`` must be > 0.
+    Scalars or arrays (numba compiles one version of each); ``force`` must be > 0. ``inv_n`` is
+    ``1.0 / n``, given so that a loop over many contacts divides once.
     """
-    delta0 = (force / coef) ** (1.0 / n)
+    delta0 = (force / coef) ** inv_n
     k = n * force / delta0
     return delta0, k, eta * k
 
 
 @jit
-def set_rods(sys, st, t, preloads, angles_deg):
-    """Move the two clamp rods (elements 3, 4) of lane ``t`` to ``preloads[:, t]`` (N) and
-    ``angles_deg[:, t]``.
+def set_rod(sys, st, e, t, preload, angle_deg, inv_n):
+    """Move clamp rod ``e`` (element 3 or 4) of lane ``t`` to ``preload`` (N) and ``angle_deg``
+    (``inv_n``: ``1.0 / sys.tyre_n``).
 
     A rod's cylinder is locked between adjustments, so a preload is set by moving it: its static
     compression becomes the one at which the tyre law gives the preload with the wheel at the
     reference position (``model.set_clamp`` explains the convention).
     """
-    for r in range(2):
-        e = 3 + r
-        delta0, k, c = power_law_tangent(preloads[r, t], sys.tyre_c[t], sys.tyre_n, sys.eta[t])
-        st.s[e, t] = np.sin(np.deg2rad(angles_deg[r, t]))
-        st.f0[e, t] = preloads[r, t]
-        st.delta0[e, t] = delta0
-        st.k[e, t] = k
-        st.c[e, t] = c
+    delta0, k, c = power_law_tangent(preload, sys.tyre_c[t], sys.tyre_n, sys.eta[t], inv_n)
+    st.s[e, t] = np.sin(np.deg2rad(angle_deg))
+    st.f0[e, t] = preload
+    st.delta0[e, t] = delta0
+    st.k[e, t] = k
+    st.c[e, t] = c
 
 
 @jit
@@ -346,7 +345,7 @@ def etd2_step(sys, st, r1, r_rate, f_active, a_long, w):
     ``r_rate``; ``r1``, ``f_active`` and ``a_long`` are the road heights, active force and
     longitudinal acceleration at its end. The
     corrector evaluates the forces with ``st``'s element tables, so a rod move decided for this
-    step takes effect at its end (``set_rods`` after this call).
+    step takes effect at its end (``set_rod`` after this call).
     """
     n_dof, nl = sys.n_dof, lanes_in_use(st)
     n = 2 * n_dof

@@ -303,7 +303,7 @@ def build_model(
     loaded = power_law[None, :] & (f0 > 0.0)  # an absent rod (no load) has no compression, stiffness or damping
     if loaded.any():
         delta0[loaded], k[loaded], c[loaded] = dynamics.power_law_tangent(
-            np.ascontiguousarray(f0[loaded]), tyre_c, n, eta
+            np.ascontiguousarray(f0[loaded]), tyre_c, n, eta, 1.0 / n
         )
     unloaded = power_law[None, :] & ~loaded
     k[unloaded] = c[unloaded] = 0.0
@@ -419,7 +419,7 @@ def set_clamp(model: Model, angles_deg: np.ndarray, preloads: np.ndarray) -> Mod
     present = model.present[:, _RODS]
     eta = model.params.nose_tyre_damping / model.params.nose_tyre_stiffness
     rod_delta0, k_rod, c_rod = dynamics.power_law_tangent(
-        np.ascontiguousarray(preloads), model.tyre_c, model.tyre_n, eta
+        np.ascontiguousarray(preloads), model.tyre_c, model.tyre_n, eta, 1.0 / model.tyre_n
     )
     rod_delta0, k_rod, c_rod = (np.where(present > 0.0, v, 0.0) for v in (rod_delta0, k_rod, c_rod))
     moved = copy.copy(model)  # a shallow copy: no __post_init__, the derived fields stay valid

@@ -404,6 +404,7 @@ def episode_profile(
     events: Sequence[Union[Bump, Trench, Joint]] = (),
     random_events: int = 0,
     measured: Sequence[float] | None = None,
+    surfaces: dict | None = None,
 ) -> np.ndarray:
     """One period (``points`` samples at ``dx``) of an env episode's road, events added.
 
@@ -415,13 +416,23 @@ def episode_profile(
     the front axle's start ``start``, where it is at ``RANDOM_EVENT_WINDOW`` s of ``speed_kmh``).
     Exactly one period of the harmonic sum (``points`` is a power of two), so the road continues
     seamlessly past its end: an episode of any length never runs out of road.
+
+    ``surfaces``: a dict that keeps each random surface made through it, with the generator's
+    state after its draws, for a later call with the same class, split, seed, ``dx`` and
+    ``points`` (a batch resetting one road at several speeds, as an evaluation does): that call
+    copies the surface instead of synthesising it again, and gives the same road bit for bit.
     """
     rng = np.random.default_rng([split, seed])
-    prof = (
-        np.array(measured, dtype=float)
-        if measured is not None
-        else iso8608_profile(road_class, (points - 1) * dx, dx, rng)
-    )
+    key = (road_class, split, seed, dx, points)
+    if measured is not None:
+        prof = np.array(measured, dtype=float)
+    elif surfaces is not None and key in surfaces:
+        surface, rng.bit_generator.state = surfaces[key]
+        prof = surface.copy()
+    else:
+        prof = iso8608_profile(road_class, (points - 1) * dx, dx, rng)
+        if surfaces is not None:
+            surfaces[key] = (prof.copy(), rng.bit_generator.state)
     placed = list(events)
     v = speed_kmh / 3.6
     for _ in range(random_events):

@@ -183,8 +183,9 @@ class TowingCore:
         ``rngs``: the envs' generators, for the observation noise (one draw per env, in order).
         """
         idx = np.asarray(idx, dtype=np.int64)
+        surfaces: dict = {}  # this call's: envs on one road at several speeds synthesise it once
         for i, ep in zip(idx, episodes):
-            prof = self.task.road_profile(ep)
+            prof = self.task.road_profile(ep, surfaces)
             self.profile[i, :-1] = prof
             self.profile[i, -1] = prof[0]
             block, lane = divmod(int(i), self.lanes)

@@ -110,7 +110,8 @@ class Interface:
         """The vector env's ``info`` arrays from ``out`` (B, N_OUT) and the episodes' values
         (a (B,) structured array of ``EPISODE_DTYPES``): numbers only, the same keys at every
         step and reset."""
-        info = {key: out[:, OUT_INFO + j].copy() for j, key in enumerate(INFO_KEYS)}
+        columns = out[:, OUT_INFO:].T.copy()  # one copy: the keys are its rows (26 strided copies cost 2x)
+        info = dict(zip(INFO_KEYS, columns))
         codes = out[:, OUT_REASON].astype(np.int64)
         info["termination_reason"] = codes
         info["numerical_failure"] = codes == 0

@@ -44,7 +44,7 @@ from ..dynamics import (
     etd2_step,
     lanes_in_use,
     load_tables,
-    set_rods,
+    set_rod,
 )
 
 MAX_ACT = 8  # actuator channels an action set may have
@@ -356,8 +356,6 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
         ("rate", N_ROAD),
         ("rate_next", N_ROAD),
         ("summary", N_SUMMARY),
-        ("rod_preload", 2),
-        ("rod_angle", 2),
     )
     # a_long: the train's longitudinal acceleration at the physics step's end, written only when
     # the task's models carry longitudinal loads (read only then: sys.long_on)
@@ -693,9 +691,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         etd2_step(sys, env, r_now, w.rate, w.f_active, w.a_long, w)
         accept_step(sys, env, w)  # a non-finite state is not taken: the env terminates this step
         if rods:
-            for t in range(nl):
-                if w.moved[t] != 0.0:
-                    move_rods(task, sys, env, t, w)
+            move_rods(task, sys, env, w, 0, nl, True)
         accelerations(
             sys,
             env,
@@ -833,15 +829,25 @@ def strut_info(sys, env, t, strut_min, w, info):
 
 
 @jit
-def move_rods(task, sys, env, t, w):
-    """Set lane ``t``'s rods to its actuators' preloads and angles (a rod input no channel drives
-    stays at its nominal value)."""
+def move_rods(task, sys, env, w, lo, hi, moved_only):
+    """Set the rods of lanes ``lo .. hi - 1`` (with ``moved_only``, those whose actuators moved
+    this physics step: ``w.moved``) to their actuators' preloads and angles (a rod input no
+    channel drives stays at its nominal value).
+
+    Rod by rod over the lanes: each rod's two libm calls (a power and a sine) per lane are the
+    costliest arithmetic of a physics step while the clamp moves, and a tight loop keeps them in
+    flight back to back (~10 % of a step at 1024 envs against a call per lane).
+    """
+    inv_n = 1.0 / sys.tyre_n
     for r in range(2):
-        ch = task.rod_preload_channel[r]
-        w.rod_preload[r, t] = env.act[ch, t] if ch >= 0 else task.rod_nominal_preload[r]
-        ch = task.rod_angle_channel[r]
-        w.rod_angle[r, t] = env.act[ch, t] if ch >= 0 else task.rod_nominal_angle[r]
-    set_rods(sys, env, t, w.rod_preload, w.rod_angle)
+        e = 3 + r
+        chp, cha = task.rod_preload_channel[r], task.rod_angle_channel[r]
+        for t in range(lo, hi):
+            if moved_only and w.moved[t] == 0.0:
+                continue
+            preload = env.act[chp, t] if chp >= 0 else task.rod_nominal_preload[r]
+            angle = env.act[cha, t] if cha >= 0 else task.rod_nominal_angle[r]
+            set_rod(sys, env, e, t, preload, angle, inv_n)
 
 
 @jit
@@ -935,7 +941,7 @@ def init_blocks(tasks, systems, envs, work):
             for i in range(MAX_ACT):
                 env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             if task.rods:
-                move_rods(task, sys, env, t, w)
+                move_rods(task, sys, env, w, t, t + 1, False)
 
 
 @jit
@@ -960,7 +966,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
             env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             env.prev_action[i, t] = 0.0
         if task.rods:
-            move_rods(task, sys, env, t, w)
+            move_rods(task, sys, env, w, t, t + 1, False)
         env.n_sub[t] = 0
         env.sum_sq[0, t] = 0.0
         env.sum_sq[1, t] = 0.0

@@ -115,8 +115,9 @@ class Task:
             start_speed,
         )
 
-    def road_profile(self, episode: Episode) -> np.ndarray:
-        """One period of the episode's road (m): ``road.episode_profile`` for this task's road."""
+    def road_profile(self, episode: Episode, surfaces: dict | None = None) -> np.ndarray:
+        """One period of the episode's road (m): ``road.episode_profile`` for this task's road
+        (``surfaces``: its memo of the random surfaces made so far)."""
         return roads.episode_profile(
             episode.road_class,
             ROAD_SPLITS[episode.road_split],
@@ -128,4 +129,5 @@ class Task:
             episode.events,
             episode.random_events,
             measured=self.road.road_profile,
+            surfaces=surfaces,
         )

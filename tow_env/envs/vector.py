@@ -184,8 +184,9 @@ class TowSlipOutVectorEnv(VectorEnv):
             idx = np.flatnonzero(mask)
         road_seeds = _road_seeds(options.get("road_seed"), n)
         per_env = isinstance(road_seeds, list)
-        if per_env:
-            settings = [self.task.episode_config({**options, "road_seed": road_seeds[i]}) for i in idx]
+        if per_env:  # the seeds are checked (_road_seeds); the rest of the settings is every env's
+            shared, _ = self.task.episode_config({k: v for k, v in options.items() if k != "road_seed"})
+            settings = [(shared, road_seeds[i]) for i in idx]
         else:
             settings = [self.task.episode_config(options)] * len(idx)
         fresh = {int(i): seeding.np_random(seeds[i])[0] for i in idx if seeds[i] is not None or self._rngs[i] is None}
