@@ -313,16 +313,39 @@ def _figure_args(results: dict[str, Any], traces: dict[str, Any], aset: str, dt:
     return aset, results["config"], results["summary"][aset], list(results["agents"][aset]), traces[aset], dt
 
 
-def set_figures(
-    aset: str, cfg: dict[str, Any], per_set: dict[str, Any], names: list[str], traces: dict[str, Any], dt: float
-) -> dict[str, bytes]:
-    """The figures of one action set (``figures``' entries for ``aset``, in its order)."""
-    import scipy.signal
+FIGURE_PARTS = (("rms_vs_speed", "time_domain"), ("psd",))
+"""An action set's figures in two parts of about equal drawing time (~0.7 s each here): the
+figure worker's two processes draw the last set's parts at once."""
 
+
+def set_figures(
+    aset: str,
+    cfg: dict[str, Any],
+    per_set: dict[str, Any],
+    names: list[str],
+    traces: dict[str, Any],
+    dt: float,
+    parts: Sequence[str] = ("rms_vs_speed", "time_domain", "psd"),
+) -> dict[str, bytes]:
+    """The figures of one action set (``figures``' entries for ``aset``, in its order), or those of
+    ``parts`` among them."""
     from tow_env.plots import png, pyplot
 
     plt = pyplot()
     out: dict[str, bytes] = {}
+    if "rms_vs_speed" in parts:
+        out[f"rms_vs_speed_{aset}.png"] = png(_rms_figure(plt, aset, cfg, per_set, names))
+    other = _pick_other(per_set, names)
+    if other is None or "passive" not in names:
+        return out
+    for kind in ("time_domain", "psd"):
+        if kind in parts:
+            out[f"{kind}_{aset}.png"] = png(_trace_figure(plt, kind, other, aset, cfg, names, traces, dt))
+    return out
+
+
+def _rms_figure(plt: Any, aset: str, cfg: dict[str, Any], per_set: dict[str, Any], names: list[str]) -> Any:
+    """RMS against speed with the 95 % intervals, every agent."""
     speeds = cfg["speeds_kmh"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for k, metric in enumerate(("tractor_rms", "nose_rms")):
@@ -351,44 +374,57 @@ def set_figures(
     fig.suptitle(
         f"RMS against speed, held-out test roads, action set '{aset}' (mean and 95 % interval over {cfg['roads']} roads)"
     )
-    out[f"rms_vs_speed_{aset}.png"] = png(fig)
+    return fig
 
-    other = _pick_other(per_set, names)
-    if other is None or "passive" not in names:
-        return out
+
+def _trace_figure(
+    plt: Any,
+    kind: str,
+    other: str,
+    aset: str,
+    cfg: dict[str, Any],
+    names: list[str],
+    traces: dict[str, Any],
+    dt: float,
+) -> Any:
+    """Passive against ``other`` at the lowest and highest speed: the first road's time history
+    (``kind`` "time_domain") or the PSD averaged over the roads ("psd")."""
+    import scipy.signal
+
+    speeds = cfg["speeds_kmh"]
     show = sorted({min(speeds), max(speeds)})
     c = 0  # first road class
-    fig_t, ax_t = plt.subplots(2, len(show), figsize=(5.5 * len(show), 6), squeeze=False)
-    fig_p, ax_p = plt.subplots(2, len(show), figsize=(5.5 * len(show), 6), squeeze=False)
+    fig, axes = plt.subplots(2, len(show), figsize=(5.5 * len(show), 6), squeeze=False)
     for i, v in enumerate(show):
         s = speeds.index(v)
         for k, (sig, what) in enumerate((("tractor_acc", "tractor CG"), ("nose_acc", "nose gear"))):
+            ax = axes[k, i]
             for name, style in (
                 ("passive", dict(color="k", lw=0.8)),
                 (other, dict(color="tab:red", lw=0.8, alpha=0.85)),
             ):
                 x = traces[name][sig][c, s]  # (roads, steps)
-                t = dt * np.arange(1, x.shape[1] + 1)
-                ax_t[k, i].plot(t, x[0], label=name, **style)
+                if kind == "time_domain":
+                    ax.plot(dt * np.arange(1, x.shape[1] + 1), x[0], label=name, **style)
+                    continue
                 good = np.isfinite(x).all(axis=1)
                 if good.any() and x.shape[1] >= 16:
                     f, pxx = scipy.signal.welch(x[good], fs=1.0 / dt, nperseg=min(256, x.shape[1]), axis=1)
-                    ax_p[k, i].semilogy(f, pxx.mean(axis=0), label=name, **style)
-            ax_t[k, i].set_title(f"{what}, {v:g} km/h, test road {cfg['road_seeds'][0]}", fontsize=9)
-            ax_t[k, i].set_ylabel("m/s²")
-            ax_p[k, i].set_title(f"{what}, {v:g} km/h, mean over {cfg['roads']} roads", fontsize=9)
-            ax_p[k, i].set_ylabel("PSD ((m/s²)²/Hz)")
-            for ax in (ax_t[k, i], ax_p[k, i]):
-                ax.grid(alpha=0.3)
-        ax_t[1, i].set_xlabel("time (s)")
-        ax_p[1, i].set_xlabel("frequency (Hz)")
-    ax_t[0, 0].legend(fontsize=8)
-    ax_p[0, 0].legend(fontsize=8)
-    fig_t.suptitle(f"Time domain, passive vs {other}, action set '{aset}' (cf. paper Figs. 4-7 (a))")
-    fig_p.suptitle(f"Acceleration PSD, passive vs {other}, action set '{aset}' (cf. paper Figs. 4-7 (b))")
-    out[f"time_domain_{aset}.png"] = png(fig_t)
-    out[f"psd_{aset}.png"] = png(fig_p)
-    return out
+                    ax.semilogy(f, pxx.mean(axis=0), label=name, **style)
+            if kind == "time_domain":
+                ax.set_title(f"{what}, {v:g} km/h, test road {cfg['road_seeds'][0]}", fontsize=9)
+                ax.set_ylabel("m/s²")
+            else:
+                ax.set_title(f"{what}, {v:g} km/h, mean over {cfg['roads']} roads", fontsize=9)
+                ax.set_ylabel("PSD ((m/s²)²/Hz)")
+            ax.grid(alpha=0.3)
+        axes[1, i].set_xlabel("time (s)" if kind == "time_domain" else "frequency (Hz)")
+    axes[0, 0].legend(fontsize=8)
+    if kind == "time_domain":
+        fig.suptitle(f"Time domain, passive vs {other}, action set '{aset}' (cf. paper Figs. 4-7 (a))")
+    else:
+        fig.suptitle(f"Acceleration PSD, passive vs {other}, action set '{aset}' (cf. paper Figs. 4-7 (b))")
+    return fig
 
 
 def _warm_up() -> None:
@@ -401,14 +437,15 @@ def _warm_up() -> None:
 
 
 class FigureWorker:
-    """Draws the figures in a second process while the rollouts go on (Linux).
+    """Draws the figures in two other processes while the rollouts go on (Linux).
 
     Forked at the start of ``run`` (before torch, SB3 or a parallel kernel has started a thread),
-    it imports matplotlib and scipy.signal while this process loads the agents, and draws an
-    action set's figures as soon as that set is scored: the same code and settings, so the same
-    bytes, ready about when the last set is, and this process never imports matplotlib. Where
-    fork is not the safe choice (macOS, Windows) or no process can be started, or the worker
-    dies, the figures are drawn in this process as before.
+    they import matplotlib and scipy.signal while this process loads the agents, and draw an
+    action set's figures as soon as that set is scored, in the two parts of ``FIGURE_PARTS`` at
+    once (the last set's figures are what the run waits for at its end: ~0.7 s instead of ~1.5 s
+    here): the same code and settings, so the same bytes, and this process never imports
+    matplotlib. Where fork is not the safe choice (macOS, Windows) or no process can be started,
+    or a worker dies, the figures are drawn in this process as before.
     """
 
     def __init__(self) -> None:
@@ -420,23 +457,25 @@ class FigureWorker:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
-            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
-            self.pool.submit(_warm_up)
+            self.pool = ProcessPoolExecutor(len(FIGURE_PARTS), mp_context=multiprocessing.get_context("fork"))
+            for _ in FIGURE_PARTS:
+                self.pool.submit(_warm_up)
         except (OSError, ImportError, ValueError, RuntimeError):
             self.close()
 
     def submit(self, args: tuple[Any, ...]) -> None:
-        """Queue ``set_figures(*args)``."""
-        job = None
-        if self.pool is not None:
-            try:
-                job = self.pool.submit(set_figures, *args)
-            except RuntimeError:  # a broken pool (BrokenProcessPool is one)
-                job = None
-        self.jobs.append((job, args))
+        """Queue ``set_figures(*args)``, one job per part of ``FIGURE_PARTS``."""
+        for part in FIGURE_PARTS:
+            job = None
+            if self.pool is not None:
+                try:
+                    job = self.pool.submit(set_figures, *args, part)
+                except RuntimeError:  # a broken pool (BrokenProcessPool is one)
+                    job = None
+            self.jobs.append((job, (*args, part)))
 
     def results(self) -> dict[str, bytes]:
-        """Every queued set's figures, in submission order; the worker is shut down."""
+        """Every queued set's figures, in submission order; the workers are shut down."""
         from concurrent.futures.process import BrokenProcessPool
 
         out: dict[str, bytes] = {}
