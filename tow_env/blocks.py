@@ -42,18 +42,24 @@ def effective_rows(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return g_eff, w_eff
 
 
-def to_lanes(arr: np.ndarray, n_blocks: int, lanes: int = dynamics.LANES) -> np.ndarray:
-    """Rows (B, ...) as lanes of blocks (n_blocks, ..., lanes); a partial last block's spare lanes
-    repeat row B-1 (they are never computed: ``STATE.lanes``)."""
+def to_lanes(arr: np.ndarray, n_blocks: int, lanes: int = dynamics.LANES, fill: int | None = None) -> np.ndarray:
+    """Rows (B, ...) as lanes of blocks (n_blocks, ..., lanes), ``fill`` rows (default ``lanes``)
+    per block: row i in lane ``i % fill`` of block ``i // fill``. Spare lanes repeat a real row
+    (they are never computed: ``STATE.lanes``)."""
     arr = np.asarray(arr, dtype=float)
-    rows = np.minimum(np.arange(n_blocks * lanes), arr.shape[0] - 1)
+    fill = lanes if fill is None else fill
+    block, lane = np.divmod(np.arange(n_blocks * lanes), lanes)
+    rows = np.minimum(block * fill + np.minimum(lane, fill - 1), arr.shape[0] - 1)
     out = arr[rows].reshape((n_blocks, lanes) + arr.shape[1:])
     return np.ascontiguousarray(np.moveaxis(out, 1, -1))
 
 
-def from_lanes(arr: np.ndarray, batch: int) -> np.ndarray:
-    """Inverse of ``to_lanes``: lanes of blocks (n_blocks, ..., LANES) back to rows (batch, ...)."""
+def from_lanes(arr: np.ndarray, batch: int, fill: int | None = None) -> np.ndarray:
+    """Inverse of ``to_lanes``: lanes of blocks (n_blocks, ..., lanes), ``fill`` rows per block
+    (default: every lane), back to rows (batch, ...)."""
     out = np.moveaxis(arr, -1, 1)
+    if fill is not None:
+        out = out[:, :fill]
     return out.reshape((-1,) + out.shape[2:])[:batch]
 
 

@@ -124,14 +124,16 @@ class TowingCore:
         self.x0 = task.start_position
         self.num_threads = int(num_threads)
         # A single env is a block of one lane (its numbers contiguous); a batch runs in blocks of
-        # LANES. The arithmetic of a lane does not depend on the block it is in.
+        # LANES, each holding ``fill`` envs. The arithmetic of a lane does not depend on the block it is in.
         self.lanes = lanes = 1 if batch == 1 else dynamics.LANES
-        self.n_blocks = n_blocks(batch, lanes)
-        self.tasks = records(task_record(task, interface))
+        self.n_blocks, self.fill = block_fill(batch, lanes, self.num_threads)
+        rec = task_record(task, interface)
+        rec["block_envs"] = self.fill
+        self.tasks = records(rec)
         self._blocks = np.zeros(
             self.n_blocks, dtype=kernels.env_dtype(lanes, max(kernels.HEIGHT_ROWS, task.substeps + 2))
         )
-        self._blocks["lanes"] = np.minimum(lanes, batch - lanes * np.arange(self.n_blocks))
+        self._blocks["lanes"] = np.minimum(self.fill, batch - self.fill * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
         self.profile = np.zeros((batch, task.road.points + 1))  # one period + its first point again
@@ -160,7 +162,7 @@ class TowingCore:
 
     def _set_params(self, i: int, p: TowingParams) -> None:
         """Give env ``i`` the system of parameters ``p`` (its block gets a system of its own if need be)."""
-        block, lane = divmod(i, self.lanes)
+        block, lane = divmod(i, self.fill)
         env = self._blocks[block]
         shared = p is self.task.params or p == self.task.params
         if shared and env["sys"] == 0:
@@ -188,7 +190,7 @@ class TowingCore:
             prof = self.task.road_profile(ep, surfaces)
             self.profile[i, :-1] = prof
             self.profile[i, -1] = prof[0]
-            block, lane = divmod(int(i), self.lanes)
+            block, lane = divmod(int(i), self.fill)
             env = self._blocks[block]
             env["speed"][lane] = ep.speed_kmh / 3.6
             if ep.timeline is not None:
@@ -253,7 +255,7 @@ class TowingCore:
 
     # ------------------------------------------------------------------------------ observables
     def _rows(self, name: str, width: int) -> np.ndarray:
-        return from_lanes(self._blocks[name][:, :width], self.batch)
+        return from_lanes(self._blocks[name][:, :width], self.batch, self.fill)
 
     @property
     def x(self) -> np.ndarray:
@@ -263,7 +265,9 @@ class TowingCore:
     @x.setter
     def x(self, value: np.ndarray) -> None:
         n = 2 * self.n_dof
-        self._blocks["x"][:, :n] = to_lanes(np.broadcast_to(value, (self.batch, n)), self.n_blocks, self.lanes)
+        self._blocks["x"][:, :n] = to_lanes(
+            np.broadcast_to(value, (self.batch, n)), self.n_blocks, self.lanes, self.fill
+        )
 
     @property
     def acc(self) -> np.ndarray:
@@ -283,7 +287,7 @@ class TowingCore:
     @property
     def n_sub(self) -> np.ndarray:
         """Physics steps since each env's episode began."""
-        return from_lanes(self._blocks["n_sub"], self.batch)
+        return from_lanes(self._blocks["n_sub"], self.batch, self.fill)
 
     def front_position(self, i: int) -> float:
         """Env ``i``'s front axle along the road now (m)."""
@@ -291,8 +295,25 @@ class TowingCore:
 
     def running_rms(self) -> np.ndarray:
         """RMS (B, 2) of the tractor CG and nose-gear accelerations over the episode so far."""
-        sums, n = self._rows("sum_sq", 2), from_lanes(self._blocks["n_samples"], self.batch)
+        sums, n = self._rows("sum_sq", 2), from_lanes(self._blocks["n_samples"], self.batch, self.fill)
         return np.sqrt(sums / np.maximum(n, 1)[:, None])
+
+
+def block_fill(batch: int, lanes: int, num_threads: int) -> tuple[int, int]:
+    """``(n_blocks, fill)``: the fewest blocks of ``lanes`` that hold ``batch`` envs, as many more
+    as make their count a multiple of ``num_threads``, and the envs per block that spread the
+    batch evenly over them.
+
+    A thread steps whole blocks, so blocks filled in turn load the threads unevenly: 200 envs in
+    blocks of 64, 64, 64 and 8 give two threads 128 and 72 envs, in blocks of 50 each 100 (an
+    evaluation's batch: its kernel time drops by a fifth). Which lane an env is in changes no bit
+    of its results.
+    """
+    blocks = n_blocks(batch, lanes)
+    if blocks > 1 and num_threads > 1:
+        blocks = -(-blocks // num_threads) * num_threads
+    fill = -(-batch // blocks)
+    return n_blocks(batch, fill), fill
 
 
 def threads(num_threads: int | None) -> int:

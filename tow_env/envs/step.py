@@ -205,6 +205,8 @@ def wk_analog_response(f: Any, wk: dict[str, float] = ISO_2631_WK) -> np.ndarray
 
 TASK = np.dtype(
     [
+        # envs per block: env i is lane ``i % block_envs`` of block ``i // block_envs`` (``core.block_fill``)
+        ("block_envs", np.int64),
         ("substeps", np.int64),
         ("h", np.float64),  # physics step (s)
         ("start", np.float64),  # front axle's start along the road (m): every wheel on the profile
@@ -301,7 +303,8 @@ SHARES = (
 
 @functools.lru_cache(maxsize=None)
 def env_dtype(lanes: int = LANES, rows: int = HEIGHT_ROWS) -> np.dtype:
-    """``ENV`` for blocks of ``lanes`` envs: env i is lane ``i % lanes`` of block ``i // lanes``.
+    """``ENV`` for blocks of ``lanes`` envs, ``n = TASK.block_envs`` of them in use: env i is lane
+    ``i % n`` of block ``i // n``.
 
     The road under the wheels is computed ``HEIGHT_ROWS`` physics steps ahead at a time
     (``fill_heights``): each env then reads its profile in order, not a scattered sample per
@@ -880,10 +883,9 @@ def step_serial(tasks, systems, envs, profiles, actions, noise, obs, out, work):
     if bad >= 0:
         return bad
     task, w = tasks[0], work[0]
-    lanes = envs[0].x.shape[1]
     for b in range(envs.shape[0]):
         env = envs[b]
-        control_step(task, systems[env.sys], env, b * lanes, profiles, actions, noise, obs, out, w)
+        control_step(task, systems[env.sys], env, b * task.block_envs, profiles, actions, noise, obs, out, w)
     return -1
 
 
@@ -896,10 +898,9 @@ def step_parallel(tasks, systems, envs, profiles, actions, noise, obs, out, work
     n_blocks, n_chunks = envs.shape[0], work.shape[0]
     for c in prange(n_chunks):
         task, w = tasks[0], work[c]  # records are taken inside the parallel loop (numba passes no record into it)
-        lanes = envs[0].x.shape[1]
         for b in range(c * n_blocks // n_chunks, (c + 1) * n_blocks // n_chunks):
             env = envs[b]
-            control_step(task, systems[env.sys], env, b * lanes, profiles, actions, noise, obs, out, w)
+            control_step(task, systems[env.sys], env, b * task.block_envs, profiles, actions, noise, obs, out, w)
     return -1
 
 
@@ -956,8 +957,8 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
     lanes = envs[0].x.shape[1]
     for r in range(rows.shape[0]):
         row = rows[r]
-        env = envs[row // lanes]
-        t = row % lanes
+        env = envs[row // task.block_envs]
+        t = row % task.block_envs
         sys = systems[env.sys]
         for i in range(dynamics.MAX_STATE):
             env.x[i, t] = sys.x_rest[i, t]
@@ -1031,6 +1032,6 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
 @jit
 def front_position_of(tasks, envs, row):
     """``front_position`` of env ``row`` now (for rendering)."""
-    lanes = envs[0].x.shape[1]
-    env, t = envs[row // lanes], row % lanes
+    n = tasks[0].block_envs
+    env, t = envs[row // n], row % n
     return front_position(tasks[0], env, t, env.n_sub[t] * tasks[0].h)
