@@ -15,7 +15,7 @@ import zlib
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-import scipy.stats
+import scipy.special
 
 from tow_env.envs import TowSlipOutVectorEnv
 from tow_env.envs.interface import ROAD_CLASS_NAMES, ROAD_SPLIT_NAMES, termination_name
@@ -245,7 +245,9 @@ def interval(values: np.ndarray, axis: int = -1) -> tuple[np.ndarray, np.ndarray
     mean = values.mean(axis=axis)
     if n < 2:
         return mean, np.full_like(mean, np.nan)
-    half = scipy.stats.t.ppf(0.975, n - 1) * values.std(axis=axis, ddof=1) / np.sqrt(n)
+    # Student's t quantile: scipy.special.stdtrit is what scipy.stats.t.ppf calls (the same bits),
+    # without scipy.stats's ~0.5 s of imports
+    half = scipy.special.stdtrit(n - 1, 0.975) * values.std(axis=axis, ddof=1) / np.sqrt(n)
     return mean, half
 
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 from . import dynamics
@@ -204,6 +203,8 @@ def integrate_reference(
     dozens of rejected steps). Slow: for tests and benchmarks. ``a_long`` (B, n_t): the train's
     longitudinal acceleration, first-order hold like the road (``integrate_fast``).
     """
+    import scipy.integrate  # here: ~0.3 s of imports (its optimize, special, ...) that the env never needs
+
     batch, n_t, _ = road.shape
     ax = np.zeros((batch, n_t)) if a_long is None else np.broadcast_to(np.asarray(a_long, dtype=float), (batch, n_t))
     rate = np.diff(road, axis=1) / dt
