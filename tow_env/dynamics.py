@@ -7,12 +7,12 @@ reference integrator, whose right-hand side is ``accelerations``. ``model.py`` b
 element tables they read (``model.build_model``) and packs them (``model.system_block``);
 ``docs/model.md`` has every equation.
 
-Data layout. Systems are integrated in blocks of ``LANES`` (8), with the system on the last,
-contiguous axis of every array ("lanes"), so that each operation runs on 8 systems at once in
+Data layout. Systems are integrated in blocks of ``LANES`` (64), with the system on the last,
+contiguous axis of every array ("lanes"), so that each operation runs on several systems at once in
 the CPU's vector registers. A block's arrays are numpy structured records that compiled code
 reads by field name:
 
-* ``SYSTEM``: the models of a block's 8 systems: element tables, geometry (the nonzeros of the
+* ``SYSTEM``: the models of a block's systems: element tables, geometry (the nonzeros of the
   compression rows), masses, and the ETD2RK matrices of the linearisation for the step ``h``.
 * ``STATE_FIELDS``: the 8 states ``x = [q, q']``, the accelerations, element forces and
   nonlinear remainder at them, and the element tables in use (the rods' entries move with the

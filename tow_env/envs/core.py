@@ -306,7 +306,7 @@ def block_fill(batch: int, lanes: int, num_threads: int) -> tuple[int, int]:
 
     A thread steps whole blocks, so blocks filled in turn load the threads unevenly: 200 envs in
     blocks of 64, 64, 64 and 8 give two threads 128 and 72 envs, in blocks of 50 each 100 (an
-    evaluation's batch: its kernel time drops by a fifth). Which lane an env is in changes no bit
+    evaluation's batch: its kernel time per env-step drops by 17 %). Which lane an env is in changes no bit
     of its results.
     """
     blocks = n_blocks(batch, lanes)

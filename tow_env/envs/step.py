@@ -839,7 +839,7 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
 
     Rod by rod over the lanes: each rod's two libm calls (a power and a sine) per lane are the
     costliest arithmetic of a physics step while the clamp moves, and a tight loop keeps them in
-    flight back to back (~10 % of a step at 1024 envs against a call per lane).
+    flight back to back (4-12 % off a step at 1024 envs against a call per lane, measured).
     """
     inv_n = 1.0 / sys.tyre_n
     for r in range(2):
