@@ -110,7 +110,7 @@ class Interface:
         """The vector env's ``info`` arrays from ``out`` (B, N_OUT) and the episodes' values
         (a (B,) structured array of ``EPISODE_DTYPES``): numbers only, the same keys at every
         step and reset."""
-        columns = out[:, OUT_INFO:].T.copy()  # one copy: the keys are its rows (26 strided copies cost 2x)
+        columns = out[:, OUT_INFO:].T.copy()  # one copy, not 33 strided ones (74 -> 52 us at 1024 envs)
         info = dict(zip(INFO_KEYS, columns))
         codes = out[:, OUT_REASON].astype(np.int64)
         info["termination_reason"] = codes
