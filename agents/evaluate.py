@@ -216,6 +216,15 @@ def build_agents(
     return agents, skipped
 
 
+def _one_torch_thread() -> None:
+    """Run a loaded policy's forward pass on one torch thread: for a batch of at most a few hundred
+    observations through a 64-64 MLP a second thread costs more than it gains (a ``Linear`` of 80
+    rows: 14 us on one thread, 25 us on two, here), and the compiled step wants the cores."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
 def _pick_other(summary: dict[str, Any], names: Sequence[str]) -> str | None:
     """PPO if present, else the non-passive agent of best mean return over classes and speeds."""
     others = [n for n in names if n != "passive"]
@@ -474,6 +483,12 @@ class FigureWorker:
                     job = None
             self.jobs.append((job, (*args, part)))
 
+    def threads(self) -> int | None:
+        """Threads for the next rollouts: 1 while a worker draws (it holds a core, and a
+        two-thread step waits at every call on its descheduled thread: measured 3-4x slower
+        per step), else None (numba's default)."""
+        return 1 if any(job is not None and not job.done() for job, _ in self.jobs) else None
+
     def results(self) -> dict[str, bytes]:
         """Every queued set's figures, in submission order; the workers are shut down."""
         from concurrent.futures.process import BrokenProcessPool
@@ -526,6 +541,7 @@ def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tupl
     names = list(args.agents) if args.agents is not None else list(DEFAULT_AGENTS)
     explicit = args.agents is not None
     built = {aset: build_agents(names, explicit, aset, args.ppo_dir, args.cradle) for aset in args.action_sets}
+    _one_torch_thread()
     if explicit:
         for name in names:
             if all(name not in agents for agents, _ in built.values()):
@@ -562,17 +578,22 @@ def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tupl
         for aset, (agents, _) in built.items():
             if not agents:
                 continue  # every agent asked for was skipped on this action set (said in "skipped")
-            res = evaluate(
-                agents,
-                env_config(aset, args.cradle),
-                speeds=args.speeds,
-                road_classes=args.road_classes,
-                n_roads=args.roads,
-                seed=args.seed,
-                steps=args.steps,
-                record=True,
-                on_step=bar.update,
-            )
+            res: dict[str, Any] = {}
+            for name, agent in agents.items():  # agent by agent: each picks its threads (FigureWorker.threads)
+                one = evaluate(
+                    {name: agent},
+                    env_config(aset, args.cradle),
+                    speeds=args.speeds,
+                    road_classes=args.road_classes,
+                    n_roads=args.roads,
+                    seed=args.seed,
+                    steps=args.steps,
+                    record=True,
+                    on_step=bar.update,
+                    num_threads=worker.threads(),
+                )
+                episodes = res.get("episodes", {})
+                res = {**one, "episodes": {**episodes, **one["episodes"]}}
             results["agents"][aset] = {n: a.describe() for n, a in agents.items()}
             results["summary"][aset] = summarise(res, reference="passive")
             keep = (
@@ -601,6 +622,7 @@ def run_tasks(args: argparse.Namespace, command: str) -> dict[str, Any]:
 
     t0 = time.perf_counter()
     built = {task: leaderboard.task_agents(task, args.agents, args.ppo_dir) for task in args.task}
+    _one_torch_thread()
     episodes = {task: args.episodes or leaderboard.SUITE_EPISODES[task] for task in args.task}
     total = sum(len(agents) * episodes[task] * args.steps for task, (agents, _) in built.items())
     results: dict[str, Any] = {"command": command, "version": tow_env.__version__, "seed": args.seed, "tasks": {}}

@@ -71,6 +71,7 @@ def rollout(
     record: bool = False,
     on_step: Callable[[int], None] | None = None,
     max_envs: int = MAX_ENVS,
+    num_threads: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Run ``agent`` (deterministic) once through each episode ``(road_class, speed_kmh, road_seed)``.
 
@@ -89,6 +90,8 @@ def rollout(
     :param record: also return the tractor CG and nose-gear acceleration sensors (m/s^2) at each
         step, ``(n, steps)``, NaN after an episode's end.
     :param on_step: called with the number of envs after every control step (progress bars).
+    :param num_threads: threads of the vector env's step (None: numba's default; 1 while another
+        process keeps a core busy, where a two-thread step would wait on the descheduled thread).
     :return: arrays over episodes: ``return``, ``tractor_rms``, ``nose_rms`` (m/s^2),
         ``terminated`` (bool), ``steps``, ``termination_reason``, and from the reset infos
         ``road_seed``, ``road_split``, ``road_class``, ``speed_kmh``, ``aircraft_mass``,
@@ -121,7 +124,9 @@ def rollout(
     for lo in range(0, n, max_envs):
         hi = min(lo + max_envs, n)
         part = agent.chunk(lo, hi) if hasattr(agent, "chunk") else agent
-        _rollout_chunk(part, episodes[lo:hi], cfg, steps, seed, record, on_step, {k: v[lo:hi] for k, v in out.items()})
+        _rollout_chunk(
+            part, episodes[lo:hi], cfg, steps, seed, record, on_step, {k: v[lo:hi] for k, v in out.items()}, num_threads
+        )
     return out
 
 
@@ -134,10 +139,11 @@ def _rollout_chunk(
     record: bool,
     on_step: Callable[[int], None] | None,
     out: dict[str, np.ndarray],
+    num_threads: int | None = None,
 ) -> None:
     """``rollout`` for at most ``MAX_ENVS`` episodes, filling the views ``out``."""
     n = len(episodes)
-    env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=steps, **cfg)
+    env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=steps, num_threads=num_threads, **cfg)
     seeds = [int(e[2]) for e in episodes]
     groups: dict[tuple[str | None, float | None], list[int]] = {}
     for i, (road_class, speed, _) in enumerate(episodes):
@@ -208,6 +214,7 @@ def evaluate(
     steps: int = 1000,
     record: bool = False,
     on_step: Callable[[int], None] | None = None,
+    num_threads: int | None = None,
 ) -> dict[str, Any]:
     """Score ``agents`` on the same held-out TEST episodes (paired).
 
@@ -217,6 +224,7 @@ def evaluate(
     :param agents: ``{name: agent}``.
     :param env_config: ``TowSlipOutEnv`` keyword arguments; ``road_split`` is forced to
         ``"test"`` (another value raises ValueError).
+    :param num_threads: threads of the rollouts' vector envs (``rollout``); no result depends on it.
     :return: ``{"road_classes", "speeds", "road_seeds", "episodes": {name: {metric: array
         (n_classes, n_speeds, n_roads)}}}`` with the metrics of ``rollout``.
     """
@@ -233,7 +241,9 @@ def evaluate(
         "episodes": {},
     }
     for name, agent in agents.items():
-        res = rollout(agent, episodes, cfg, steps=steps, seed=seed, record=record, on_step=on_step)
+        res = rollout(
+            agent, episodes, cfg, steps=steps, seed=seed, record=record, on_step=on_step, num_threads=num_threads
+        )
         result["episodes"][name] = {k: v.reshape(shape + v.shape[1:]) for k, v in res.items()}
     return result
 

@@ -159,6 +159,9 @@ class TowSlipOutVectorEnv(VectorEnv):
         self._all = np.arange(n)
         self._started = False
         self.episodes: list[Any] = [None] * n
+        # the step infos' keys with their masks, in batch_info's order: key, _key, ...
+        keys = self.interface.batch_info(self.core.out[:1], self.core.episode_values[:1])
+        self._masked_keys = tuple(name for key in keys for name in (key, "_" + key))
 
     # ------------------------------------------------------------------------------------ reset
     def reset(
@@ -260,10 +263,9 @@ class TowSlipOutVectorEnv(VectorEnv):
             infos["final_info"], infos["_final_info"] = final_info, infos["_final_obs"].copy()
             self._reset_rows(ended, [self.task.sample_episode(self._rngs[i]) for i in ended], infos)
         else:  # every env stepped: every key is present for every env (one mask, shared by the keys)
-            everyone = np.ones(self.num_envs, dtype=bool)
-            for key, value in info.items():
-                infos[key] = value
-                infos["_" + key] = everyone
+            columns: list[Any] = [np.ones(self.num_envs, dtype=bool)] * (2 * len(info))
+            columns[::2] = info.values()  # key, _key, ... in one C-level pass (a loop: ~20 us a step)
+            infos = dict(zip(self._masked_keys, columns))
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
             self._autoreset = terminated | truncated
         return core.obs.copy(), reward, terminated, truncated, infos
