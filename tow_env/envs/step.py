@@ -23,6 +23,13 @@ when the state fails) and ``out``: ``[reward, termination code, *INFO_KEYS]`` (f
 
 The module is long on purpose: the whole control step, in the named parts the spec reads, in one
 place beside it, compiled as one unit.
+
+One type per argument (the comments ``ONE_TYPE``). numba compiles a function once per tuple of
+argument types, and a constant argument (``-1``, ``True``) is typed as that literal, a record's
+2-D field differently from a row of a 3-D one. ``reset_rows`` and ``control_step`` call the same
+parts (``accelerations``, ``observe``, ``fill_heights``, ``wheel_heights``, ``move_rods``), so
+they pass ``np.int64``/``np.bool_`` constants and rows of 3-D fields: each part compiles once
+for both, and the first ``make`` + ``reset`` + ``step`` on a fresh install compiles ~6 s less.
 """
 
 from __future__ import annotations
@@ -353,9 +360,6 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
     own = (
         ("action", MAX_ACT),
         ("setpoint", MAX_ACT),
-        ("r_prev", N_ROAD),
-        ("r_now", N_ROAD),
-        ("r_next", N_ROAD),
         ("rate", N_ROAD),
         ("rate_next", N_ROAD),
         ("summary", N_SUMMARY),
@@ -363,9 +367,12 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
     # a_long: the train's longitudinal acceleration at the physics step's end, written only when
     # the task's models carry longitudinal loads (read only then: sys.long_on)
     vectors = ("f_active", "a_long", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front", "seat")
+    # road: the heights under the wheels at a reset's first two physics steps, rows of a 3-D field
+    # like env.heights, so that a row has the type of a heights row (see ``ONE_TYPE``)
     return np.dtype(
         dynamics.work_fields(L)
         + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
+        + [("road", np.float64, (2, N_ROAD, L))]
         + [(name, np.float64, (L,)) for name in vectors],
         align=True,
     )
@@ -664,7 +671,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         s[S_ROD_MAX, t] = -np.inf
         w.f_active[t] = 0.0
     if env.hp + task.substeps + 2 > env.heights.shape[0]:
-        fill_heights(task, env, base, profiles, -1)
+        fill_heights(task, env, base, profiles, np.int64(-1))  # ONE_TYPE
     hp = env.hp
     force_limit = task.act_high[task.active_index] if task.active_index >= 0 else 1.0
     rods = task.rods
@@ -694,7 +701,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         etd2_step(sys, env, r_now, w.rate, w.f_active, w.a_long, w)
         accept_step(sys, env, w)  # a non-finite state is not taken: the env terminates this step
         if rods:
-            move_rods(task, sys, env, w, 0, nl, True)
+            move_rods(task, sys, env, w, np.int64(0), nl, np.bool_(True))  # ONE_TYPE
         accelerations(
             sys,
             env,
@@ -813,7 +820,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
                 row[i] = _finite(row[i])
         for i in range(n_act):
             env.prev_action[i, t] = w.action[i, t]
-    observe(task, sys, env, base, profiles, noise, obs, w, -1)
+    observe(task, sys, env, base, profiles, noise, obs, w, np.int64(-1))  # ONE_TYPE
 
 
 @jit
@@ -942,7 +949,7 @@ def init_blocks(tasks, systems, envs, work):
             for i in range(MAX_ACT):
                 env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             if task.rods:
-                move_rods(task, sys, env, w, t, t + 1, False)
+                move_rods(task, sys, env, w, t, t + 1, np.bool_(False))
 
 
 @jit
@@ -967,7 +974,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
             env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             env.prev_action[i, t] = 0.0
         if task.rods:
-            move_rods(task, sys, env, w, t, t + 1, False)
+            move_rods(task, sys, env, w, t, t + 1, np.bool_(False))
         env.n_sub[t] = 0
         env.sum_sq[0, t] = 0.0
         env.sum_sq[1, t] = 0.0
@@ -979,14 +986,15 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
         env.wk_sum_sq[t] = 0.0
         env.failed[t] = 0
         fill_heights(task, env, row - t, profiles, t)
+        r_now, r_next = w.road[0], w.road[1]
         for k in range(N_ROAD):
             for u in range(lanes):
-                w.r_now[k, u] = 0.0
+                r_now[k, u] = 0.0
                 w.rate[k, u] = 0.0
-        wheel_heights(task, env, t, profiles[row], 0, w.r_now)
-        wheel_heights(task, env, t, profiles[row], 1, w.r_next)
+        wheel_heights(task, env, t, profiles[row], np.int64(0), r_now)  # ONE_TYPE
+        wheel_heights(task, env, t, profiles[row], np.int64(1), r_next)
         for k in range(N_ROAD):
-            w.rate[k, t] = (w.r_next[k, t] - w.r_now[k, t]) * (1.0 / task.h)
+            w.rate[k, t] = (r_next[k, t] - r_now[k, t]) * (1.0 / task.h)
         for u in range(env.lanes):
             w.f_active[u] = env.act[task.active_index, u] if task.active_index >= 0 else 0.0
             w.a_long[u] = 0.0
@@ -999,7 +1007,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
             env,
             env.x[:n_dof],
             env.x[n_dof : 2 * n_dof],
-            w.r_now,
+            r_now,
             w.rate,
             w.f_active,
             w.a_long,
