@@ -263,6 +263,10 @@ def test_autoreset_modes_follow_sync_vector_env(mode):
         r1, r2 = native.step(a), sync.step(a)
         for x, y in zip(r1[:4], r2[:4]):
             assert np.array_equal(x, y), k
+        if mode != "same_step" or not r1[3].any():  # infos: the same keys and masks, in the same order
+            assert list(r1[4]) == list(r2[4]), k
+            for key, value in r1[4].items():
+                assert value.dtype == r2[4][key].dtype and np.array_equal(value, r2[4][key]), (k, key)
         if mode == "same_step" and r1[3].any():
             for i in np.flatnonzero(r1[3]):
                 assert np.array_equal(r1[4]["final_obs"][i], r2[4]["final_obs"][i])

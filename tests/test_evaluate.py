@@ -19,17 +19,17 @@ ROOT = Path(__file__).resolve().parents[1]
 ACTIVE = {"action_set": "active"}
 
 
-def _small(seed=0):
+def _small(seed=0, num_threads=None):
     agents = {
         "passive": make_agent("passive", ACTIVE),
         "skyhook": SkyhookAgent(ACTIVE, gain=3e4),
         "lqr": make_agent("lqr", ACTIVE),
     }
-    return evaluate(agents, ACTIVE, speeds=(10.0, 40.0), n_roads=3, seed=seed, steps=120)
+    return evaluate(agents, ACTIVE, speeds=(10.0, 40.0), n_roads=3, seed=seed, steps=120, num_threads=num_threads)
 
 
 def test_deterministic_paired_and_held_out():
-    a, b = _small(), _small()
+    a, b = _small(), _small(num_threads=1)  # the same on one thread as on numba's default
     for name in a["episodes"]:
         for key, value in a["episodes"][name].items():
             assert np.array_equal(value, b["episodes"][name][key]), (name, key)
@@ -244,3 +244,21 @@ def test_a_second_run_into_the_same_out_replaces_the_first(tmp_path, capsys):
     written = second(["--agents", "passive", "--action-set", "clamp", *quick], first)
     assert written == own | {"rms_vs_speed_clamp.png"}
     second(["--agents", "passive", "lqr", "--action-set", "active", *quick], written)
+
+
+def test_rollouts_take_one_thread_while_a_figure_worker_draws():
+    """evaluate.py steps on one thread while a figure job runs (a two-thread step would wait on
+    the thread the worker's process deschedules), on numba's default once every job is done."""
+    from concurrent.futures import Future
+
+    from agents.evaluate import FigureWorker
+
+    worker = FigureWorker.__new__(FigureWorker)  # no processes: only the job bookkeeping
+    worker.pool, running, done = None, Future(), Future()
+    done.set_result({})
+    worker.jobs = [(done, ()), (None, ())]  # a drawn job and one drawn in this process
+    assert worker.threads() is None
+    worker.jobs.append((running, ()))
+    assert worker.threads() == 1
+    running.set_result({})
+    assert worker.threads() is None
