@@ -171,16 +171,17 @@ def _rollout_chunk(
     layout_names = env.interface.obs_names
     cols = [layout_names.index("tractor_acc"), layout_names.index("nose_gear_acc")]
     scales = np.array([env.interface.sensor_scale[0], env.interface.sensor_scale[2]])
-    alive = np.ones(n, dtype=bool)
+    alive, every = np.ones(n, dtype=bool), True
     state, start = None, np.ones(n, dtype=bool)
     for k in range(steps):
         action, state = agent.predict(obs, state=state, episode_start=start, deterministic=True)
         start = np.zeros(n, dtype=bool)
         obs, reward, terminated, truncated, info = env.step(action)
-        out["return"][alive] += reward[alive]
+        rows = slice(None) if every else alive  # plain slices until the first episode ends (cheaper than a mask)
+        out["return"][rows] += reward[rows]
         if record:
-            out["tractor_acc"][alive, k] = obs[alive, cols[0]] * scales[0]
-            out["nose_acc"][alive, k] = obs[alive, cols[1]] * scales[1]
+            out["tractor_acc"][rows, k] = obs[rows, cols[0]] * scales[0]
+            out["nose_acc"][rows, k] = obs[rows, cols[1]] * scales[1]
         ended = alive & (terminated | truncated)
         if ended.any():
             out["tractor_rms"][ended] = info["tractor_acc_rms"][ended]
@@ -192,6 +193,7 @@ def _rollout_chunk(
                 if key in info:
                     out[key][ended] = info[key][ended]
             alive &= ~ended
+            every = False
         if on_step is not None:
             on_step(n)
         if not alive.any():
