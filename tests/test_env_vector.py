@@ -273,3 +273,29 @@ def test_autoreset_modes_follow_sync_vector_env(mode):
                 assert r1[4]["final_info"]["tractor_acc_rms"][i] == r2[4]["final_info"]["tractor_acc_rms"][i]
     with pytest.raises(ValueError, match="autoreset_mode"):
         TowSlipOutVectorEnv(num_envs=2, autoreset_mode="sometimes")
+
+
+def test_resets_in_a_row_share_their_road_surfaces(monkeypatch):
+    """Resets one after another (an evaluation's batch, speed by speed) synthesise each random
+    surface once and give the roads a fresh env gives, bit for bit; at most a batch of surfaces
+    is kept, and the next step drops them."""
+    from tow_env import road
+
+    made = []
+    synthesise = road.iso8608_profile
+    monkeypatch.setattr(road, "iso8608_profile", lambda *a, **k: made.append(1) or synthesise(*a, **k))
+    n, seeds = 6, [7, 8, 9, 7, 8, 9]
+    venv = TowSlipOutVectorEnv(num_envs=n, random_events=2)
+    venv.reset(seed=0, options={"road_seed": seeds, "speed_kmh": 10.0})
+    mask = np.array([False, False, False, True, True, True])
+    venv.reset(seed=list(range(n)), options={"road_seed": seeds, "speed_kmh": 40.0, "reset_mask": mask})
+    assert len(made) == 3 and len(venv.core._surfaces) == 3  # three roads, each synthesised once
+    for i, (seed, speed) in enumerate(zip(seeds, [10.0] * 3 + [40.0] * 3)):
+        fresh = TowSlipOutVectorEnv(num_envs=1, random_events=2)
+        fresh.reset(seed=i, options={"road_seed": seed, "speed_kmh": speed})
+        assert np.array_equal(venv.road_profile(i), fresh.road_profile(0)), i
+    venv.step(np.zeros((n, 4), np.float32))
+    assert venv.core._surfaces == {}
+    for _ in range(3):  # resets without a step keep at most a batch of surfaces
+        venv.reset(seed=0)
+        assert len(venv.core._surfaces) <= n

@@ -149,6 +149,7 @@ class TowingCore:
         self._systems[0] = self._system(task.params)
         self.systems = records(self._systems)
         self._call(kernels.init_blocks, self.tasks, self.systems, self.envs, self.work)
+        self._surfaces: dict = {}  # reset's memo of road surfaces (``road.episode_profile``)
         # one block is one thread's work: a parallel launch would only add its start-up
         self._step = kernels.step_serial if self.num_threads <= 1 or self.n_blocks < 2 else kernels.step_parallel
 
@@ -185,7 +186,12 @@ class TowingCore:
         ``rngs``: the envs' generators, for the observation noise (one draw per env, in order).
         """
         idx = np.asarray(idx, dtype=np.int64)
-        surfaces: dict = {}  # this call's: envs on one road at several speeds synthesise it once
+        # the random surfaces made since the last step: envs on one road at several speeds, in one
+        # call or in resets one after another (an evaluation resets a batch speed by speed),
+        # synthesise it once; at most a batch of them is kept, and the next step drops them
+        surfaces = self._surfaces
+        if len(surfaces) + len(idx) > self.batch:
+            surfaces.clear()
         for i, ep in zip(idx, episodes):
             prof = self.task.road_profile(ep, surfaces)
             self.profile[i, :-1] = prof
@@ -238,6 +244,8 @@ class TowingCore:
         the row of the first non-finite action (-1 if none); then nothing was stepped.
         """
         self._draw_noise(rows, rngs)
+        if self._surfaces:
+            self._surfaces.clear()
         if self._step is kernels.step_parallel:
             _jit.set_threads(self.num_threads)
         return self._call(
