@@ -149,6 +149,34 @@ def test_vector_env_threads_are_validated():
     assert TowSlipOutVectorEnv(num_envs=2, num_threads=1).num_threads == 1
 
 
+@pytest.mark.parametrize(
+    "batch, threads, layout",
+    [
+        (1, 1, (1, 1)),
+        (16, 2, (1, 16)),  # one block: one thread's work
+        (64, 2, (1, 64)),
+        (80, 2, (2, 40)),  # an evaluation's batch: two even blocks, one per thread
+        (200, 2, (4, 50)),  # not 64, 64, 64, 8: the threads get 100 envs each
+        (200, 1, (4, 50)),
+        (1024, 2, (16, 64)),
+        (1025, 2, (18, 57)),  # 17 blocks round up to 18 for two threads
+        (1025, 1, (17, 61)),
+    ],
+)
+def test_blocks_spread_the_batch_evenly_over_the_threads(batch, threads, layout):
+    from tow_env.envs.core import block_fill
+
+    n_blocks, block_envs = block_fill(batch, dynamics.LANES, threads)
+    assert (n_blocks, block_envs) == layout
+    assert block_envs <= dynamics.LANES and (n_blocks - 1) * block_envs < batch <= n_blocks * block_envs
+    from tow_env._jit import default_threads
+
+    if 1 < batch and threads <= default_threads():  # the engine lays a vector env out so
+        venv = TowSlipOutVectorEnv(num_envs=batch, num_threads=threads)
+        assert (venv.core.n_blocks, venv.core.block_envs) == layout
+        assert venv.core.tasks[0]["block_envs"] == block_envs
+
+
 def test_one_lane_and_many_lanes_give_the_same_accelerations():
     """``model.accelerations`` (blocks of 64) and a one-lane block agree bit for bit."""
     from tow_env.blocks import lane_states, system_blocks

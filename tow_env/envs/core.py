@@ -124,16 +124,17 @@ class TowingCore:
         self.x0 = task.start_position
         self.num_threads = int(num_threads)
         # A single env is a block of one lane (its numbers contiguous); a batch runs in blocks of
-        # LANES, each holding ``fill`` envs. The arithmetic of a lane does not depend on the block it is in.
+        # LANES, each holding ``block_envs`` envs (the kernels' ``TASK.block_envs``). The arithmetic of
+        # a lane does not depend on the block it is in.
         self.lanes = lanes = 1 if batch == 1 else dynamics.LANES
-        self.n_blocks, self.fill = block_fill(batch, lanes, self.num_threads)
+        self.n_blocks, self.block_envs = block_fill(batch, lanes, self.num_threads)
         rec = task_record(task, interface)
-        rec["block_envs"] = self.fill
+        rec["block_envs"] = self.block_envs
         self.tasks = records(rec)
         self._blocks = np.zeros(
             self.n_blocks, dtype=kernels.env_dtype(lanes, max(kernels.HEIGHT_ROWS, task.substeps + 2))
         )
-        self._blocks["lanes"] = np.minimum(self.fill, batch - self.fill * np.arange(self.n_blocks))
+        self._blocks["lanes"] = np.minimum(self.block_envs, batch - self.block_envs * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
         self.profile = np.zeros((batch, task.road.points + 1))  # one period + its first point again
@@ -163,7 +164,7 @@ class TowingCore:
 
     def _set_params(self, i: int, p: TowingParams) -> None:
         """Give env ``i`` the system of parameters ``p`` (its block gets a system of its own if need be)."""
-        block, lane = divmod(i, self.fill)
+        block, lane = divmod(i, self.block_envs)
         env = self._blocks[block]
         shared = p is self.task.params or p == self.task.params
         if shared and env["sys"] == 0:
@@ -196,7 +197,7 @@ class TowingCore:
             prof = self.task.road_profile(ep, surfaces)
             self.profile[i, :-1] = prof
             self.profile[i, -1] = prof[0]
-            block, lane = divmod(int(i), self.fill)
+            block, lane = divmod(int(i), self.block_envs)
             env = self._blocks[block]
             env["speed"][lane] = ep.speed_kmh / 3.6
             if ep.timeline is not None:
@@ -263,7 +264,7 @@ class TowingCore:
 
     # ------------------------------------------------------------------------------ observables
     def _rows(self, name: str, width: int) -> np.ndarray:
-        return from_lanes(self._blocks[name][:, :width], self.batch, self.fill)
+        return from_lanes(self._blocks[name][:, :width], self.batch, self.block_envs)
 
     @property
     def x(self) -> np.ndarray:
@@ -274,7 +275,7 @@ class TowingCore:
     def x(self, value: np.ndarray) -> None:
         n = 2 * self.n_dof
         self._blocks["x"][:, :n] = to_lanes(
-            np.broadcast_to(value, (self.batch, n)), self.n_blocks, self.lanes, self.fill
+            np.broadcast_to(value, (self.batch, n)), self.n_blocks, self.lanes, self.block_envs
         )
 
     @property
@@ -295,7 +296,7 @@ class TowingCore:
     @property
     def n_sub(self) -> np.ndarray:
         """Physics steps since each env's episode began."""
-        return from_lanes(self._blocks["n_sub"], self.batch, self.fill)
+        return from_lanes(self._blocks["n_sub"], self.batch, self.block_envs)
 
     def front_position(self, i: int) -> float:
         """Env ``i``'s front axle along the road now (m)."""
@@ -303,12 +304,12 @@ class TowingCore:
 
     def running_rms(self) -> np.ndarray:
         """RMS (B, 2) of the tractor CG and nose-gear accelerations over the episode so far."""
-        sums, n = self._rows("sum_sq", 2), from_lanes(self._blocks["n_samples"], self.batch, self.fill)
+        sums, n = self._rows("sum_sq", 2), from_lanes(self._blocks["n_samples"], self.batch, self.block_envs)
         return np.sqrt(sums / np.maximum(n, 1)[:, None])
 
 
 def block_fill(batch: int, lanes: int, num_threads: int) -> tuple[int, int]:
-    """``(n_blocks, fill)``: the fewest blocks of ``lanes`` that hold ``batch`` envs, as many more
+    """``(n_blocks, block_envs)``: the fewest blocks of ``lanes`` that hold ``batch`` envs, as many more
     as make their count a multiple of ``num_threads``, and the envs per block that spread the
     batch evenly over them.
 
@@ -320,8 +321,8 @@ def block_fill(batch: int, lanes: int, num_threads: int) -> tuple[int, int]:
     blocks = n_blocks(batch, lanes)
     if blocks > 1 and num_threads > 1:
         blocks = -(-blocks // num_threads) * num_threads
-    fill = -(-batch // blocks)
-    return n_blocks(batch, fill), fill
+    block_envs = -(-batch // blocks)
+    return n_blocks(batch, block_envs), block_envs
 
 
 def threads(num_threads: int | None) -> int:
