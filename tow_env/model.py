@@ -301,10 +301,9 @@ def build_model(
     c = np.broadcast_to(np.array(c_lin), (batch, n_elem)).copy()
     delta0 = np.zeros((batch, n_elem))
     loaded = power_law[None, :] & (f0 > 0.0)  # an absent rod (no load) has no compression, stiffness or damping
-    if loaded.any():
-        delta0[loaded], k[loaded], c[loaded] = dynamics.power_law_tangent(
-            np.ascontiguousarray(f0[loaded]), tyre_c, n, eta, 1.0 / n
-        )
+    if loaded.any():  # contact by contact: the scalar version the kernels' set_rod compiles anyway
+        tangents = [dynamics.power_law_tangent(float(f), tyre_c, n, eta, 1.0 / n) for f in f0[loaded]]
+        delta0[loaded], k[loaded], c[loaded] = np.array(tangents).T
     unloaded = power_law[None, :] & ~loaded
     k[unloaded] = c[unloaded] = 0.0
     g = p.gravity
