@@ -188,10 +188,31 @@ def env_config(action_set: str, cradle: bool) -> dict[str, Any]:
     return {"action_set": action_set, **({"cradle": True} if cradle else {})}
 
 
+class Deferred:
+    """An agent of ``build_agents(defer=...)``, not made yet: ``build()`` makes it
+    (``make_agent(name, env_config, **kw)``), here or in ``PolicyWorker``'s process."""
+
+    def __init__(self, name: str, env_config: dict[str, Any], kw: dict[str, Any]) -> None:
+        self.name, self.env_config, self.kw = name, env_config, kw
+
+    def build(self) -> Any:
+        from agents import make_agent
+
+        return make_agent(self.name, self.env_config, **self.kw)
+
+
 def build_agents(
-    names: Sequence[str], explicit: bool, action_set: str, ppo_dir: Path | None, cradle: bool = False
+    names: Sequence[str],
+    explicit: bool,
+    action_set: str,
+    ppo_dir: Path | None,
+    cradle: bool = False,
+    defer: Sequence[str] = (),
 ) -> tuple[dict[str, Any], dict[str, str]]:
-    """The agents of one action set and the reasons for those skipped; ValueError for bad input."""
+    """The agents of one action set and the reasons for those skipped; ValueError for bad input.
+
+    Those named in ``defer`` are ``Deferred``: checked and skipped alike, made later.
+    """
     from agents import AGENTS, POLICY_DIR, make_agent
 
     agents: dict[str, Any] = {}
@@ -212,7 +233,10 @@ def build_agents(
                 skipped[name] = f"no shipped policy in {path}"
                 continue
             kw["policy_dir"] = path
-        agents[name] = make_agent(name, env_config(action_set, cradle), **kw)
+        if name in defer:
+            agents[name] = Deferred(name, env_config(action_set, cradle), kw)
+        else:
+            agents[name] = make_agent(name, env_config(action_set, cradle), **kw)
     return agents, skipped
 
 
@@ -513,6 +537,70 @@ class FigureWorker:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
+TORCH_AGENTS = ("ppo",)
+"""The agents that run a torch policy: ``PolicyWorker`` scores them in its own process."""
+
+
+def _score_deferred(agent: Deferred, settings: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Make ``agent`` and score it on one thread (``PolicyWorker``'s job): its ``describe()`` and
+    ``evaluate``'s result."""
+    from agents.evaluation import evaluate
+
+    made = agent.build()
+    _one_torch_thread()
+    return made.describe(), evaluate({agent.name: made}, agent.env_config, num_threads=1, **settings)
+
+
+class PolicyWorker:
+    """Scores the torch policies (``TORCH_AGENTS``) in another process while this one scores the
+    other agents (Linux).
+
+    Importing torch and SB3 takes ~2 s, a third of what the rollouts take; in a process of their
+    own they overlap this one's rollouts (each process steps on one thread of the two cores), and
+    this process never imports torch. Forked at once, before this process has started a thread of a
+    parallel kernel (``FigureWorker`` explains why). A job's exception is raised by ``result``; where
+    no process can be started or it dies, ``result`` returns None and the caller scores the agent
+    here, as before: the numbers are the same either way (a rollout's bits depend on neither the
+    process nor the thread count).
+    """
+
+    def __init__(self, jobs: dict[tuple[str, str], Deferred], settings: dict[str, Any]) -> None:
+        self.pool: Any = None
+        self.futures: dict[tuple[str, str], Any] = {}
+        if not jobs or not sys.platform.startswith("linux"):
+            return
+        try:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
+            for key, agent in jobs.items():
+                self.futures[key] = self.pool.submit(_score_deferred, agent, settings)
+        except (OSError, ValueError, RuntimeError):
+            self.close()
+            self.futures = {}
+
+    def busy(self) -> bool:
+        return any(not f.done() for f in self.futures.values())
+
+    def result(self, key: tuple[str, str]) -> tuple[dict[str, Any], dict[str, Any]] | None:
+        """Job ``key``'s ``(describe, evaluate result)``; None if it was not run there or its process died."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        future = self.futures.get(key)
+        if future is None:
+            return None
+        try:
+            return future.result()
+        except (BrokenProcessPool, OSError):
+            return None
+
+    def close(self) -> None:
+        if self.pool is not None:
+            pool, self.pool = self.pool, None
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
 def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
     """Evaluate, write the outputs, and return the results (without traces)."""
     from agents.report import write_outputs
@@ -540,8 +628,10 @@ def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tupl
 
     names = list(args.agents) if args.agents is not None else list(DEFAULT_AGENTS)
     explicit = args.agents is not None
-    built = {aset: build_agents(names, explicit, aset, args.ppo_dir, args.cradle) for aset in args.action_sets}
-    _one_torch_thread()
+    built = {
+        aset: build_agents(names, explicit, aset, args.ppo_dir, args.cradle, defer=TORCH_AGENTS)
+        for aset in args.action_sets
+    }
     if explicit:
         for name in names:
             if all(name not in agents for agents, _ in built.values()):
@@ -572,43 +662,74 @@ def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tupl
         "episodes": {},
     }
     traces: dict[str, Any] = {}
-    with tqdm(
-        total=total, unit="env-step", unit_scale=True, desc="evaluate", disable=args.no_progress, mininterval=0.5
-    ) as bar:
-        for aset, (agents, _) in built.items():
-            if not agents:
-                continue  # every agent asked for was skipped on this action set (said in "skipped")
-            res: dict[str, Any] = {}
-            for name, agent in agents.items():  # agent by agent: each picks its threads (FigureWorker.threads)
-                one = evaluate(
-                    {name: agent},
-                    env_config(aset, args.cradle),
-                    speeds=args.speeds,
-                    road_classes=args.road_classes,
-                    n_roads=args.roads,
-                    seed=args.seed,
-                    steps=args.steps,
-                    record=True,
-                    on_step=bar.update,
-                    num_threads=worker.threads(),
+    settings = dict(
+        speeds=args.speeds,
+        road_classes=args.road_classes,
+        n_roads=args.roads,
+        seed=args.seed,
+        steps=args.steps,
+        record=True,
+    )
+    deferred = {
+        (aset, n): a for aset, (agents, _) in built.items() for n, a in agents.items() if isinstance(a, Deferred)
+    }
+    policies = PolicyWorker(deferred, settings)
+    scored: dict[tuple[str, str], tuple[dict[str, Any], dict[str, Any]]] = {}
+
+    def score(aset: str, name: str, agent: Any, bar: Any) -> None:
+        if isinstance(agent, Deferred):  # no PolicyWorker: made and scored here
+            agent = agent.build()
+            _one_torch_thread()
+        busy = policies.busy() or worker.threads() == 1  # another process holds a core: one thread
+        one = evaluate(
+            {name: agent},
+            env_config(aset, args.cradle),
+            on_step=bar.update,
+            num_threads=1 if busy else None,
+            **settings,
+        )
+        scored[aset, name] = agent.describe(), one
+
+    try:
+        with tqdm(
+            total=total, unit="env-step", unit_scale=True, desc="evaluate", disable=args.no_progress, mininterval=0.5
+        ) as bar:
+            for aset, (agents, _) in built.items():  # first every agent scored here, of every set
+                for name, agent in agents.items():
+                    if (aset, name) not in policies.futures:
+                        score(aset, name, agent, bar)
+            for aset, (agents, _) in built.items():
+                if not agents:
+                    continue  # every agent asked for was skipped on this action set (said in "skipped")
+                for name, agent in agents.items():
+                    if (aset, name) not in scored:
+                        done = policies.result((aset, name))
+                        if done is None:
+                            score(aset, name, agent, bar)
+                        else:
+                            scored[aset, name] = done
+                            bar.update(n_eps * args.steps)
+                res: dict[str, Any] = {}
+                for name in agents:  # in the agents' order, whoever scored them
+                    one = scored[aset, name][1]
+                    res = {**one, "episodes": {**res.get("episodes", {}), **one["episodes"]}}
+                results["agents"][aset] = {n: scored[aset, n][0] for n in agents}
+                results["summary"][aset] = summarise(res, reference="passive")
+                keep = (
+                    "return",
+                    "tractor_rms",
+                    "nose_rms",
+                    "terminated",
+                    "termination_reason",
+                    "steps",
+                    "road_seed",
+                    "road_crc",
                 )
-                episodes = res.get("episodes", {})
-                res = {**one, "episodes": {**episodes, **one["episodes"]}}
-            results["agents"][aset] = {n: a.describe() for n, a in agents.items()}
-            results["summary"][aset] = summarise(res, reference="passive")
-            keep = (
-                "return",
-                "tractor_rms",
-                "nose_rms",
-                "terminated",
-                "termination_reason",
-                "steps",
-                "road_seed",
-                "road_crc",
-            )
-            results["episodes"][aset] = {n: {k: e[k] for k in keep} for n, e in res["episodes"].items()}
-            traces[aset] = {n: {k: e[k] for k in ("tractor_acc", "nose_acc")} for n, e in res["episodes"].items()}
-            worker.submit(_figure_args(results, traces, aset, results["config"]["dt_s"]))
+                results["episodes"][aset] = {n: {k: e[k] for k in keep} for n, e in res["episodes"].items()}
+                traces[aset] = {n: {k: e[k] for k in ("tractor_acc", "nose_acc")} for n, e in res["episodes"].items()}
+                worker.submit(_figure_args(results, traces, aset, results["config"]["dt_s"]))
+    finally:
+        policies.close()
     return results, worker.results()
 
 

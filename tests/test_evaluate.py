@@ -262,3 +262,34 @@ def test_rollouts_take_one_thread_while_a_figure_worker_draws():
     assert worker.threads() == 1
     running.set_result({})
     assert worker.threads() is None
+
+
+def test_policies_scored_in_another_process_equal_those_scored_here(tmp_path):
+    """evaluate.py scores the PPO policies in a PolicyWorker process (Linux) while it scores the
+    other agents, and never imports torch itself; scoring them in this process instead (no agent
+    deferred) gives the same results.json, number for number."""
+    args = ["--agents", "passive", "ppo", "--action-set", "clamp", "active", "--speeds", "20", "--roads", "2"]
+    args += ["--steps", "60", "--no-progress"]
+    script = (
+        "import sys, agents.evaluate as E\n"
+        "here = sys.argv[1] == 'here'\n"
+        "if here: E.TORCH_AGENTS = ()\n"
+        "status = E.main(sys.argv[2:])\n"
+        "assert here or sys.platform != 'linux' or 'torch' not in sys.modules, 'torch imported'\n"
+        "sys.exit(status)\n"
+    )
+    data = {}
+    for where in ("worker", "here"):
+        out = tmp_path / where
+        r = subprocess.run(
+            [sys.executable, "-c", script, where, *args, "--out", str(out)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert r.returncode == 0, r.stderr
+        data[where] = json.loads((out / "results.json").read_text())
+    for key in ("skipped", "agents", "summary", "episodes"):
+        assert data["worker"][key] == data["here"][key], key
+    assert set(data["worker"]["episodes"]["active"]) == {"passive", "ppo"}
