@@ -475,9 +475,9 @@ class FigureWorker:
     Forked at the start of ``run`` (before torch, SB3 or a parallel kernel has started a thread),
     they import matplotlib and scipy.signal while this process loads the agents, and draw an
     action set's figures as soon as that set is scored, in the two parts of ``FIGURE_PARTS`` at
-    once (the last set's figures are what the run waits for at its end: ~0.7 s instead of ~1.5 s
-    here): the same code and settings, so the same bytes, and this process never imports
-    matplotlib. Where fork is not the safe choice (macOS, Windows) or no process can be started,
+    once (with ``PolicyWorker`` both sets are complete near the end: their four parts take the
+    two workers ~1.6 s here): the same code and settings, so the same bytes, and this process
+    never imports matplotlib. Where fork is not the safe choice (macOS, Windows) or no process can be started,
     or a worker dies, the figures are drawn in this process as before.
     """
 
@@ -619,7 +619,8 @@ def run(args: argparse.Namespace, command: str) -> dict[str, Any]:
 
 def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tuple[dict[str, Any], dict[str, bytes]]:
     """``run``'s agents, rollouts and summaries, and the figures (each set's queued on ``worker``
-    as soon as it is scored)."""
+    as soon as it is scored). The agents scored here go first, every set's, while ``PolicyWorker``
+    scores the torch policies; then each set is completed with the worker's results."""
     from tqdm import tqdm
 
     import tow_env
