@@ -267,19 +267,22 @@ def test_rollouts_take_one_thread_while_a_figure_worker_draws():
 def test_policies_scored_in_another_process_equal_those_scored_here(tmp_path):
     """evaluate.py scores the PPO policies in a PolicyWorker process (Linux) while it scores the
     other agents, and never imports torch itself; scoring them in this process instead (no agent
-    deferred) gives the same results.json, number for number."""
+    deferred), or where no process can be started (the deferred agents and the figures are then
+    made here) gives the same results.json, number for number, and the same PNG bytes."""
     args = ["--agents", "passive", "ppo", "--action-set", "clamp", "active", "--speeds", "20", "--roads", "2"]
     args += ["--steps", "60", "--no-progress"]
     script = (
         "import sys, agents.evaluate as E\n"
-        "here = sys.argv[1] == 'here'\n"
-        "if here: E.TORCH_AGENTS = ()\n"
+        "where = sys.argv[1]\n"
+        "if where == 'here': E.TORCH_AGENTS = ()\n"
+        "def no_processes(*args): raise OSError('no processes here')\n"
+        "if where == 'elsewhere': import multiprocessing; multiprocessing.get_context = no_processes\n"
         "status = E.main(sys.argv[2:])\n"
-        "assert here or sys.platform != 'linux' or 'torch' not in sys.modules, 'torch imported'\n"
+        "assert where != 'worker' or sys.platform != 'linux' or 'torch' not in sys.modules, 'torch imported'\n"
         "sys.exit(status)\n"
     )
     data = {}
-    for where in ("worker", "here"):
+    for where in ("worker", "here", "elsewhere"):
         out = tmp_path / where
         r = subprocess.run(
             [sys.executable, "-c", script, where, *args, "--out", str(out)],
@@ -291,5 +294,9 @@ def test_policies_scored_in_another_process_equal_those_scored_here(tmp_path):
         assert r.returncode == 0, r.stderr
         data[where] = json.loads((out / "results.json").read_text())
     for key in ("skipped", "agents", "summary", "episodes"):
-        assert data["worker"][key] == data["here"][key], key
+        assert data["worker"][key] == data["here"][key] == data["elsewhere"][key], key
+    assert data["worker"]["files"] == data["elsewhere"]["files"]
+    for name in data["worker"]["files"]:  # the figures drawn here are the workers' bytes
+        if name.endswith(".png"):
+            assert (tmp_path / "worker" / name).read_bytes() == (tmp_path / "elsewhere" / name).read_bytes(), name
     assert set(data["worker"]["episodes"]["active"]) == {"passive", "ppo"}
