@@ -507,11 +507,11 @@ class FigureWorker:
                     job = None
             self.jobs.append((job, (*args, part)))
 
-    def threads(self) -> int | None:
-        """Threads for the next rollouts: 1 while a worker draws (it holds a core, and a
-        two-thread step waits at every call on its descheduled thread: measured 3-4x slower
-        per step), else None (numba's default)."""
-        return 1 if any(job is not None and not job.done() for job, _ in self.jobs) else None
+    def busy(self) -> bool:
+        """Whether a worker is drawing: it holds a core, so the rollouts meanwhile step on one
+        thread (a two-thread step waits at every call on its descheduled thread: measured 3-4x
+        slower per step)."""
+        return any(job is not None and not job.done() for job, _ in self.jobs)
 
     def results(self) -> dict[str, bytes]:
         """Every queued set's figures, in submission order; the workers are shut down."""
@@ -681,7 +681,7 @@ def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tupl
         if isinstance(agent, Deferred):  # no PolicyWorker: made and scored here
             agent = agent.build()
             _one_torch_thread()
-        busy = policies.busy() or worker.threads() == 1  # another process holds a core: one thread
+        busy = policies.busy() or worker.busy()  # another process holds a core: one thread
         one = evaluate(
             {name: agent},
             env_config(aset, args.cradle),

@@ -246,9 +246,10 @@ def test_a_second_run_into_the_same_out_replaces_the_first(tmp_path, capsys):
     second(["--agents", "passive", "lqr", "--action-set", "active", *quick], written)
 
 
-def test_rollouts_take_one_thread_while_a_figure_worker_draws():
-    """evaluate.py steps on one thread while a figure job runs (a two-thread step would wait on
-    the thread the worker's process deschedules), on numba's default once every job is done."""
+def test_figure_worker_is_busy_while_a_job_runs():
+    """FigureWorker is busy while a figure job runs (evaluate.py then steps on one thread: a
+    two-thread step would wait on the thread the worker's process deschedules), and idle once
+    every job is done."""
     from concurrent.futures import Future
 
     from agents.evaluate import FigureWorker
@@ -257,11 +258,11 @@ def test_rollouts_take_one_thread_while_a_figure_worker_draws():
     worker.pool, running, done = None, Future(), Future()
     done.set_result({})
     worker.jobs = [(done, ()), (None, ())]  # a drawn job and one drawn in this process
-    assert worker.threads() is None
+    assert not worker.busy()
     worker.jobs.append((running, ()))
-    assert worker.threads() == 1
+    assert worker.busy()
     running.set_result({})
-    assert worker.threads() is None
+    assert not worker.busy()
 
 
 def test_policies_scored_in_another_process_equal_those_scored_here(tmp_path):

@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from ..model import dof_names
 from .config import ROAD_SPLITS
-from .step import INFO_KEYS, OUT_INFO, OUT_REASON, TERMINATION_REASONS
+from .step import INFO_KEYS, N_OUT, OUT_INFO, OUT_REASON, TERMINATION_REASONS
 from .task import Episode, Task
 
 ROAD_SPLIT_NAMES = tuple(ROAD_SPLITS)
@@ -118,6 +118,10 @@ class Interface:
         for key in EPISODE_KEYS:
             info[key] = episodes[key].copy()
         return info
+
+    def batch_info_keys(self) -> tuple[str, ...]:
+        """The keys of ``batch_info``, in its order (those of every step's and reset's info)."""
+        return tuple(self.batch_info(np.zeros((1, N_OUT)), np.zeros(1, dtype=list(EPISODE_DTYPES.items()))))
 
 
 def termination_name(code: Any) -> Any:

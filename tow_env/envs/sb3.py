@@ -196,8 +196,7 @@ class TowSlipOutSB3VecEnv(VecEnv):
         # the engine's step without the vector infos: for the vector env's own step only (not a subclass's)
         self._direct = type(self.venv).step is TowSlipOutVectorEnv.step
         if self._direct:
-            core = self.venv.core
-            self._info_keys = frozenset(self.venv.interface.batch_info(core.out[:1], core.episode_values[:1]))
+            self._info_keys = frozenset(self.venv.interface.batch_info_keys())
         self._cleared: np.ndarray | None = None
 
     def reset(self) -> VecEnvObs:

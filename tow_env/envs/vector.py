@@ -160,8 +160,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         self._started = False
         self.episodes: list[Any] = [None] * n
         # the step infos' keys with their masks, in batch_info's order: key, _key, ...
-        keys = self.interface.batch_info(self.core.out[:1], self.core.episode_values[:1])
-        self._masked_keys = tuple(name for key in keys for name in (key, "_" + key))
+        self._masked_keys = tuple(name for key in self.interface.batch_info_keys() for name in (key, "_" + key))
 
     # ------------------------------------------------------------------------------------ reset
     def reset(
