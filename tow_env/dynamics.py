@@ -33,7 +33,7 @@ import functools
 
 import numpy as np
 
-from ._jit import jit, jit_parallel, prange
+from ._jit import jit, jit_inline, jit_parallel, prange
 
 LANES = 64  # systems per block of a batch: the vector axis (a single system runs in a block of 1)
 MAX_DOF = 7  # six DOF of the paper, plus the optional cradle
@@ -170,7 +170,7 @@ assert LANES not in (MAX_DOF, MAX_ELEM, MAX_STATE, MAX_LINKS, N_ROAD)  # so that
 
 
 # ------------------------------------------------------------------------------------ tables
-@jit
+@jit_inline
 def lanes_in_use(st):
     """The lanes of block ``st`` to compute: ``st.lanes``, or the constant 1 for a one-lane block.
 
@@ -181,7 +181,7 @@ def lanes_in_use(st):
     return 1 if st.x.shape[1] == 1 else st.lanes
 
 
-@jit
+@jit_inline
 def power_law_tangent(force, coef, n, eta, inv_n):
     """Static compression, local stiffness and damping of a power-law contact ``F = C delta^n``
     carrying ``force``: ``delta0 = (F/C)^(1/n)``, ``k = n F / delta0``, ``c = eta k``.
@@ -194,7 +194,7 @@ def power_law_tangent(force, coef, n, eta, inv_n):
     return delta0, k, eta * k
 
 
-@jit
+@jit_inline
 def set_rod(sys, st, e, t, preload, angle_deg, inv_n):
     """Move clamp rod ``e`` (element 3 or 4) of lane ``t`` to ``preload`` (N) and ``angle_deg``
     (``inv_n``: ``1.0 / sys.tyre_n``).
@@ -223,7 +223,7 @@ def load_tables(sys, st, t):
 
 
 # ------------------------------------------------------------------------------------ forces
-@jit
+@jit_inline
 def sum_links(out_a, out_b, src_a, src_b, coef, take, put, n_links, n_rows, nl):
     """``out[put_j, t] = sum_j coef[j, t] src[take_j, t]`` over the links j, for two outputs at
     once (rows ``0 .. n_rows - 1`` of each, one loop over lanes per link)."""
@@ -317,7 +317,7 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, a_long, acc, g, force, w):
             g[m, t] = (g[m, t] + base) * sys.inv_mass[m, t]
 
 
-@jit
+@jit_inline
 def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
     """``out[i, t] += sum_m M[i, m] vec[m, t]`` for every lane, with ``M`` transposed per lane
     (``mat_t[m, i, t]``) or, if ``shared``, once for all (``mat_s[m, i]``).
@@ -367,7 +367,7 @@ def etd2_step(sys, st, r1, r_rate, f_active, a_long, w):
     add_product(x_new, sys.p1_t, sys.p1_s, sys.shared, g_a, n_dof, n, nl)
 
 
-@jit
+@jit_inline
 def accept_step(sys, st, w):
     """Take ``w.x_new`` as each lane's state if it is finite; else keep the lane's last finite
     state and flag it in ``st.failed`` (the env then terminates with ``numerical_failure``)."""
@@ -387,7 +387,7 @@ def accept_step(sys, st, w):
             st.failed[t] = 1
 
 
-@jit
+@jit_inline
 def actuator_step(state, setpoint, gain, max_step, low, high, n, nl):
     """Advance ``n`` actuators of every lane ((n, nl) arrays) by one physics step toward
     ``setpoint``: first-order lag, then the rate limit, then the range:

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from .. import dynamics
-from .._jit import jit, jit_parallel, prange
+from .._jit import jit, jit_inline, jit_parallel, prange
 from ..dynamics import (
     LANES,
     MAX_STATE,
@@ -455,7 +455,7 @@ def speed_now(task, env, t):
     return vs + (env.speed[t] - vs) * (up - down)
 
 
-@jit
+@jit_inline
 def fade_weight(d, fade):
     """Raised-cosine ramp from 0 to 1 over ``fade`` metres of distance ``d`` (``road.fade_window``)."""
     if d >= fade:
@@ -463,7 +463,7 @@ def fade_weight(d, fade):
     return 0.5 * (1.0 - np.cos(np.pi * min(max(d / fade, 0.0), 1.0)))
 
 
-@jit
+@jit_inline
 def road_height(task, profile, pos):
     """Road height (m) at distance ``pos`` along the periodic profile, faded in near the start.
 
@@ -482,13 +482,13 @@ def road_height(task, profile, pos):
     return (lo + frac * (profile[i0 + 1] - lo)) * weight
 
 
-@jit
+@jit_inline
 def wheel_heights(task, env, t, profile, n, out):
     """Road heights (m) under the three road wheels of lane ``t`` after ``n`` physics steps, into ``out[:, t]``."""
     heights_at(task, profile, front_position(task, env, t, n * task.h), t, out)
 
 
-@jit
+@jit_inline
 def heights_at(task, profile, front, t, out):
     """Road heights (m) under the three road wheels with the front axle at ``front``, into ``out[:, t]``."""
     for w in range(N_ROAD):
@@ -581,7 +581,7 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
                 row[c] = o[c, t]
 
 
-@jit
+@jit_inline
 def reward(task, summary, t, action, prev_action, code, failed, costs):
     """Lane ``t``'s reward and its six cost terms (into ``costs``, in the order of ``COSTS``),
     per the spec's formula.
@@ -615,7 +615,7 @@ def reward(task, summary, t, action, prev_action, code, failed, costs):
     return -(costs[0] + costs[1] + costs[2] + costs[3] + costs[4] + costs[5] + costs[6])
 
 
-@jit
+@jit_inline
 def termination(task, env, summary, t, failed):
     """Index into ``TERMINATION_REASONS`` of the first check lane ``t`` fails this step, or -1.
 
@@ -823,7 +823,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
     observe(task, sys, env, base, profiles, noise, obs, w, np.int64(-1))  # ONE_TYPE
 
 
-@jit
+@jit_inline
 def strut_info(sys, env, t, strut_min, w, info):
     """The strut and rod entries of lane ``t``'s ``info`` (from ``I_STRUT``): the strut force now,
     its least value this step (``strut_min``), its episode peak and range, the rod forces now, and
@@ -838,7 +838,7 @@ def strut_info(sys, env, t, strut_min, w, info):
     info[I_STRUT + 7] = sys.long_mass[t] * w.a_long[t] + w.roll[t] if sys.long_on else 0.0
 
 
-@jit
+@jit_inline
 def move_rods(task, sys, env, w, lo, hi, moved_only):
     """Set the rods of lanes ``lo .. hi - 1`` (with ``moved_only``, those whose actuators moved
     this physics step: ``w.moved``) to their actuators' preloads and angles (a rod input no
@@ -860,7 +860,7 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
             set_rod(sys, env, e, t, preload, angle, inv_n)
 
 
-@jit
+@jit_inline
 def _finite(value):
     """``numpy.nan_to_num`` of one value: NaN to 0, +-inf to the largest finite float."""
     if np.isnan(value):
