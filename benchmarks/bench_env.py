@@ -13,7 +13,9 @@ count):
   ``gymnasium.make`` (the same wrappers), random actions drawn beforehand, autoresets included;
 * the native vector env (``gymnasium.make_vec``) in env-steps/s, observation, reward and
   ``info`` included, over windows that include the road refills and autoresets;
-* ``reset()`` with a new road, against the stepping of one 1000-step episode.
+* ``reset()`` with a new road, against the stepping of one 1000-step episode;
+* the physics alone at the largest batch (``physics_bound``): the ETD2RK steps and force
+  evaluations an env-step makes, without the rest of the step, a bound on the vector env's rate.
 
 ``--manoeuvres`` gives TowSlipOut-v0 the manoeuvre task's longitudinal loads, two manoeuvres
 per episode and its termination limits (``tow_env.tasks``), without its domain randomisation,
@@ -40,6 +42,8 @@ import numpy as np
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 from tow_env.channels import ACTION_SETS
+from tow_env.integrate import integrate_fast
+from tow_env.model import build_model
 from tow_env.tasks import task_kwargs
 
 MANOEUVRE_KEYS = ("longitudinal", "manoeuvres", "rod_force_limit", "wheel_displacement_limit")
@@ -65,6 +69,26 @@ def vector_env_window(venv, actions: np.ndarray) -> float:
     for a in actions:
         venv.step(a)
     return venv.num_envs * len(actions) / (time.perf_counter() - t0)
+
+
+def physics_bound(task, n: int, steps: int = 200) -> float:
+    """Env-steps/s of the physics alone for ``n`` systems of ``task``: ``integrate_fast`` (the
+    compiled ``dynamics.integrate_blocks``, on numba's threads) with the rods held at the nominal
+    clamp, on a small random road. Each of its physics steps is what the env's step computes per
+    physics step too (the ETD2RK step, its two force evaluations, the finiteness check), without
+    the actuators, the rods' moves, the road lookup, the summaries, the observation, the reward
+    and ``info``: a bound on the vector env's rate. Timed as the difference between runs of
+    ``steps + 20`` and 20 control steps (of ``task.substeps`` physics steps), so that the set-up
+    of a run (discretisation, copies into blocks) is not counted against the physics."""
+    p = task.params
+    model = build_model(p, np.tile(p.clamp.angles_deg, (n, 1)), np.tile(p.clamp.preloads, (n, 1)), task.constraint)
+    road = np.random.default_rng(0).normal(0.0, 1e-5, (n, (steps + 20) * task.substeps + 1, 3)).cumsum(axis=1)
+    seconds = []
+    for k in (20, steps + 20, 20):  # the first run also compiles and warms up; the last is timed
+        t0 = time.perf_counter()
+        integrate_fast(model, road[:, : k * task.substeps + 1], task.physics_dt, record=False)
+        seconds.append(time.perf_counter() - t0)
+    return n * steps / (seconds[1] - seconds[2])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -158,7 +182,14 @@ def main(argv: list[str] | None = None) -> None:
         rate = statistics.median(vector_env_window(venv, actions) for _ in range(args.repeats))
         note = f"   ({rate / TARGET_VECTOR:.3f} of the 2 M floor)" if n == 1024 else ""
         print(f"vector env   {n:5d} envs    : {rate:12,.0f} env-steps/s{note}")
+        task = venv.unwrapped.task if hasattr(venv, "unwrapped") else venv.task
         venv.close()
+    n = max(args.num_envs)
+    bound = statistics.median(physics_bound(task, n) for _ in range(args.repeats))
+    print(
+        f"physics only {n:5d} systems : {bound:12,.0f} env-steps/s   ({bound / TARGET_VECTOR:.3f} of the 2 M floor; "
+        f"{task.substeps} ETD2RK steps per env-step, no actuators, rods, observation, reward or info)"
+    )
 
 
 if __name__ == "__main__":
