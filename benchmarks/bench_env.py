@@ -42,7 +42,7 @@ import numpy as np
 
 import tow_env  # noqa: F401  (registers TowSlipOut-v0)
 from tow_env.channels import ACTION_SETS
-from tow_env.integrate import integrate_fast
+from tow_env.integrate import PROGRESS_SAMPLES, integrate_fast
 from tow_env.model import build_model
 from tow_env.tasks import task_kwargs
 
@@ -71,24 +71,25 @@ def vector_env_window(venv, actions: np.ndarray) -> float:
     return venv.num_envs * len(actions) / (time.perf_counter() - t0)
 
 
-def physics_bound(task, n: int, steps: int = 200) -> float:
+def physics_bound(task, n: int) -> float:
     """Env-steps/s of the physics alone for ``n`` systems of ``task``: ``integrate_fast`` (the
     compiled ``dynamics.integrate_blocks``, on numba's threads) with the rods held at the nominal
     clamp, on a small random road. Each of its physics steps is what the env's step computes per
-    physics step too (the ETD2RK step, its two force evaluations, the finiteness check), without
-    the actuators, the rods' moves, the road lookup, the summaries, the observation, the reward
-    and ``info``: a bound on the vector env's rate. Timed as the difference between runs of
-    ``steps + 20`` and 20 control steps (of ``task.substeps`` physics steps), so that the set-up
-    of a run (discretisation, copies into blocks) is not counted against the physics."""
+    physics step too (the ETD2RK step, its two force evaluations, the finiteness check, two
+    sums), without the actuators, the rods' moves, the road lookup, the step's summary, the
+    observation, the reward and ``info``: a bound on the vector env's rate. Timed between two of
+    ``integrate_fast``'s progress reports, over ``PROGRESS_SAMPLES`` physics steps of nothing but
+    the compiled loop (its set-up, discretisation and copies, is outside)."""
     p = task.params
     model = build_model(p, np.tile(p.clamp.angles_deg, (n, 1)), np.tile(p.clamp.preloads, (n, 1)), task.constraint)
-    road = np.random.default_rng(0).normal(0.0, 1e-5, (n, (steps + 20) * task.substeps + 1, 3)).cumsum(axis=1)
-    seconds = []
-    for k in (20, steps + 20, 20):  # the first run also compiles and warms up; the last is timed
-        t0 = time.perf_counter()
-        integrate_fast(model, road[:, : k * task.substeps + 1], task.physics_dt, record=False)
-        seconds.append(time.perf_counter() - t0)
-    return n * steps / (seconds[1] - seconds[2])
+    road = np.random.default_rng(0).normal(0.0, 1e-5, (n, 2 * PROGRESS_SAMPLES + 1, 3)).cumsum(axis=1)
+    integrate_fast(model, road[:, :50], task.physics_dt, record=False)  # compiled and warm
+    marks: list[tuple[int, float]] = []
+    integrate_fast(
+        model, road, task.physics_dt, record=False, progress=lambda k: marks.append((k, time.perf_counter()))
+    )
+    (k0, t0), (k1, t1) = marks[0], marks[1]
+    return n * (k1 - k0) / task.substeps / (t1 - t0)
 
 
 def main(argv: list[str] | None = None) -> None:
