@@ -322,30 +322,14 @@ def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
     """``out[i, t] += sum_m M[i, m] vec[m, t]`` for every lane, with ``M`` transposed per lane
     (``mat_t[m, i, t]``) or, if ``shared``, once for all (``mat_s[m, i]``).
 
-    Each ``out[i, t]`` adds its products one by one in the order of m, whatever the path: both
-    paths give the same bits. With a shared matrix, six terms of m are added in one pass over the
-    lanes (``o + p0 + p1 + ... + p5`` is evaluated left to right, so the order is unchanged):
-    each ``out`` row is loaded and stored once per six products instead of once per product,
-    which halved the three products of an ETD2RK step (45 -> 22 ns per lane at 64 lanes,
-    measured). The per-lane path stays one product per pass: it reads a matrix row per product
-    anyway, and its own unrolled copy cost more compile time than it saved.
+    Both paths add the same products in the same order, so they give the same bits.
     """
     if shared:
         for i in range(n_out):
-            o = out[i]
-            m = 0
-            while m + 6 <= n_in:
-                v0, v1, v2, v3, v4, v5 = vec[m], vec[m + 1], vec[m + 2], vec[m + 3], vec[m + 4], vec[m + 5]
-                c0, c1, c2 = mat_s[m, i], mat_s[m + 1, i], mat_s[m + 2, i]
-                c3, c4, c5 = mat_s[m + 3, i], mat_s[m + 4, i], mat_s[m + 5, i]
+            for m in range(n_in):
+                c = mat_s[m, i]
                 for t in range(nl):
-                    o[t] = o[t] + c0 * v0[t] + c1 * v1[t] + c2 * v2[t] + c3 * v3[t] + c4 * v4[t] + c5 * v5[t]
-                m += 6
-            while m < n_in:
-                c, v = mat_s[m, i], vec[m]
-                for t in range(nl):
-                    o[t] += c * v[t]
-                m += 1
+                    out[i, t] += c * vec[m, t]
     else:
         for i in range(n_out):
             for m in range(n_in):
