@@ -15,7 +15,9 @@ count):
   ``info`` included, over windows that include the road refills and autoresets;
 * ``reset()`` with a new road, against the stepping of one 1000-step episode;
 * the physics alone at the largest batch (``physics_bound``): the ETD2RK steps and force
-  evaluations an env-step makes, without the rest of the step, a bound on the vector env's rate.
+  evaluations an env-step makes, without the rest of the step, a bound on the vector env's rate;
+* where the largest batch's step spends its time (``step_split``): the whole ``step()``, its
+  compiled step alone, the compiled step without rod moves, and the physics alone.
 
 ``--manoeuvres`` gives TowSlipOut-v0 the manoeuvre task's longitudinal loads, two manoeuvres
 per episode and its termination limits (``tow_env.tasks``), without its domain randomisation,
@@ -90,6 +92,44 @@ def physics_bound(task, n: int) -> float:
     )
     (k0, t0), (k1, t1) = marks[0], marks[1]
     return n * (k1 - k0) / task.substeps / (t1 - t0)
+
+
+def step_split(n: int, kwargs: dict, rng: np.random.Generator, steps: int, repeats: int) -> tuple[float, float, float]:
+    """Seconds per env-step at ``n`` envs, in interleaved windows of ``steps`` steps: ``step()`` of
+    the native vector env on random actions; its compiled step alone on the same actions
+    (``TowingCore.step``: the kernel and its call, without the action check, the flags, the
+    copies and the ``info`` arrays); the compiled step with every action 0 from a reset, where the
+    actuators hold their nominal settings and no rod's tables are recomputed (their power and sine
+    per physics step: the difference to the row before is what the rods' moves cost)."""
+    venv = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n, **kwargs)
+    held_env = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n, **kwargs)
+    venv.reset(seed=0)
+    held_env.reset(seed=0)
+    actions = rng.uniform(-1.0, 1.0, size=(steps,) + venv.action_space.shape).astype(np.float32)
+    core, held_core = venv.unwrapped.core, held_env.unwrapped.core
+    held_core.actions[...] = 0.0
+
+    def window(which: int) -> float:
+        if which == 0:
+            return 1.0 / vector_env_window(venv, actions)
+        t0 = time.perf_counter()
+        for a in actions:
+            if which == 1:
+                core.actions[...] = a
+                core.step()
+            else:
+                held_core.step()
+        return (time.perf_counter() - t0) / (n * steps)
+
+    for which in range(3):  # warm
+        window(which)
+    times: list[list[float]] = [[], [], []]
+    for _ in range(repeats):
+        for which in range(3):
+            times[which].append(window(which))
+    venv.close()
+    held_env.close()
+    return tuple(statistics.median(t) for t in times)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -191,6 +231,12 @@ def main(argv: list[str] | None = None) -> None:
         f"physics only {n:5d} systems : {bound:12,.0f} env-steps/s   ({bound / TARGET_VECTOR:.3f} of the 2 M floor; "
         f"{task.substeps} ETD2RK steps per env-step, no actuators, rods, observation, reward or info)"
     )
+    full, kernel, held = step_split(n, kwargs, rng, args.vector_steps, args.repeats)
+    print(f"\nwhere a {n}-env step's time goes, ns per env-step (medians of {args.repeats} windows):")
+    print(f"  step() of the vector env                         : {full * 1e9:8.0f}")
+    print(f"  its compiled step alone (TowingCore.step)        : {kernel * 1e9:8.0f}")
+    print(f"  the same with every action 0 (no rod moves)      : {held * 1e9:8.0f}")
+    print(f"  the physics alone (the row above)                : {1e9 / bound:8.0f}")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ env, ``VecMonitor``, ``VecNormalize``; the config's ``n_envs``, ``env_kwargs`` a
 its ``BoundedMeanPolicy``, one torch thread), times every call into the env (``step_wait`` and
 ``reset`` of the SB3 adapter: the physics, observation, reward, ``info``, autoresets) and prints
 that time's share of the wall time of ``model.learn`` with SB3's own throughput (total timesteps
-per second). Target (issue 8): the env's share <= 5 %. No files are written.
+per second), and the share of it in the engine's compiled step (``TowingCore.step``). Target
+(issue 8): the env's share <= 5 %. No files are written.
 """
 
 from __future__ import annotations
@@ -58,18 +59,18 @@ def main(argv: list[str] | None = None) -> None:
     s = train.resolve_settings(train.parse_args(["--config", str(args.config)]))
     torch.set_num_threads(s["torch_threads"])
     env = TowSlipOutSB3VecEnv(num_envs=s["n_envs"], road_split="train", **s["env_kwargs"])
-    spent = [0.0]
-    for name in ("step_wait", "reset"):
-        inner = getattr(env, name)
+    spent = [0.0, 0.0]  # in the adapter's step_wait and reset; in the engine's compiled step (within the first)
+    for obj, name, slot in ((env, "step_wait", 0), (env, "reset", 0), (env.venv.core, "step", 1)):
+        inner = getattr(obj, name)
 
-        def timed(*a, _inner=inner, **k):
+        def timed(*a, _inner=inner, _slot=slot, **k):
             t0 = time.perf_counter()
             try:
                 return _inner(*a, **k)
             finally:
-                spent[0] += time.perf_counter() - t0
+                spent[_slot] += time.perf_counter() - t0
 
-        setattr(env, name, timed)
+        setattr(obj, name, timed)
     env.seed(0)
     venv = VecNormalize(VecMonitor(env), **s["normalize"])
     model = PPO(
@@ -77,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     rollout = model.n_steps * model.n_envs
     total = -(-args.steps // rollout) * rollout
-    spent[0] = 0.0
+    spent[:] = [0.0, 0.0]
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, progress_bar=False)
     wall = time.perf_counter() - t0
@@ -90,6 +91,10 @@ def main(argv: list[str] | None = None) -> None:
         f"wall time of learn()     : {wall:8.1f} s   ({model.num_timesteps / wall:,.0f} timesteps/s, SB3's total throughput)"
     )
     print(f"of which in the env      : {spent[0]:8.2f} s   = {share:.3f} of the wall time (target <= {TARGET_SHARE})")
+    print(
+        f"  in its compiled step   : {spent[1]:8.2f} s   = {spent[1] / wall:.3f} (TowingCore.step; the rest: the adapter's "
+        "Python and the resets)"
+    )
     venv.close()
 
 

@@ -94,11 +94,12 @@ def jit_inline(fn: Callable[..., Any]) -> Callable[..., Any]:
     ``add_product``, the rods, the road lookup, ...). A separately compiled function is typed for
     any array it may be given, so its loops keep run-time lengths, strides and overlap checks;
     inside its caller it sees the record fields it was given, whose shapes are part of their type,
-    and a one-lane block's loops fold to straight-line code. Measured on the single env's compiled
-    step (one lane): 11.2 us -> 4.9 us; the same arithmetic in the same order (the trajectories'
-    bits did not move), and no longer first compile (these functions no longer compile once per
-    caller's argument types on their own). ``accelerations`` and ``observe`` stay called: inlined
-    into their four or five callers they added ~6 s to the first compile for no measurable gain.
+    and a one-lane block's loops fold to straight-line code: the single env went from 0.94-0.96 to
+    1.20-1.22 of Pendulum-v1's steps/s (``benchmarks/bench_env.py``), with the same arithmetic in
+    the same order (the trajectories' bits did not move) and no longer first compile (these
+    functions no longer compile once per caller's argument types on their own). ``accelerations``
+    and ``observe`` stay called: inlined into their four or five callers, ``accelerations`` made
+    the first compile several seconds longer for no measurable gain.
     """
     return fn if numba is None else numba.njit(cache=True, inline="always")(fn)
 
