@@ -27,9 +27,11 @@ place beside it, compiled as one unit.
 One type per argument (the comments ``ONE_TYPE``). numba compiles a function once per tuple of
 argument types, and a constant argument (``-1``, ``True``) is typed as that literal, a record's
 2-D field differently from a row of a 3-D one. ``reset_rows`` and ``control_step`` call the same
-parts (``accelerations``, ``observe``, ``fill_heights``, ``wheel_heights``, ``move_rods``), so
-they pass ``np.int64``/``np.bool_`` constants and rows of 3-D fields: each part compiles once
-for both, and the first ``make`` + ``reset`` + ``step`` on a fresh install compiles ~6 s less.
+parts (``accelerations``, ``observe``, ``fill_heights``), so they pass ``np.int64``/``np.bool_``
+constants and rows of 3-D fields: each part compiles once for both, and the first ``make`` +
+``reset`` + ``step`` on a fresh install compiles ~6 s less. The small parts decorated
+``jit_inline`` (the road lookup, the rods, reward, termination) are copied into each caller
+instead (``_jit.jit_inline`` says why).
 """
 
 from __future__ import annotations
