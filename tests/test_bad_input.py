@@ -157,6 +157,27 @@ def test_physical_extremes_of_the_actuators_are_accepted():
     assert [s.low for s in states] == [0.0, 0.0, 1.0, 1.0] and [s.nominal for s in states] == [5000, 5000, 63, 64]
 
 
+def test_a_preload_driven_to_exactly_zero_steps_on():
+    """With no lag the preload reaches the range's 0 N exactly (80 N per physics step at the
+    default rate): the rods then only touch the tread, with no static compression, stiffness or
+    damping (an unloaded contact, as ``model.build_model`` makes one), and the step goes on. It
+    raised ZeroDivisionError from the compiled step (the tangent stiffness was 0/0)."""
+    env = tow_env.TowSlipOutEnv(actuators={"preload": {"low": 0.0, "time_constant": 0.0}})
+    env.reset(seed=0)
+    for _ in range(30):
+        obs, r, terminated, _, info = env.step(np.array([-1.0, -1.0, 0.0, 0.0], np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(r) and not terminated
+    rods = env.core._blocks[0]
+    for name in ("f0", "delta0", "k", "c"):
+        assert (rods[name][3:5, 0] == 0.0).all(), name
+    assert info["front_rod_force"] >= 0.0 and info["rear_rod_force"] >= 0.0  # C d^n of the wheel pressing in
+    # the batched clamp of the sweeps and the linearisation: the same convention, and the loaded rod as before
+    model = tow_env.model.build_model(tow_env.TowingParams(), (63.0, 64.0), (5000.0, 5000.0), "both-ends")
+    moved = tow_env.model.set_clamp(model, [[63.0, 64.0]], [[0.0, 5000.0]])
+    assert moved.delta0[0, 3] == moved.k[0, 3] == moved.c[0, 3] == 0.0
+    assert (moved.k[0, 4], moved.c[0, 4], moved.delta0[0, 4]) == (model.k[0, 4], model.c[0, 4], model.delta0[0, 4])
+
+
 # --------------------------------------------------------------------------------- 3. reward
 @pytest.mark.parametrize(
     "kwargs, match",

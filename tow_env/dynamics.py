@@ -44,6 +44,7 @@ N_ROAD = 3  # road wheels: tractor front and rear axle, main gear
 LAW_BILATERAL, LAW_ONE_SIDED, LAW_POWER = 0, 1, 2
 """Contact laws: linear spring-damper (struts; every element of the tangent model), the same
 clipped at zero (tyres on the road), and the nose tyre's power law, clipped at zero."""
+TINY = float(np.finfo(np.float64).tiny)  # smallest normal float (power_law_tangent's zero load)
 
 
 def _system_fields(lanes: int) -> list:
@@ -186,11 +187,15 @@ def power_law_tangent(force, coef, n, eta, inv_n):
     """Static compression, local stiffness and damping of a power-law contact ``F = C delta^n``
     carrying ``force``: ``delta0 = (F/C)^(1/n)``, ``k = n F / delta0``, ``c = eta k``.
 
-    Scalars or arrays (numba compiles one version of each); ``force`` must be > 0. ``inv_n`` is
-    ``1.0 / n``, given so that a loop over many contacts divides once.
+    Scalars or arrays (numba compiles one version of each); ``force`` >= 0. ``inv_n`` is
+    ``1.0 / n``, given so that a loop over many contacts divides once. A contact carrying nothing
+    (a rod driven to a zero preload: an actuator range may reach 0 N) has ``delta0 = 0`` and, as an
+    unloaded contact of ``model.build_model``, zero stiffness and damping (the limit of
+    ``n C^(1/n) F^(1 - 1/n)`` for n > 1), not 0/0: the denominator is held at the smallest normal
+    float, which leaves every loaded contact's ``k`` as it was to the bit.
     """
     delta0 = (force / coef) ** inv_n
-    k = n * force / delta0
+    k = n * force / np.maximum(delta0, TINY)
     return delta0, k, eta * k
 
 
