@@ -190,7 +190,8 @@ def env_config(action_set: str, cradle: bool) -> dict[str, Any]:
 
 class Deferred:
     """An agent of ``build_agents(defer=...)``, not made yet: ``build()`` makes it
-    (``make_agent(name, env_config, **kw)``), here or in ``PolicyWorker``'s process."""
+    (``make_agent(name, env_config, **kw)``), here or in ``PolicyWorker``'s process, and puts
+    torch's inference on one thread (``_one_torch_thread``) wherever it was made."""
 
     def __init__(self, name: str, env_config: dict[str, Any], kw: dict[str, Any]) -> None:
         self.name, self.env_config, self.kw = name, env_config, kw
@@ -198,7 +199,9 @@ class Deferred:
     def build(self) -> Any:
         from agents import make_agent
 
-        return make_agent(self.name, self.env_config, **self.kw)
+        agent = make_agent(self.name, self.env_config, **self.kw)
+        _one_torch_thread()
+        return agent
 
 
 def build_agents(
@@ -547,7 +550,6 @@ def _score_deferred(agent: Deferred, settings: dict[str, Any]) -> tuple[dict[str
     from agents.evaluation import evaluate
 
     made = agent.build()
-    _one_torch_thread()
     return made.describe(), evaluate({agent.name: made}, agent.env_config, num_threads=1, **settings)
 
 
@@ -680,7 +682,6 @@ def _score(args: argparse.Namespace, command: str, worker: FigureWorker) -> tupl
     def score(aset: str, name: str, agent: Any, bar: Any) -> None:
         if isinstance(agent, Deferred):  # no PolicyWorker: made and scored here
             agent = agent.build()
-            _one_torch_thread()
         busy = policies.busy() or worker.busy()  # another process holds a core: one thread
         one = evaluate(
             {name: agent},

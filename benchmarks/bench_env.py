@@ -73,25 +73,29 @@ def vector_env_window(venv, actions: np.ndarray) -> float:
     return venv.num_envs * len(actions) / (time.perf_counter() - t0)
 
 
-def physics_bound(task, n: int) -> float:
-    """Env-steps/s of the physics alone for ``n`` systems of ``task``: ``integrate_fast`` (the
-    compiled ``dynamics.integrate_blocks``, on numba's threads) with the rods held at the nominal
-    clamp, on a small random road. Each of its physics steps is what the env's step computes per
-    physics step too (the ETD2RK step, its two force evaluations, the finiteness check, two
-    sums), without the actuators, the rods' moves, the road lookup, the step's summary, the
-    observation, the reward and ``info``: a bound on the vector env's rate. Timed between two of
-    ``integrate_fast``'s progress reports, over ``PROGRESS_SAMPLES`` physics steps of nothing but
-    the compiled loop (its set-up, discretisation and copies, is outside)."""
+def physics_bound(task, n: int, repeats: int) -> float:
+    """Env-steps/s of the physics alone for ``n`` systems of ``task`` (the median of ``repeats``
+    runs): ``integrate_fast`` (the compiled ``dynamics.integrate_blocks``, on numba's threads)
+    with the rods held at the nominal clamp, on a small random road. Each of its physics steps is
+    what the env's step computes per physics step too (the ETD2RK step, its two force
+    evaluations, the finiteness check, two sums), without the actuators, the rods' moves, the
+    road lookup, the step's summary, the observation, the reward and ``info``: a bound on the
+    vector env's rate. Timed between two of ``integrate_fast``'s progress reports, over
+    ``PROGRESS_SAMPLES`` physics steps of nothing but the compiled loop (its set-up,
+    discretisation and copies, is outside)."""
     p = task.params
     model = build_model(p, np.tile(p.clamp.angles_deg, (n, 1)), np.tile(p.clamp.preloads, (n, 1)), task.constraint)
     road = np.random.default_rng(0).normal(0.0, 1e-5, (n, 2 * PROGRESS_SAMPLES + 1, 3)).cumsum(axis=1)
     integrate_fast(model, road[:, :50], task.physics_dt, record=False)  # compiled and warm
-    marks: list[tuple[int, float]] = []
-    integrate_fast(
-        model, road, task.physics_dt, record=False, progress=lambda k: marks.append((k, time.perf_counter()))
-    )
-    (k0, t0), (k1, t1) = marks[0], marks[1]
-    return n * (k1 - k0) / task.substeps / (t1 - t0)
+    rates, marks = [], []  # marks: (samples done, time) at each progress report of a run
+    for _ in range(repeats):
+        marks.clear()
+        integrate_fast(
+            model, road, task.physics_dt, record=False, progress=lambda k: marks.append((k, time.perf_counter()))
+        )
+        (k0, t0), (k1, t1) = marks[0], marks[1]
+        rates.append(n * (k1 - k0) / task.substeps / (t1 - t0))
+    return statistics.median(rates)
 
 
 def step_split(n: int, kwargs: dict, rng: np.random.Generator, steps: int, repeats: int) -> tuple[float, float, float]:
@@ -223,10 +227,10 @@ def main(argv: list[str] | None = None) -> None:
         rate = statistics.median(vector_env_window(venv, actions) for _ in range(args.repeats))
         note = f"   ({rate / TARGET_VECTOR:.3f} of the 2 M floor)" if n == 1024 else ""
         print(f"vector env   {n:5d} envs    : {rate:12,.0f} env-steps/s{note}")
-        task = venv.unwrapped.task if hasattr(venv, "unwrapped") else venv.task
+        task = venv.unwrapped.task
         venv.close()
     n = max(args.num_envs)
-    bound = statistics.median(physics_bound(task, n) for _ in range(args.repeats))
+    bound = physics_bound(task, n, args.repeats)
     print(
         f"physics only {n:5d} systems : {bound:12,.0f} env-steps/s   ({bound / TARGET_VECTOR:.3f} of the 2 M floor; "
         f"{task.substeps} ETD2RK steps per env-step, no actuators, rods, observation, reward or info)"

@@ -301,7 +301,7 @@ def build_model(
     c = np.broadcast_to(np.array(c_lin), (batch, n_elem)).copy()
     delta0 = np.zeros((batch, n_elem))
     loaded = power_law[None, :] & (f0 > 0.0)  # an absent rod (no load) has no compression, stiffness or damping
-    if loaded.any():  # contact by contact: the scalar version the kernels' set_rod compiles anyway
+    if loaded.any():  # contact by contact: the scalar version (set_rod's), not a second, array one
         tangents = [dynamics.power_law_tangent(float(f), tyre_c, n, eta, 1.0 / n) for f in f0[loaded]]
         delta0[loaded], k[loaded], c[loaded] = np.array(tangents).T
     unloaded = power_law[None, :] & ~loaded
