@@ -205,6 +205,37 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
     assert np.array_equal(acc1[0, :, 0], acc64[0]) and np.array_equal(force1[0, :, 0], force64[0])
 
 
+def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
+    """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
+    vectorises) against libm's ``pow`` and ``sin`` (numpy's): the rods' inputs (preload over the
+    nose tyre's C, exponent 1/n; angles in (0, 90) degrees) and far beyond them, within 2 and 3 ulp,
+    most values exact; ``rod_power`` is 0 at 0 and exact at 1. (Plain Python gives the compiled
+    bits: ``test_uncompiled_source_gives_the_compiled_trajectory`` moves the rods.)"""
+    import numba
+
+    @numba.njit
+    def both(x, p, angles):
+        power, sine = np.empty(x.size), np.empty(angles.size)
+        for i in range(x.size):
+            power[i] = dynamics.rod_power(x[i], p)
+        for i in range(angles.size):
+            sine[i] = dynamics.rod_sine(angles[i])
+        return power, sine
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate([10.0 ** rng.uniform(-12.0, 3.0, 50_000), 10.0 ** rng.uniform(-5.0, -2.0, 50_000)])
+    angles = np.concatenate([rng.uniform(0.0, 90.0, 50_000), [40.0, 63.0, 64.0, 80.0]])
+    for p in (1.0 / 1.5, 1.0, 0.5, 1.0 / 3.0, 1.0 / 1.001):
+        power, sine = both(x, p, angles)
+        ref = np.power(x, p)
+        ulp = np.abs(power - ref) / np.spacing(ref)
+        assert ulp.max() <= 2.0 and (power == ref).mean() > 0.8, (p, ulp.max())
+        zero_one, _ = both(np.array([0.0, 1.0]), p, angles[:1])
+        assert zero_one.tolist() == [0.0, 1.0]
+    ref = np.sin(np.deg2rad(angles))
+    assert (np.abs(sine - ref) / np.spacing(ref)).max() <= 3.0 and (sine == ref).mean() > 0.7
+
+
 # --------------------------------------------------------------------------- compilation
 def _python(
     code: str, env: dict[str, str] | None = None, cwd: Path = ROOT, timeout: float = 600

@@ -33,7 +33,7 @@ except ImportError as exc:  # pragma: no cover - depends on the platform
 
 DISABLE_JIT = numba is None or bool(numba.config.DISABLE_JIT)
 PACKAGE = Path(__file__).resolve().parent
-COMPILED_SOURCES = ("dynamics.py", "envs/step.py")
+COMPILED_SOURCES = ("_jit.py", "dynamics.py", "envs/step.py")
 """Files that hold compiled functions (relative to the package); their hash keys the caches."""
 
 
@@ -87,6 +87,20 @@ def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     return fn if numba is None else numba.njit(cache=True)(fn)
 
 
+def jit_ieee(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``jit`` with numba's ``error_model="numpy"``: a division by zero gives IEEE's inf or NaN.
+
+    numba's default model checks every float division for a zero divisor and raises
+    ``ZeroDivisionError``: a branch out of every loop that divides, which keeps the loop from
+    vectorising (the rods' moves, ``dynamics.rod_power``, ran 4-6x slower per lane for it). Only
+    for functions whose divisors are validated or held nonzero (``envs/step.control_step``: the
+    physics step, the task's positive scales, counts of at least one); a non-finite state is still
+    caught where it arises (``dynamics.accept_step``), and the functions the kernel calls keep the
+    default model. The functions it inlines (``jit_inline``) take its model.
+    """
+    return fn if numba is None else numba.njit(cache=True, error_model="numpy")(fn)
+
+
 def jit_inline(fn: Callable[..., Any]) -> Callable[..., Any]:
     """``jit`` with ``inline="always"``: numba copies the function into each compiled caller.
 
@@ -107,6 +121,40 @@ def jit_inline(fn: Callable[..., Any]) -> Callable[..., Any]:
 def jit_parallel(fn: Callable[..., Any]) -> Callable[..., Any]:
     """``numba.njit(cache=True, parallel=True)``: for kernels whose outer loop is a ``prange``."""
     return fn if numba is None else numba.njit(cache=True, parallel=True)(fn)
+
+
+if DISABLE_JIT:
+
+    def float_bits(x: float) -> np.int64:
+        """The IEEE 754 bits of the float64 ``x`` as an int64 (a bit cast, no conversion)."""
+        return np.array(x, dtype=np.float64).view(np.int64)[()]
+
+    def bits_float(bits: int) -> np.float64:
+        """The float64 whose IEEE 754 bits are the int64 ``bits`` (``float_bits``' inverse)."""
+        return np.array(bits, dtype=np.int64).view(np.float64)[()]
+
+else:
+    from llvmlite import ir as _ir
+    from numba.core import types as _types
+    from numba.extending import intrinsic as _intrinsic
+
+    # numba has no scalar bit cast; an LLVM ``bitcast`` is one instruction (none in a vector
+    # register), so a loop over lanes that uses it still vectorises (``dynamics.rod_power``).
+    @_intrinsic
+    def float_bits(typingctx: Any, x: Any) -> Any:
+        if x != _types.float64:
+            return None
+        return _types.int64(_types.float64), lambda context, builder, sig, args: builder.bitcast(
+            args[0], _ir.IntType(64)
+        )
+
+    @_intrinsic
+    def bits_float(typingctx: Any, bits: Any) -> Any:
+        if bits != _types.int64:
+            return None
+        return _types.float64(_types.int64), lambda context, builder, sig, args: builder.bitcast(
+            args[0], _ir.DoubleType()
+        )
 
 
 def records(array: np.ndarray) -> np.ndarray:

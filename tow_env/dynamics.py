@@ -30,10 +30,11 @@ the whole of the equations of motion and nothing else, hence its length.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
-from ._jit import jit, jit_inline, jit_parallel, prange
+from ._jit import bits_float, float_bits, jit, jit_inline, jit_parallel, prange
 
 LANES = 64  # systems per block of a batch: the vector axis (a single system runs in a block of 1)
 MAX_DOF = 7  # six DOF of the paper, plus the optional cradle
@@ -45,6 +46,17 @@ LAW_BILATERAL, LAW_ONE_SIDED, LAW_POWER = 0, 1, 2
 """Contact laws: linear spring-damper (struts; every element of the tangent model), the same
 clipped at zero (tyres on the road), and the nose tyre's power law, clipped at zero."""
 TINY = float(np.finfo(np.float64).tiny)  # smallest normal float (power_law_tangent's zero load)
+# The rods' power and sine as arithmetic (``rod_power``, ``rod_sine``): Horner coefficients,
+# highest order first, and fdlibm's split of ln 2 (its high part has 11 trailing zero bits, so
+# k * LN2_HI is exact for every exponent k of a float64).
+SIN_TAYLOR = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(11, -1, -1))  # sin x / x in x^2, to x^22
+ATANH_TAYLOR = tuple(1.0 / (2 * k + 1) for k in range(11, -1, -1))  # atanh(s) / s in s^2, to s^22
+EXP_TAYLOR = tuple(1.0 / math.factorial(k) for k in range(15, -1, -1))  # exp r, to r^15
+INV_LN2, SQRT2 = 1.0 / math.log(2.0), math.sqrt(2.0)
+SPLIT = 2.0**27 + 1.0  # Veltkamp's constant: x SPLIT splits a float64 into two halves of 26 bits
+LN2_HI, LN2_LO = 6.93147180369123816490e-01, 1.90821492927058770002e-10
+DEG = math.pi / 180.0  # numpy's deg2rad multiplies by this constant too
+MANTISSA, EXPONENT_ONE = (1 << 52) - 1, 1023 << 52  # float64 bit fields: the mantissa, the exponent of 1.0
 
 
 def _system_fields(lanes: int) -> list:
@@ -200,20 +212,80 @@ def power_law_tangent(force, coef, n, eta, inv_n):
 
 
 @jit_inline
-def set_rod(sys, st, e, t, preload, angle_deg, inv_n):
-    """Move clamp rod ``e`` (element 3 or 4) of lane ``t`` to ``preload`` (N) and ``angle_deg``
-    (``inv_n``: ``1.0 / sys.tyre_n``).
+def rod_power(x, p):
+    """``x ** p`` for ``x >= 0`` and ``0 < p <= 1`` (0 at ``x = 0``), as arithmetic:
+    ``exp(p ln x)`` with ``ln x = e ln 2 + 2 atanh((m - 1) / (m + 1))`` for ``x = m 2^e``,
+    ``m`` in [sqrt(1/2), sqrt(2)), and ``exp(y) = 2^k exp(r)``, ``|r| <= ln(2) / 2``, each series
+    summed to below 1e-17 of its value.
+
+    For the rods' static compressions, once per rod and physics step while the clamp moves: libm's
+    ``pow`` is a call per lane that no loop vectorises, this is a few dozen operations that do,
+    and it is the same IEEE operations in every lane and in plain Python (bit casts through
+    ``_jit.float_bits``). Within ~1e-15 of ``pow`` (``tests/test_engine.py``: a few ulp).
+    """
+    xs = max(x, TINY)
+    bits = float_bits(xs)
+    e = (bits >> 52) - 1023
+    m = bits_float((bits & MANTISSA) | EXPONENT_ONE)  # [1, 2)
+    big = m > SQRT2
+    m = m * 0.5 if big else m
+    e = e + 1 if big else e
+    z = (m - 1.0) / (m + 1.0)
+    z2 = z * z
+    q = 0.0
+    for coef in ATANH_TAYLOR:
+        q = q * z2 + coef
+    # y = p ln x as y_hi + y_lo: e LN2_HI is exact, and p times it is split exactly (Dekker's
+    # product, halves of 26 bits), so the rounding of p e ln 2 (~|y| 1e-16) does not reach the power
+    l_hi = e * LN2_HI
+    l_lo = e * LN2_LO + 2.0 * z * q
+    y_hi = p * l_hi
+    p_h = p * SPLIT - (p * SPLIT - p)
+    p_l = p - p_h
+    a_h = l_hi * SPLIT - (l_hi * SPLIT - l_hi)
+    a_l = l_hi - a_h
+    y_lo = (((p_h * a_h - y_hi) + p_h * a_l) + p_l * a_h) + p_l * a_l + p * l_lo
+    k = np.floor(y_hi * INV_LN2 + 0.5)
+    r = ((y_hi - k * LN2_HI) - k * LN2_LO) + y_lo
+    q = 0.0
+    for coef in EXP_TAYLOR:
+        q = q * r + coef
+    power = q * bits_float(np.int64(k + 1023.0) << 52)  # 2^k: k + 1023 in [1, 2046] for p <= 1
+    return power if x > 0.0 else 0.0
+
+
+@jit_inline
+def rod_sine(angle_deg):
+    """``sin`` of a rod angle in (0, 90) degrees (``actuators`` and ``params`` hold the angles
+    there), as its Taylor series to x^23 (the next term is below 1e-20 at 90 degrees): for the
+    reason of ``rod_power``. Within a few ulp of ``np.sin(np.deg2rad(angle_deg))``."""
+    x = angle_deg * DEG
+    x2 = x * x
+    q = 0.0
+    for coef in SIN_TAYLOR:
+        q = q * x2 + coef
+    return x * q
+
+
+@jit_inline
+def set_rod(sys, st, e, t, preload, sine, delta0, keep):
+    """Move clamp rod ``e`` (element 3 or 4) of lane ``t`` to ``preload`` (N) at the angle whose
+    sine is ``sine``, ``delta0`` being ``(preload / C) ** (1 / n)``, unless ``keep`` (then its
+    tables stay as they are: a select, so that a loop over lanes with some kept still vectorises).
 
     A rod's cylinder is locked between adjustments, so a preload is set by moving it: its static
     compression becomes the one at which the tyre law gives the preload with the wheel at the
-    reference position (``model.set_clamp`` explains the convention).
+    reference position (``model.set_clamp`` explains the convention): ``power_law_tangent``'s
+    ``delta0``, ``k`` and ``c``, its power and the sine from ``rod_power`` and ``rod_sine``
+    (``envs/step.move_rods``).
     """
-    delta0, k, c = power_law_tangent(preload, sys.tyre_c[t], sys.tyre_n, sys.eta[t], inv_n)
-    st.s[e, t] = np.sin(np.deg2rad(angle_deg))
-    st.f0[e, t] = preload
-    st.delta0[e, t] = delta0
-    st.k[e, t] = k
-    st.c[e, t] = c
+    k = sys.tyre_n * preload / max(delta0, TINY)
+    c = sys.eta[t] * k
+    st.s[e, t] = st.s[e, t] if keep else sine
+    st.f0[e, t] = st.f0[e, t] if keep else preload
+    st.delta0[e, t] = st.delta0[e, t] if keep else delta0
+    st.k[e, t] = st.k[e, t] if keep else k
+    st.c[e, t] = st.c[e, t] if keep else c
 
 
 @jit

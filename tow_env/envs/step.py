@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from .. import dynamics
-from .._jit import jit, jit_inline, jit_parallel, prange
+from .._jit import jit, jit_ieee, jit_inline, jit_parallel, prange
 from ..dynamics import (
     LANES,
     MAX_STATE,
@@ -53,6 +53,8 @@ from ..dynamics import (
     etd2_step,
     lanes_in_use,
     load_tables,
+    rod_power,
+    rod_sine,
     set_rod,
 )
 
@@ -360,6 +362,7 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
     """Scratch of one thread: the physics's (``dynamics.work_fields``) plus the step's own."""
     L = lanes
     own = (
+        ("rod", 3),  # move_rods: a rod's preloads, sines and static compressions
         ("action", MAX_ACT),
         ("setpoint", MAX_ACT),
         ("rate", N_ROAD),
@@ -644,7 +647,7 @@ def termination(task, env, summary, t, failed):
 
 
 # ------------------------------------------------------------------------------------- step
-@jit
+@jit_ieee  # the rods' moves vectorise (``_jit.jit_ieee``)
 def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
     """One control step of the block of envs ``base .. base + env.lanes - 1`` toward their actions.
 
@@ -846,20 +849,26 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
     this physics step: ``w.moved``) to their actuators' preloads and angles (a rod input no
     channel drives stays at its nominal value).
 
-    Rod by rod over the lanes: each rod's two libm calls (a power and a sine) per lane are the
-    costliest arithmetic of a physics step while the clamp moves, and a tight loop keeps them in
-    flight back to back (4-12 % off a step at 1024 envs against a call per lane, measured).
+    Rod by rod, in loops over the lanes that each touch two or three arrays and neither branch
+    nor call, which the compiler vectorises (a loop over more arrays needs more run-time overlap
+    checks than it will emit): the preloads, the sines (``dynamics.rod_sine``), the static
+    compressions (``dynamics.rod_power``), then the tables, every lane computed and the unmoved
+    ones kept by a select.
     """
     inv_n = 1.0 / sys.tyre_n
+    preload, sine, delta0 = w.rod[0], w.rod[1], w.rod[2]
     for r in range(2):
         e = 3 + r
         chp, cha = task.rod_preload_channel[r], task.rod_angle_channel[r]
+        nominal_preload, nominal_angle = task.rod_nominal_preload[r], task.rod_nominal_angle[r]
         for t in range(lo, hi):
-            if moved_only and w.moved[t] == 0.0:
-                continue
-            preload = env.act[chp, t] if chp >= 0 else task.rod_nominal_preload[r]
-            angle = env.act[cha, t] if cha >= 0 else task.rod_nominal_angle[r]
-            set_rod(sys, env, e, t, preload, angle, inv_n)
+            preload[t] = env.act[chp, t] if chp >= 0 else nominal_preload
+        for t in range(lo, hi):
+            sine[t] = rod_sine(env.act[cha, t] if cha >= 0 else nominal_angle)
+        for t in range(lo, hi):
+            delta0[t] = rod_power(preload[t] / sys.tyre_c[t], inv_n)
+        for t in range(lo, hi):
+            set_rod(sys, env, e, t, preload[t], sine[t], delta0[t], moved_only and w.moved[t] == 0.0)
 
 
 @jit_inline
