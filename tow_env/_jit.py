@@ -1,7 +1,8 @@
 """numba for the one compiled copy of the physics: the decorator, ``prange``, records, thread counts.
 
 Every compiled function of the package is decorated with ``jit`` (``numba.njit(cache=True)``)
-or ``jit_parallel``: compiled once per machine and cached on disk, in the package's
+or a variant of it (``jit_ieee``, ``jit_inline``, ``jit_parallel``): compiled once per machine
+and cached on disk, in the package's
 ``__pycache__`` folders, or in numba's user cache when those are read-only (numba's own fallback).
 ``NUMBA_DISABLE_JIT=1`` runs the very same source as plain Python (slow, but one copy: a test
 checks that it gives the compiled trajectory).
@@ -92,7 +93,7 @@ def jit_ieee(fn: Callable[..., Any]) -> Callable[..., Any]:
 
     numba's default model checks every float division for a zero divisor and raises
     ``ZeroDivisionError``: a branch out of every loop that divides, which keeps the loop from
-    vectorising (the rods' moves, ``dynamics.rod_power``, ran 4-6x slower per lane for it). Only
+    vectorising (the rods' moves, ``dynamics.rod_power``, stayed scalar for it). Only
     for functions whose divisors are validated or held nonzero (``envs/step.control_step``: the
     physics step, the task's positive scales, counts of at least one); a non-finite state is still
     caught where it arises (``dynamics.accept_step``), and the functions the kernel calls keep the
