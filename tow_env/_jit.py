@@ -2,8 +2,8 @@
 
 Every compiled function of the package is decorated with ``jit`` (``numba.njit(cache=True)``)
 or a variant of it (``jit_ieee``, ``jit_inline``, ``jit_parallel``): compiled once per machine
-and cached on disk, in the package's
-``__pycache__`` folders, or in numba's user cache when those are read-only (numba's own fallback).
+and cached on disk, in the package's ``__pycache__`` folders, or in numba's user cache when those
+are read-only (numba's own fallback).
 ``NUMBA_DISABLE_JIT=1`` runs the very same source as plain Python (slow, but one copy: a test
 checks that it gives the compiled trajectory).
 
