@@ -843,7 +843,7 @@ def strut_info(sys, env, t, strut_min, w, info):
     info[I_STRUT + 7] = sys.long_mass[t] * w.a_long[t] + w.roll[t] if sys.long_on else 0.0
 
 
-@jit_inline
+@jit_ieee
 def move_rods(task, sys, env, w, lo, hi, moved_only):
     """Set the rods of lanes ``lo .. hi - 1`` (with ``moved_only``, those whose actuators moved
     this physics step: ``w.moved``) to their actuators' preloads and angles (a rod input no
@@ -853,7 +853,10 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
     nor call, which the compiler vectorises (a loop over more arrays needs more run-time overlap
     checks than it will emit): the preloads, the sines (``dynamics.rod_sine``), the static
     compressions (``dynamics.rod_power``), then the tables, every lane computed and the unmoved
-    ones kept by a select.
+    ones kept by a select. Compiled once, for ``control_step``, ``reset_rows`` and
+    ``init_blocks`` (``ONE_TYPE``: ``np.int64`` lanes, a ``np.bool_`` flag), with numba's IEEE
+    division (``_jit.jit_ieee``): inlined into each, the rods' arithmetic made the first compile
+    longer.
     """
     inv_n = 1.0 / sys.tyre_n
     preload, sine, delta0 = w.rod[0], w.rod[1], w.rod[2]
