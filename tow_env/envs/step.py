@@ -843,7 +843,7 @@ def strut_info(sys, env, t, strut_min, w, info):
     info[I_STRUT + 7] = sys.long_mass[t] * w.a_long[t] + w.roll[t] if sys.long_on else 0.0
 
 
-@jit_ieee
+@jit_inline
 def move_rods(task, sys, env, w, lo, hi, moved_only):
     """Set the rods of lanes ``lo .. hi - 1`` (with ``moved_only``, those whose actuators moved
     this physics step: ``w.moved``) to their actuators' preloads and angles (a rod input no
@@ -853,10 +853,8 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
     nor call, which the compiler vectorises (a loop over more arrays needs more run-time overlap
     checks than it will emit): the preloads, the sines (``dynamics.rod_sine``), the static
     compressions (``dynamics.rod_power``), then the tables, every lane computed and the unmoved
-    ones kept by a select. Compiled once, for ``control_step``, ``reset_rows`` and
-    ``init_blocks`` (``ONE_TYPE``: ``np.int64`` lanes, a ``np.bool_`` flag), with numba's IEEE
-    division (``_jit.jit_ieee``): inlined into each, the rods' arithmetic made the first compile
-    longer.
+    ones kept by a select. Inlined into ``control_step`` (compiled on its own, the same loops did
+    not vectorise) and ``rods_of_lane``.
     """
     inv_n = 1.0 / sys.tyre_n
     preload, sine, delta0 = w.rod[0], w.rod[1], w.rod[2]
@@ -872,6 +870,15 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
             delta0[t] = rod_power(preload[t] / sys.tyre_c[t], inv_n)
         for t in range(lo, hi):
             set_rod(sys, env, e, t, preload[t], sine[t], delta0[t], moved_only and w.moved[t] == 0.0)
+
+
+@jit_ieee
+def rods_of_lane(task, sys, env, w, t):
+    """``move_rods`` for lane ``t`` alone, every rod set (a reset, the blocks' start): compiled
+    once for ``init_blocks`` and ``reset_rows``, so that the rods' arithmetic is copied into one
+    function besides ``control_step`` (inlined into all three, it made the first make + reset +
+    step 18 % more instructions than with libm's calls; once more, 10 %)."""
+    move_rods(task, sys, env, w, t, t + 1, np.bool_(False))
 
 
 @jit_inline
@@ -963,7 +970,7 @@ def init_blocks(tasks, systems, envs, work):
             for i in range(MAX_ACT):
                 env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             if task.rods:
-                move_rods(task, sys, env, w, t, t + 1, np.bool_(False))
+                rods_of_lane(task, sys, env, w, t)
 
 
 @jit
@@ -988,7 +995,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
             env.act[i, t] = task.act_nominal[i] if i < task.n_act else 0.0
             env.prev_action[i, t] = 0.0
         if task.rods:
-            move_rods(task, sys, env, w, t, t + 1, np.bool_(False))
+            rods_of_lane(task, sys, env, w, t)
         env.n_sub[t] = 0
         env.sum_sq[0, t] = 0.0
         env.sum_sq[1, t] = 0.0
