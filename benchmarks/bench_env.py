@@ -17,7 +17,7 @@ count):
 * the physics alone at the largest batch (``physics_bound``): the ETD2RK steps and force
   evaluations an env-step makes, without the rest of the step, a bound on the vector env's rate;
 * where the largest batch's step spends its time (``step_split``): the whole ``step()``, its
-  compiled step alone, the compiled step without rod moves, and the physics alone.
+  compiled step alone, the compiled step with the actuators and rods held, and the physics alone.
 
 ``--manoeuvres`` gives TowSlipOut-v0 the manoeuvre task's longitudinal loads, two manoeuvres
 per episode and its termination limits (``tow_env.tasks``), without its domain randomisation,
@@ -103,8 +103,10 @@ def step_split(n: int, kwargs: dict, rng: np.random.Generator, steps: int, repea
     the native vector env on random actions; its compiled step alone on the same actions
     (``TowingCore.step``: the kernel and its call, without the action check, the flags, the
     copies and the ``info`` arrays); the compiled step with every action 0 from a reset, where the
-    actuators hold their nominal settings and no rod's tables are recomputed (their power and sine
-    per physics step: the difference to the row before is what the rods' moves cost)."""
+    actuators hold their nominal settings and every rod's tables are kept (``envs/step.move_rods``
+    still computes their power and sine each physics step, vectorised, and keeps the old tables
+    by a select: the difference to the row before is what moving actuators and rods cost beyond
+    that)."""
     venv = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n, **kwargs)
     held_env = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n, **kwargs)
     venv.reset(seed=0)
@@ -239,7 +241,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\nwhere a {n}-env step's time goes, ns per env-step (medians of {args.repeats} windows):")
     print(f"  step() of the vector env                         : {full * 1e9:8.0f}")
     print(f"  its compiled step alone (TowingCore.step)        : {kernel * 1e9:8.0f}")
-    print(f"  the same with every action 0 (no rod moves)      : {held * 1e9:8.0f}")
+    print(f"  the same with every action 0 (actuators held)    : {held * 1e9:8.0f}")
     print(f"  the physics alone (the row above)                : {1e9 / bound:8.0f}")
 
 
