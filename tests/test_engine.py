@@ -4,6 +4,7 @@ modes, and its compilation (cache fallback, NUMBA_DISABLE_JIT, a platform withou
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -207,7 +208,8 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
 
 def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
     """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
-    vectorises) against libm's ``pow`` and ``sin`` (numpy's): the rods' inputs (preload over the
+    vectorises) against the C library's ``pow`` and ``sin`` (``math``'s, which the kernel called
+    before): the rods' inputs (preload over the
     nose tyre's C, exponent 1/n; angles in (0, 90) degrees) and far beyond them, within 2 and 3 ulp,
     most values exact; ``rod_power`` is 0 at 0 and exact at 1. (Plain Python gives the compiled
     bits: ``test_uncompiled_source_gives_the_compiled_trajectory`` moves the rods.)"""
@@ -227,12 +229,12 @@ def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
     angles = np.concatenate([rng.uniform(0.0, 90.0, 50_000), [40.0, 63.0, 64.0, 80.0]])
     for p in (1.0 / 1.5, 1.0, 0.5, 1.0 / 3.0, 1.0 / 1.001):
         power, sine = both(x, p, angles)
-        ref = np.power(x, p)
+        ref = np.array([math.pow(v, p) for v in x])  # the C library's pow, as the kernel called it
         ulp = np.abs(power - ref) / np.spacing(ref)
         assert ulp.max() <= 2.0 and (power == ref).mean() > 0.8, (p, ulp.max())
         zero_one, _ = both(np.array([0.0, 1.0]), p, angles[:1])
         assert zero_one.tolist() == [0.0, 1.0]
-    ref = np.sin(np.deg2rad(angles))
+    ref = np.array([math.sin(a * (math.pi / 180.0)) for a in angles])
     assert (np.abs(sine - ref) / np.spacing(ref)).max() <= 3.0 and (sine == ref).mean() > 0.7
 
 

@@ -221,7 +221,7 @@ def rod_power(x, p):
     For the rods' static compressions, once per rod and physics step while the clamp moves: libm's
     ``pow`` is a call per lane that no loop vectorises, this is a few dozen operations that do,
     and it is the same IEEE operations in every lane and in plain Python (bit casts through
-    ``_jit.float_bits``). Within ~1e-15 of ``pow`` (``tests/test_engine.py``: a few ulp).
+    ``_jit.float_bits``). Within 2 ulp of the C library's ``pow`` (``tests/test_engine.py``).
     """
     xs = max(x, TINY)
     bits = float_bits(xs)
@@ -258,7 +258,7 @@ def rod_power(x, p):
 def rod_sine(angle_deg):
     """``sin`` of a rod angle in (0, 90) degrees (``actuators`` and ``params`` hold the angles
     there), as its Taylor series to x^23 (the next term is below 1e-20 at 90 degrees): for the
-    reason of ``rod_power``. Within a few ulp of ``np.sin(np.deg2rad(angle_deg))``."""
+    reason of ``rod_power``. Within 3 ulp of the C library's ``sin`` of the angle in radians."""
     x = angle_deg * DEG
     x2 = x * x
     q = 0.0
