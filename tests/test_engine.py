@@ -209,10 +209,10 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
 def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
     """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
     vectorises) against the C library's ``pow`` and ``sin`` (``math``'s, which the kernel called
-    before): the rods' inputs (preload over the
-    nose tyre's C, exponent 1/n; angles in (0, 90) degrees) and far beyond them, within 2 and 3 ulp,
-    most values exact; ``rod_power`` is 0 at 0 and exact at 1. (Plain Python gives the compiled
-    bits: ``test_uncompiled_source_gives_the_compiled_trajectory`` moves the rods.)"""
+    before): on the rods' inputs (preload over the nose tyre's C, exponent 1/n; angles in (0, 90)
+    degrees) and far beyond them, within 2 and 3 ulp, most values exact; ``rod_power`` is 0 at 0
+    and exact at 1. (Plain Python gives the compiled bits:
+    ``test_uncompiled_source_gives_the_compiled_trajectory`` moves the rods.)"""
     import numba
 
     @numba.njit
