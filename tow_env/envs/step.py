@@ -371,14 +371,27 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
     )
     # a_long: the train's longitudinal acceleration at the physics step's end, written only when
     # the task's models carry longitudinal loads (read only then: sys.long_on)
-    vectors = ("f_active", "a_long", "moved", "u", "u_rate", "travel", "travel_rate", "speed", "front", "seat")
+    vectors = (
+        "f_active",
+        "a_long",
+        "moved",
+        "u",
+        "u_rate",
+        "travel",
+        "travel_rate",
+        "speed",
+        "front",
+        "seat",
+        "lookup_frac",
+    )
     # road: the heights under the wheels at a reset's first two physics steps, rows of a 3-D field
     # like env.heights, so that a row has the type of a heights row (see ``ONE_TYPE``)
     return np.dtype(
         dynamics.work_fields(L)
         + [(name, np.float64, (n, L)) for name, n in own + (("obs", MAX_OBS),)]
         + [("road", np.float64, (2, N_ROAD, L))]
-        + [(name, np.float64, (L,)) for name in vectors],
+        + [(name, np.float64, (L,)) for name in vectors]
+        + [("lookup_index", np.int64, (L,))],  # fill_heights: each lane's profile sample
         align=True,
     )
 
@@ -393,7 +406,7 @@ def front_position(task, env, t, time):
     """
     v = env.speed[t]
     if env.has_profile[t] == CONSTANT:
-        return task.start + v * time
+        return constant_front(task, v, time)
     if env.has_profile[t] == TIMELINE:
         return task.start + motion(env, t, time)[0]
     vs = SPEED_MIN_KMH / 3.6
@@ -407,6 +420,12 @@ def front_position(task, env, t, time):
         slope = (v1 - v0) / length if length > 0.0 else 0.0
         dist = dist + v0 * tau + 0.5 * slope * tau**2
     return task.start + dist
+
+
+@jit_inline
+def constant_front(task, v, time):
+    """The front axle's distance (m) at ``time`` (s) towed at the constant speed ``v`` (m/s)."""
+    return task.start + v * time
 
 
 @jit
@@ -480,11 +499,24 @@ def road_height(task, profile, pos):
         weight = fade_weight(pos - task.start, task.fade)
     if pos >= task.period:
         pos = pos % task.period
-    u = pos * task.inv_dx  # >= 0: every position lies on or ahead of the profile's start
-    i0 = min(int(u), task.n_points - 2)
-    frac = min(u - i0, 1.0)
+    i0, frac = road_index(task, pos)
+    return road_sample(profile, i0, frac) * weight
+
+
+@jit_inline
+def road_index(task, pos):
+    """The profile sample at or before ``pos`` (m, in [0, period): every position lies on or
+    ahead of the profile's start) and the fraction of the way to the next one, in [0, 1]."""
+    u = pos * task.inv_dx
+    i0 = min(max(int(u), 0), task.n_points - 2)  # the max: an index the compiler knows is >= 0
+    return i0, min(u - i0, 1.0)
+
+
+@jit_inline
+def road_sample(profile, i0, frac):
+    """The profile linear between samples ``i0`` and ``i0 + 1``, ``frac`` of the way."""
     lo = profile[i0]
-    return (lo + frac * (profile[i0 + 1] - lo)) * weight
+    return lo + frac * (profile[i0 + 1] - lo)
 
 
 @jit_inline
@@ -501,7 +533,7 @@ def heights_at(task, profile, front, t, out):
 
 
 # ------------------------------------------------------------------------------ observation
-@jit
+@jit_ieee  # every divisor is a scale or an actuator's span, > 0 (``_jit.jit_ieee``)
 def observe(task, sys, env, base, profiles, noise, obs, w, only):
     """Observation rows (float32) of the block's lanes, or of lane ``only`` alone (if >= 0):
     sensors, actuators, speed, preview, full state (the spec's table).
@@ -509,60 +541,62 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
     Sensor noise ``obs_noise * noise`` on every channel but actuators and speed; NaN-free and
     clipped to the bounds (the sensor, preview and state channels at ``obs_clip``, the rest at 1).
     A lane whose state failed this step keeps its last observation. The channels are computed
-    lane by lane into ``w.obs`` (so each is one vectorised loop), then written to the rows.
+    lane by lane into ``w.obs`` (so each is one vectorised loop), for every lane of the block
+    even when one is asked for (a loop from lane 0 is one the compiler vectorises; from a lane
+    known only at run time, each index is checked for wrapping, and the loop runs scalar at
+    about three times the instructions), then written to the rows asked for.
     """
-    n_dof = sys.n_dof
-    lo, hi = (only, only + 1) if only >= 0 else (0, lanes_in_use(env))
+    n_dof, nl = sys.n_dof, lanes_in_use(env)
     o = w.obs
     u, u_rate, travel, travel_rate = w.u, w.u_rate, w.travel, w.travel_rate
-    for t in range(lo, hi):
+    for t in range(nl):
         u[t] = 0.0
         u_rate[t] = 0.0
         travel[t] = 0.0
         travel_rate[t] = 0.0
     for m in range(n_dof):
-        for t in range(lo, hi):
+        for t in range(nl):
             u[t] += sys.u_row[m, t] * env.x[m, t]
             u_rate[t] += sys.u_row[m, t] * env.x[n_dof + m, t]
             travel[t] += sys.travel_row[m, t] * env.x[m, t]
             travel_rate[t] += sys.travel_row[m, t] * env.x[n_dof + m, t]
     scale = task.sensor_scale
-    for t in range(lo, hi):
+    for t in range(nl):
         o[0, t] = env.acc[TRACTOR, t] / scale[0]
         o[1, t] = env.x[n_dof + 1, t] / scale[1]  # tractor pitch rate
         o[2, t] = env.acc[NOSE_GEAR, t] / scale[2]
         o[3, t] = u[t] / scale[3]
         o[4, t] = u_rate[t] / scale[4]
     if task.n_sensors > 5:  # the cradle's stroke
-        for t in range(lo, hi):
+        for t in range(nl):
             o[5, t] = travel[t] / scale[5]
             o[6, t] = travel_rate[t] / scale[6]
     col = task.n_sensors
     for i in range(task.n_act):
         nominal, up, down = task.act_nominal[i], task.act_up[i], task.act_down[i]
-        for t in range(lo, hi):
+        for t in range(nl):
             d = env.act[i, t] - nominal
             o[col, t] = d / (up if d >= 0.0 else down)
         col += 1
     mid = 0.5 * (SPEED_MIN_KMH + SPEED_MAX_KMH)
-    for t in range(lo, hi):
+    for t in range(nl):
         o[col, t] = (speed_now(task, env, t) * 3.6 - mid) / (SPEED_MAX_KMH - mid)
     col += 1
     if task.long_on:  # the tow's commanded acceleration, as the tractor's drive knows it
-        for t in range(lo, hi):
+        for t in range(nl):
             o[col, t] = tow_acceleration_now(task, env, t) / TOW_ACC_SCALE
         col += 1
     if task.preview_points > 0:
-        for t in range(lo, hi):
+        for t in range(nl):
             w.front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
         for i in range(task.preview_points):
             ahead = task.preview_distance * (i + 1) / task.preview_points
-            for t in range(lo, hi):
+            for t in range(nl):
                 o[col, t] = road_height(task, profiles[base + t], w.front[t] + ahead) / task.preview_scale
             col += 1
     if task.full_state:
         for i in range(2 * n_dof):
-            for t in range(lo, hi):
+            for t in range(nl):
                 o[col, t] = env.x[i, t] / task.state_scale[i]
             col += 1
     # noise, NaN and bounds; the actuator, speed (and tow acceleration) channels follow the sensors
@@ -573,14 +607,14 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
         bound = 1.0 if plain else clip
         if noise_std > 0.0 and not plain:
             k = c if c < n_sens else c - n_plain
-            for t in range(lo, hi):
+            for t in range(nl):
                 o[c, t] += noise_std * noise[base + t, k]
-        for t in range(lo, hi):
+        for t in range(nl):
             value = o[c, t]
             value = 0.0 if np.isnan(value) else value
             o[c, t] = min(max(value, -bound), bound)
-    for t in range(lo, hi):
-        if not env.failed[t]:
+    for t in range(nl):
+        if (only < 0 or t == only) and not env.failed[t]:
             row = obs[base + t]
             for c in range(col):
                 row[c] = o[c, t]
@@ -676,7 +710,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         s[S_ROD_MAX, t] = -np.inf
         w.f_active[t] = 0.0
     if env.hp + task.substeps + 2 > env.heights.shape[0]:
-        fill_heights(task, env, base, profiles, np.int64(-1))  # ONE_TYPE
+        fill_heights(task, env, base, profiles, np.int64(-1), w)  # ONE_TYPE
     hp = env.hp
     force_limit = task.act_high[task.active_index] if task.active_index >= 0 else 1.0
     rods = task.rods
@@ -933,26 +967,61 @@ def step_parallel(tasks, systems, envs, profiles, actions, noise, obs, out, work
 
 
 @jit
-def fill_heights(task, env, base, profiles, only):
-    """Road heights under the wheels for the next ``HEIGHT_ROWS`` physics steps of the block's envs
-    (or of lane ``only`` alone, just reset, from the block's current row on)."""
+def fill_heights(task, env, base, profiles, only, w):
+    """Road heights under the wheels (and the train's a_x) for the next ``HEIGHT_ROWS`` physics
+    steps of the block's envs, or of lane ``only`` alone, just reset, from the block's current
+    row on.
+
+    The block's rows are filled physics step by physics step, each in loops over the lanes: the
+    front axles' distances (vectorised at constant speed, then each lane whose speed changes),
+    for each wheel the profile samples and fractions (``road_index``, vectorised) and the
+    interpolation (``road_sample``: a load per lane from its own profile), and last, for the
+    lanes with a wheel on the fade-in or past the profile's period, the whole ``road_height``
+    (the fade's cosine and the period's remainder). Every height has the bits of
+    ``road_height``; the lookup costs ~0.4 of ``road_height``'s per lane off the fade-in.
+    """
     cap = env.heights.shape[0]
-    if only < 0:
-        env.hp = 0
-        lo, hi = 0, lanes_in_use(env)
-    else:
-        lo, hi = only, only + 1
-    for t in range(lo, hi):  # lane by lane: each env reads its own profile in order
+    if only >= 0:  # one lane: its rows from the block's current one on
+        t = only
         profile = profiles[base + t]
-        if task.long_on and env.has_profile[t] == TIMELINE:  # one pass over the knots gives both
-            for k in range(env.hp, cap):
-                dist, _, a_x = motion(env, t, (env.n_sub[t] + k - env.hp) * task.h)
+        for k in range(env.hp, cap):
+            n = env.n_sub[t] + k - env.hp
+            if task.long_on and env.has_profile[t] == TIMELINE:  # one pass over the knots gives both
+                dist, _, a_x = motion(env, t, n * task.h)
                 heights_at(task, profile, task.start + dist, t, env.heights[k])
                 env.tow_acc[k, t] = a_x
-        else:
-            for k in range(env.hp, cap):
-                wheel_heights(task, env, t, profile, env.n_sub[t] + k - env.hp, env.heights[k])
+            else:
+                wheel_heights(task, env, t, profile, n, env.heights[k])
                 env.tow_acc[k, t] = 0.0
+        return
+    env.hp = 0
+    nl = lanes_in_use(env)
+    front, index, frac = w.front, w.lookup_index, w.lookup_frac
+    edge, near, far = task.start + task.fade, task.offsets.min(), task.offsets.max()
+    for k in range(cap):
+        tow_acc = env.tow_acc[k]
+        for t in range(nl):
+            front[t] = constant_front(task, env.speed[t], (env.n_sub[t] + k) * task.h)
+            tow_acc[t] = 0.0
+        for t in range(nl):
+            if env.has_profile[t] != CONSTANT:
+                time = (env.n_sub[t] + k) * task.h
+                if task.long_on and env.has_profile[t] == TIMELINE:
+                    dist, _, a_x = motion(env, t, time)
+                    front[t] = task.start + dist
+                    tow_acc[t] = a_x
+                else:
+                    front[t] = front_position(task, env, t, time)
+        heights = env.heights[k]
+        for wheel in range(N_ROAD):
+            offset, out = task.offsets[wheel], heights[wheel]
+            for t in range(nl):
+                index[t], frac[t] = road_index(task, front[t] - offset)
+            for t in range(nl):
+                out[t] = road_sample(profiles[base + t], index[t], frac[t])
+        for t in range(nl):  # the lookups road_sample alone does not give
+            if (task.fade > 0.0 and front[t] - far < edge) or front[t] - near >= task.period:
+                heights_at(task, profiles[base + t], front[t], t, heights)
 
 
 @jit
@@ -1006,7 +1075,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
             env.wk[i, t] = 0.0
         env.wk_sum_sq[t] = 0.0
         env.failed[t] = 0
-        fill_heights(task, env, row - t, profiles, t)
+        fill_heights(task, env, row - t, profiles, t, w)
         r_now, r_next = w.road[0], w.road[1]
         for k in range(N_ROAD):
             for u in range(lanes):
