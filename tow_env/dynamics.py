@@ -456,12 +456,21 @@ def accept_step(sys, st, w):
         for t in range(nl):
             if not np.isfinite(w.x_new[i, t]):
                 finite[t] = 0.0
-    for i in range(n):
-        for t in range(nl):
-            st.x[i, t] = w.x_new[i, t] if finite[t] != 0.0 else st.x[i, t]
+    failures = 0
     for t in range(nl):
-        if finite[t] == 0.0:
-            st.failed[t] = 1
+        failures += finite[t] == 0.0
+    if failures == 0:  # the common case: a plain copy, which vectorises (a select per lane does not)
+        for i in range(n):
+            for t in range(nl):
+                st.x[i, t] = w.x_new[i, t]
+    else:
+        for i in range(n):
+            for t in range(nl):
+                if finite[t] != 0.0:
+                    st.x[i, t] = w.x_new[i, t]
+        for t in range(nl):
+            if finite[t] == 0.0:
+                st.failed[t] = 1
 
 
 @jit_inline
