@@ -997,7 +997,9 @@ def fill_heights(task, env, base, profiles, only, w):
     env.hp = 0
     nl = lanes_in_use(env)
     front, index, frac = w.front, w.lookup_index, w.lookup_frac
-    edge, near, far = task.start + task.fade, task.offsets.min(), task.offsets.max()
+    edge, near, far = task.start + task.fade, task.offsets[0], task.offsets[0]
+    for wheel in range(1, N_ROAD):  # the wheels nearest and farthest behind the front axle
+        near, far = min(near, task.offsets[wheel]), max(far, task.offsets[wheel])
     for k in range(cap):
         tow_acc = env.tow_acc[k]
         for t in range(nl):
