@@ -206,6 +206,37 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
     assert np.array_equal(acc1[0, :, 0], acc64[0]) and np.array_equal(force1[0, :, 0], force64[0])
 
 
+def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period():
+    """``step.fill_heights`` looks the block's road up in loops over lanes and leaves the fade-in
+    and the period's remainder to ``road_height``: every height it writes must be
+    ``road_height``'s own, bit for bit, from the start (every wheel on the fade-in) to well past
+    a period of the road (episodes without a time limit at 30-40 km/h: 40 s of towing)."""
+    from tow_env.envs import step
+
+    venv = TowSlipOutVectorEnv(num_envs=70, max_episode_steps=None, speed_kmh=(30.0, 40.0))
+    venv.reset(seed=5)
+    core = venv.unwrapped.core
+    task, period = core.tasks[0], core.tasks[0]["period"]
+    rng = np.random.default_rng(0)
+    checked = {"fade": 0, "wrap": 0, "plain": 0}
+    for _ in range(5):
+        for b in range(core.n_blocks):
+            env = core.envs[b]
+            step.fill_heights(task, env, b * core.block_envs, core.profile, np.int64(-1), core.work[0])
+            for t in range(env["lanes"]):
+                profile = core.profile[b * core.block_envs + t]
+                for k in range(0, env["heights"].shape[0], 7):
+                    front = step.front_position(task, env, t, (env["n_sub"][t] + k) * task["h"])
+                    for wheel in range(3):
+                        pos = front - task["offsets"][wheel]
+                        assert env["heights"][k, wheel, t] == step.road_height(task, profile, pos)
+                        kind = "wrap" if pos >= period else "fade" if pos < task["start"] + task["fade"] else "plain"
+                        checked[kind] += 1
+        for _ in range(500):
+            venv.step(rng.uniform(-1.0, 1.0, (70, 4)).astype(np.float32))
+    assert min(checked.values()) > 1000, checked
+
+
 def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
     """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
     vectorises) against the C library's ``pow`` and ``sin`` (``math``'s, which the kernel called
