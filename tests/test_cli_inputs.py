@@ -312,6 +312,15 @@ def test_bench_integrator_bad_options(argv, name, tmp_path, capsys):
     assert not (tmp_path / "new").exists()
 
 
+@pytest.mark.parametrize(
+    "argv, name",
+    [(["--num-envs", "0"], "--num-envs"), (["--steps", "-1"], "--steps"), (["--tree", "no/such/tree"], "--tree")],
+)
+def test_count_instructions_bad_options(argv, name, capsys):
+    count = load("benchmarks/count_instructions.py", "cli_count_instructions")
+    rejects(capsys, count.main, argv, name)
+
+
 def test_control_authority_out_is_a_file(tmp_path, capsys):
     authority = load("benchmarks/control_authority.py", "cli_control_authority")
     (tmp_path / "file").write_text("x")
@@ -335,6 +344,7 @@ def _entry_points():
         "benchmarks/bench_env.py",
         "benchmarks/bench_integrator.py",
         "benchmarks/control_authority.py",
+        "benchmarks/count_instructions.py",
     ):
         yield rel, load(rel, "cli_help_" + Path(rel).stem).main
 
