@@ -6,8 +6,8 @@ Run from the repository root (Linux, with ``perf`` installed)::
     python benchmarks/count_instructions.py --tree ../worktree   # and another tree, side by side
 
 Wall times on a shared machine move by 2x from one run to the next; the count of instructions a
-piece of work retires does not (to ~0.1 %), so it is the measure to compare two versions of the
-kernel by (it cannot see memory stalls or vector width: the wall-clock benchmarks stay the
+piece of work retires does not (three runs of the compiled step on one tree: 5044-5066, under
+1 %), so it is the measure to compare two versions of the kernel by (it cannot see memory stalls or vector width: the wall-clock benchmarks stay the
 measure of speed). Each count is the difference of two fresh processes under ``perf stat -e
 instructions:u``, on one numba thread, which run the same set-up and then ``--steps`` and 0
 control steps: what is left is the steps alone, divided by envs and steps.
