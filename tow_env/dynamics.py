@@ -307,7 +307,7 @@ def sum_links(out_a, out_b, src_a, src_b, coef, shared, take, put, n_links, n_ro
     once (rows ``0 .. n_rows - 1`` of each, one loop over lanes per link).
 
     With ``shared`` (every lane has the same coefficients) each link's coefficient is read once,
-    not per lane: the same products, a quarter faster at 64 lanes (a loop over fewer arrays)."""
+    not per lane: the same products, one load fewer per product and one array fewer per loop."""
     for i in range(n_rows):
         for t in range(nl):
             out_a[i, t] = 0.0
@@ -412,8 +412,7 @@ def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
 
     Both paths add the same products in the same order, so they give the same bits. The loop
     over rows is inside the one over ``m``: consecutive passes update different rows of ``out``,
-    so a pass does not wait for the last one's stores to reach its loads (the same sums, ~5 %
-    faster at 64 lanes).
+    so a pass does not wait for the last one's stores to reach its loads (the same sums).
     """
     if shared:
         for m in range(n_in):

@@ -543,8 +543,8 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
     A lane whose state failed this step keeps its last observation. The channels are computed
     lane by lane into ``w.obs`` (so each is one vectorised loop), for every lane of the block
     even when one is asked for (a loop from lane 0 is one the compiler vectorises; from a lane
-    known only at run time, each index is checked for wrapping, and the loop runs scalar at
-    about three times the instructions), then written to the rows asked for.
+    known only at run time, each index is checked for wrapping, and the loop runs scalar), then
+    written to the rows asked for.
     """
     n_dof, nl = sys.n_dof, lanes_in_use(env)
     o = w.obs
@@ -978,7 +978,7 @@ def fill_heights(task, env, base, profiles, only, w):
     interpolation (``road_sample``: a load per lane from its own profile), and last, for the
     lanes with a wheel on the fade-in or past the profile's period, the whole ``road_height``
     (the fade's cosine and the period's remainder). Every height has the bits of
-    ``road_height``; the lookup costs ~0.4 of ``road_height``'s per lane off the fade-in.
+    ``road_height`` (``tests/test_engine.py``).
     """
     cap = env.heights.shape[0]
     if only >= 0:  # one lane: its rows from the block's current one on
