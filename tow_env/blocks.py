@@ -100,10 +100,8 @@ def system_blocks(model: Model, disc=None, lanes: int = dynamics.LANES) -> np.nd
     out["n_links"] = len(pattern)
     out["link_elem"][:, : len(pattern)] = pattern[:, 0]
     out["link_dof"][:, : len(pattern)] = pattern[:, 1]
-    link_g, link_w = g_eff[:, pattern[:, 0], pattern[:, 1]], w_eff[:, pattern[:, 0], pattern[:, 1]]
-    out["link_g"][:, : len(pattern)] = to_lanes(link_g, nb, lanes)
-    out["link_w"][:, : len(pattern)] = to_lanes(link_w, nb, lanes)
-    out["links_shared"] = bool(np.all(link_g == link_g[:1]) and np.all(link_w == link_w[:1]))
+    out["link_g"][:, : len(pattern)] = to_lanes(g_eff[:, pattern[:, 0], pattern[:, 1]], nb, lanes)
+    out["link_w"][:, : len(pattern)] = to_lanes(w_eff[:, pattern[:, 0], pattern[:, 1]], nb, lanes)
     road_links = np.argwhere(model.H != 0.0)
     out["n_road_links"] = len(road_links)
     out["road_elem"][:, : len(road_links)] = road_links[:, 0]

@@ -82,7 +82,6 @@ def _system_fields(lanes: int) -> list:
         ("link_dof", np.int64, (MAX_LINKS,)),
         ("link_g", np.float64, (MAX_LINKS, L)),
         ("link_w", np.float64, (MAX_LINKS, L)),
-        ("links_shared", np.int64),  # 1: every lane has the same link_g and link_w (sum_links reads lane 0's)
         ("n_road_links", np.int64),
         ("road_elem", np.int64, (N_ROAD,)),
         ("road_wheel", np.int64, (N_ROAD,)),
@@ -302,28 +301,18 @@ def load_tables(sys, st, t):
 
 # ------------------------------------------------------------------------------------ forces
 @jit_inline
-def sum_links(out_a, out_b, src_a, src_b, coef, shared, take, put, n_links, n_rows, nl):
+def sum_links(out_a, out_b, src_a, src_b, coef, take, put, n_links, n_rows, nl):
     """``out[put_j, t] = sum_j coef[j, t] src[take_j, t]`` over the links j, for two outputs at
-    once (rows ``0 .. n_rows - 1`` of each, one loop over lanes per link).
-
-    With ``shared`` (every lane has the same coefficients) each link's coefficient is read once,
-    not per lane: the same products, one load fewer per product and one array fewer per loop."""
+    once (rows ``0 .. n_rows - 1`` of each, one loop over lanes per link)."""
     for i in range(n_rows):
         for t in range(nl):
             out_a[i, t] = 0.0
             out_b[i, t] = 0.0
-    if shared:
-        for j in range(n_links):
-            i, k, c = put[j], take[j], coef[j, 0]
-            for t in range(nl):
-                out_a[i, t] += c * src_a[k, t]
-                out_b[i, t] += c * src_b[k, t]
-    else:
-        for j in range(n_links):
-            i, k = put[j], take[j]
-            for t in range(nl):
-                out_a[i, t] += coef[j, t] * src_a[k, t]
-                out_b[i, t] += coef[j, t] * src_b[k, t]
+    for j in range(n_links):
+        i, k = put[j], take[j]
+        for t in range(nl):
+            out_a[i, t] += coef[j, t] * src_a[k, t]
+            out_b[i, t] += coef[j, t] * src_b[k, t]
 
 
 @jit
@@ -350,7 +339,7 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, a_long, acc, g, force, w):
     n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
     gq, gv, d, d_rate = w.gq, w.gv, w.d, w.d_rate
     # G q and G q' of each element (before the rods' sin(alpha) scale)
-    sum_links(gq, gv, q, v, sys.link_g, sys.links_shared, sys.link_dof, sys.link_elem, sys.n_links, n_elem, nl)
+    sum_links(gq, gv, q, v, sys.link_g, sys.link_dof, sys.link_elem, sys.n_links, n_elem, nl)
     for e in range(n_elem):
         for t in range(nl):
             d[e, t] = st.s[e, t] * gq[e, t]
@@ -391,7 +380,7 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, a_long, acc, g, force, w):
             d[e, t] = force[e, t] * st.s[e, t]
             d_rate[e, t] = d[e, t] - (sys.lin_k[e, t] * gq[e, t] + sys.lin_c[e, t] * gv[e, t])
     # the generalised forces W^T (s F) and the remainder's W^T (s F - lin)
-    sum_links(acc, g, d, d_rate, sys.link_w, sys.links_shared, sys.link_elem, sys.link_dof, sys.n_links, n_dof, nl)
+    sum_links(acc, g, d, d_rate, sys.link_w, sys.link_elem, sys.link_dof, sys.n_links, n_dof, nl)
     if sys.long_on:
         for m in range(n_dof):
             for t in range(nl):

@@ -177,7 +177,6 @@ class TowingCore:
         for name in dynamics.lane_fields(self._systems.dtype):
             own[name][..., lane] = source[name][..., 0]
         own["shared"] = 0  # its lanes may now differ: the products read the per-lane matrices
-        own["links_shared"] = 0  # and the sums over links the per-lane coefficients
 
     # ---------------------------------------------------------------------------------- episodes
     def reset(
