@@ -357,6 +357,32 @@ print("ok")
 """
 
 
+SIMULATE_AFTER = """
+import json, sys, numpy as np, gymnasium as gym, tow_env
+if sys.argv[1] == "env first":
+    envs = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=70)
+    envs.reset(seed=0)
+    envs.step(np.zeros((70, 4), dtype=np.float32))
+run = tow_env.simulate(speed_kmh=40.0, duration=7.0, road_class="A", seed=3, record=False)
+print(json.dumps(run.rms))
+"""
+
+
+def test_simulate_compiles_the_same_after_the_vector_env(tmp_path):
+    """The order the kernels compile in changes nothing: ``simulate`` from an empty cache gives
+    the same RMS values alone and after a vector env compiled and stepped in the same process
+    (a change to ``dynamics.sum_links``, reverted, made numba compile ``integrate_blocks`` wrong
+    in the second order only: the nose gear stood still, and a warm cache hid it)."""
+    rms = []
+    for order in ("alone", "env first"):
+        code = SIMULATE_AFTER.replace("sys.argv[1]", repr(order))
+        run = _python(code, {"NUMBA_CACHE_DIR": str(tmp_path / order.replace(" ", "_"))}, cwd=tmp_path)
+        assert run.returncode == 0, run.stderr[-3000:]
+        rms.append(json.loads(run.stdout.strip().splitlines()[-1]))
+    assert rms[0] == rms[1]
+    assert rms[0]["nose_gear_acc"] > 0.5  # m/s^2 on class A at 40 km/h: the nose gear moves
+
+
 def test_first_compile_warns_nothing(tmp_path):
     """A fresh install's first run (an empty cache: every kernel compiles) prints no warning."""
     run = _python(COLD_START, {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}, cwd=tmp_path)
