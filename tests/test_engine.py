@@ -237,6 +237,44 @@ def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period
     assert min(checked.values()) > 1000, checked
 
 
+def test_sum_links_is_the_link_by_link_sum_bit_for_bit():
+    """``dynamics.sum_links`` sums each row's links in registers, four at a time; it must give the
+    bits of the loop it replaced (zero every row, then add each link to its row in link order),
+    for rows of 0 to 7 links and for sums of -0.0 products (the loop's rows start at +0.0)."""
+    from tow_env.blocks import system_blocks
+    from tow_env.model import build_model
+
+    rng = np.random.default_rng(3)
+    n_rows, nl = 6, 37
+    put = np.repeat(np.arange(n_rows), [0, 1, 2, 3, 7, 5])  # row 0 has no link, row 4 seven
+    rng.shuffle(put)  # the links of a row need not be adjacent
+    n_links = len(put)
+    take = rng.integers(0, 5, n_links)
+    coef = rng.normal(size=(n_links, nl))
+    src_a, src_b = rng.normal(size=(5, nl)), rng.normal(size=(5, nl))
+    coef[:, 0] = -1.0
+    src_a[:, 0] = 0.0  # lane 0 of out_a: every product -0.0
+    order = np.argsort(put, kind="stable")
+    start = np.concatenate([[0], np.cumsum(np.bincount(put, minlength=n_rows))])
+    out_a, out_b = np.full((n_rows, nl), np.nan), np.full((n_rows, nl), np.nan)
+    dynamics.sum_links(out_a, out_b, src_a, src_b, coef, take, start, order, n_rows, nl)
+    ref_a, ref_b = np.zeros((n_rows, nl)), np.zeros((n_rows, nl))
+    for j in range(n_links):
+        ref_a[put[j]] += coef[j] * src_a[take[j]]
+        ref_b[put[j]] += coef[j] * src_b[take[j]]
+    assert np.array_equal(out_a.view(np.int64), ref_a.view(np.int64))
+    assert np.array_equal(out_b.view(np.int64), ref_b.view(np.int64))
+    assert not np.signbit(out_a[1:, 0]).any()  # +0.0, not -0.0
+    # the tables a model gets: each element's and each DOF's links, in link order
+    sys = system_blocks(build_model(tow_env.TowingParams(), (63.0, 64.0), (5000.0, 5000.0), "both-ends"))[0]
+    for rows, col, size in (("elem", "link_elem", sys["n_elem"]), ("dof", "link_dof", sys["n_dof"])):
+        links, begin = sys[rows + "_links"], sys[rows + "_start"]
+        assert begin[size] == sys["n_links"]
+        for i in range(size):
+            mine = links[begin[i] : begin[i + 1]]
+            assert list(mine) == [j for j in range(sys["n_links"]) if sys[col][j] == i]
+
+
 def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
     """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
     vectorises) against the C library's ``pow`` and ``sin`` (``math``'s, which the kernel called

@@ -100,6 +100,9 @@ def system_blocks(model: Model, disc=None, lanes: int = dynamics.LANES) -> np.nd
     out["n_links"] = len(pattern)
     out["link_elem"][:, : len(pattern)] = pattern[:, 0]
     out["link_dof"][:, : len(pattern)] = pattern[:, 1]
+    for rows, col, size in (("elem", 0, n_elem), ("dof", 1, n_dof)):  # each row's links, in link order
+        out[rows + "_links"][:, : len(pattern)] = np.argsort(pattern[:, col], kind="stable")
+        out[rows + "_start"][:, 1 : size + 1] = np.cumsum(np.bincount(pattern[:, col], minlength=size))
     out["link_g"][:, : len(pattern)] = to_lanes(g_eff[:, pattern[:, 0], pattern[:, 1]], nb, lanes)
     out["link_w"][:, : len(pattern)] = to_lanes(w_eff[:, pattern[:, 0], pattern[:, 1]], nb, lanes)
     road_links = np.argwhere(model.H != 0.0)

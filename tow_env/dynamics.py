@@ -82,6 +82,12 @@ def _system_fields(lanes: int) -> list:
         ("link_dof", np.int64, (MAX_LINKS,)),
         ("link_g", np.float64, (MAX_LINKS, L)),
         ("link_w", np.float64, (MAX_LINKS, L)),
+        # the links of each element (``elem_links[elem_start[e] .. elem_start[e + 1] - 1]``) and of
+        # each DOF, in increasing link order: the rows that ``sum_links`` sums
+        ("elem_start", np.int64, (MAX_ELEM + 1,)),
+        ("elem_links", np.int64, (MAX_LINKS,)),
+        ("dof_start", np.int64, (MAX_DOF + 1,)),
+        ("dof_links", np.int64, (MAX_LINKS,)),
         ("n_road_links", np.int64),
         ("road_elem", np.int64, (N_ROAD,)),
         ("road_wheel", np.int64, (N_ROAD,)),
@@ -301,18 +307,62 @@ def load_tables(sys, st, t):
 
 # ------------------------------------------------------------------------------------ forces
 @jit_inline
-def sum_links(out_a, out_b, src_a, src_b, coef, take, put, n_links, n_rows, nl):
-    """``out[put_j, t] = sum_j coef[j, t] src[take_j, t]`` over the links j, for two outputs at
-    once (rows ``0 .. n_rows - 1`` of each, one loop over lanes per link)."""
+def sum_links(out_a, out_b, src_a, src_b, coef, take, start, order, n_rows, nl):
+    """``out[i, t] = sum_j coef[j, t] src[take_j, t]`` over the links j of row i (``order[start[i]
+    .. start[i + 1] - 1]``, in increasing j), for two outputs at once (rows ``0 .. n_rows - 1``).
+
+    Each row's first four links are summed in registers, from 0.0, in one loop over lanes, and
+    any further link is added to the stored sum: the sums of a loop over links that adds each
+    link to its row, in the same order, so the same bits (the ``0.0 +`` too: it turns a sum of
+    -0.0 products into +0.0, as that loop's zeroed rows did), with fewer loads and stores (each
+    pass of that loop loaded and stored both rows: 5 % fewer instructions per env-step,
+    ``benchmarks/count_instructions.py``). ``tests/test_engine.py`` checks the bits.
+    """
     for i in range(n_rows):
+        lo, hi = start[i], start[i + 1]
+        n = hi - lo
+        if n == 0:
+            for t in range(nl):
+                out_a[i, t] = 0.0
+                out_b[i, t] = 0.0
+            continue
+        j0 = order[lo]
+        k0 = take[j0]
+        if n == 1:
+            for t in range(nl):
+                c0 = coef[j0, t]
+                out_a[i, t] = 0.0 + c0 * src_a[k0, t]
+                out_b[i, t] = 0.0 + c0 * src_b[k0, t]
+            continue
+        j1 = order[lo + 1]
+        k1 = take[j1]
+        if n == 2:
+            for t in range(nl):
+                c0, c1 = coef[j0, t], coef[j1, t]
+                out_a[i, t] = (0.0 + c0 * src_a[k0, t]) + c1 * src_a[k1, t]
+                out_b[i, t] = (0.0 + c0 * src_b[k0, t]) + c1 * src_b[k1, t]
+            continue
+        j2 = order[lo + 2]
+        k2 = take[j2]
+        if n == 3:
+            for t in range(nl):
+                c0, c1, c2 = coef[j0, t], coef[j1, t], coef[j2, t]
+                out_a[i, t] = ((0.0 + c0 * src_a[k0, t]) + c1 * src_a[k1, t]) + c2 * src_a[k2, t]
+                out_b[i, t] = ((0.0 + c0 * src_b[k0, t]) + c1 * src_b[k1, t]) + c2 * src_b[k2, t]
+            continue
+        j3 = order[lo + 3]
+        k3 = take[j3]
         for t in range(nl):
-            out_a[i, t] = 0.0
-            out_b[i, t] = 0.0
-    for j in range(n_links):
-        i, k = put[j], take[j]
-        for t in range(nl):
-            out_a[i, t] += coef[j, t] * src_a[k, t]
-            out_b[i, t] += coef[j, t] * src_b[k, t]
+            c0, c1, c2, c3 = coef[j0, t], coef[j1, t], coef[j2, t], coef[j3, t]
+            out_a[i, t] = (((0.0 + c0 * src_a[k0, t]) + c1 * src_a[k1, t]) + c2 * src_a[k2, t]) + c3 * src_a[k3, t]
+            out_b[i, t] = (((0.0 + c0 * src_b[k0, t]) + c1 * src_b[k1, t]) + c2 * src_b[k2, t]) + c3 * src_b[k3, t]
+        for p in range(lo + 4, hi):
+            j = order[p]
+            k = take[j]
+            for t in range(nl):
+                c = coef[j, t]
+                out_a[i, t] += c * src_a[k, t]
+                out_b[i, t] += c * src_b[k, t]
 
 
 @jit
@@ -339,7 +389,7 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, a_long, acc, g, force, w):
     n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
     gq, gv, d, d_rate = w.gq, w.gv, w.d, w.d_rate
     # G q and G q' of each element (before the rods' sin(alpha) scale)
-    sum_links(gq, gv, q, v, sys.link_g, sys.link_dof, sys.link_elem, sys.n_links, n_elem, nl)
+    sum_links(gq, gv, q, v, sys.link_g, sys.link_dof, sys.elem_start, sys.elem_links, n_elem, nl)
     for e in range(n_elem):
         for t in range(nl):
             d[e, t] = st.s[e, t] * gq[e, t]
@@ -380,7 +430,7 @@ def accelerations(sys, st, q, v, r, r_rate, f_active, a_long, acc, g, force, w):
             d[e, t] = force[e, t] * st.s[e, t]
             d_rate[e, t] = d[e, t] - (sys.lin_k[e, t] * gq[e, t] + sys.lin_c[e, t] * gv[e, t])
     # the generalised forces W^T (s F) and the remainder's W^T (s F - lin)
-    sum_links(acc, g, d, d_rate, sys.link_w, sys.link_elem, sys.link_dof, sys.n_links, n_dof, nl)
+    sum_links(acc, g, d, d_rate, sys.link_w, sys.link_elem, sys.dof_start, sys.dof_links, n_dof, nl)
     if sys.long_on:
         for m in range(n_dof):
             for t in range(nl):
