@@ -155,6 +155,38 @@ def test_partial_reset_and_per_env_road_seed():
     assert info["_road_seed"].tolist() == [False, True, False]
 
 
+def test_a_steps_infos_keep_their_values_through_later_steps_and_resets():
+    """The step's numeric infos are rows of the engine's output, not copies (``TowingCore.step``
+    makes a new one each step, ``reset`` copies it before writing): whatever comes after, a
+    partial reset (SB3's adapter resets its done envs so), the next steps, an autoreset, the
+    arrays a step returned keep its values, and so do the SB3 adapter's per-env infos."""
+    from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
+
+    venv = TowSlipOutVectorEnv(num_envs=3, max_episode_steps=4)
+    venv.reset(seed=0)
+    actions = random_actions(9, 3)
+    *_, infos = venv.step(actions[0])
+    kept = {k: v.copy() for k, v in infos.items() if isinstance(v, np.ndarray)}
+    venv.reset(options={"reset_mask": np.array([False, True, False])})
+    for a in actions[1:]:  # the last steps end every episode and autoreset them
+        venv.step(a)
+    for key, values in kept.items():
+        assert np.array_equal(infos[key], values, equal_nan=True), key
+    sb3 = TowSlipOutSB3VecEnv(num_envs=2, max_episode_steps=3)
+    sb3.seed(0)
+    sb3.reset()
+    sb3.step_async(actions[0, :2])
+    first = sb3.step_wait()[3]
+    for a in actions[1:]:  # resets of done envs inside step_wait
+        sb3.step_async(a[:2])
+        sb3.step_wait()
+    again = TowSlipOutSB3VecEnv(num_envs=2, max_episode_steps=3)
+    again.seed(0)
+    again.reset()
+    again.step_async(actions[0, :2])
+    assert [dict(i) for i in first] == [dict(i) for i in again.step_wait()[3]]
+
+
 def test_vector_bad_input_raises():
     venv = TowSlipOutVectorEnv(num_envs=2)
     venv.reset(seed=0)

@@ -139,7 +139,10 @@ class TowingCore:
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
         self.profile = np.zeros((batch, task.road.points + 1))  # one period + its first point again
         self.obs = np.zeros((batch, len(interface.obs_names)), dtype=np.float32)
-        self.out = np.zeros((batch, kernels.N_OUT))
+        # (N_OUT, B): each quantity's values for every env contiguous (the vector env's info arrays
+        # are its rows); a new array at every step and a copy before a reset writes to it, so that
+        # no array that was handed out is written again
+        self.out = np.zeros((kernels.N_OUT, batch))
         self.noise = np.zeros((batch, int(interface.noisy.sum()) if task.observation.obs_noise > 0.0 else 0))
         self.actions = np.zeros((batch, interface.n_act))
         self.episode_values = np.zeros(batch, dtype=list(EPISODE_DTYPES.items()))  # each env's episode_info
@@ -215,6 +218,7 @@ class TowingCore:
                 self._set_params(int(i), ep.params)
             self.params[i] = ep.params
         self._draw_noise(idx, rngs)
+        self.out = self.out.copy()  # the last step's infos may be views of it (``step``)
         args = (self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.out, self.work)
         self._call(kernels.reset_rows, *args)
         for i, ep in zip(idx, episodes):
@@ -240,8 +244,9 @@ class TowingCore:
     def step(self, rngs: Sequence[np.random.Generator] = (), rows: Sequence[int] | np.ndarray = ()) -> int:
         """Advance every env by one control step toward ``self.actions`` (B, n_act), written by the caller.
 
-        Writes ``self.obs`` (kept at the last finite observation where a state failed) and
-        ``self.out``. ``rngs``/``rows``: generators and rows for the observation noise. Returns
+        Writes ``self.obs`` (kept at the last finite observation where a state failed) and a new
+        ``self.out`` (N_OUT, B): the vector env hands out its rows as the step's ``info`` arrays,
+        without a copy. ``rngs``/``rows``: generators and rows for the observation noise. Returns
         the row of the first non-finite action (-1 if none); then nothing was stepped.
         """
         self._draw_noise(rows, rngs)
@@ -249,7 +254,8 @@ class TowingCore:
             self._surfaces.clear()
         if self._step is kernels.step_parallel:
             _jit.set_threads(self.num_threads)
-        return self._call(
+        out = np.empty_like(self.out)  # every entry is written: each env's column, by its block's step
+        bad = self._call(
             self._step,
             self.tasks,
             self.systems,
@@ -258,9 +264,12 @@ class TowingCore:
             self.actions,
             self.noise,
             self.obs,
-            self.out,
+            out,
             self.work,
         )
+        if bad < 0:
+            self.out = out
+        return bad
 
     # ------------------------------------------------------------------------------ observables
     def _rows(self, name: str, width: int) -> np.ndarray:

@@ -96,7 +96,7 @@ class Interface:
 
     # ---------------------------------------------------------------------------------- info
     def info(self, values: list[float], episode: dict[str, Any]) -> dict[str, Any]:
-        """The single env's ``info`` from its ``out`` row (``step.N_OUT``, as a list) and its
+        """The single env's ``info`` from its ``out`` column (``step.N_OUT``, as a list) and its
         episode's ``episode_info``: plain Python numbers only (``termination_reason`` is a code:
         ``termination_name`` reads it). Reset and step infos have the same keys."""
         info = dict(zip(INFO_KEYS, values[OUT_INFO:]))
@@ -107,12 +107,12 @@ class Interface:
         return info
 
     def batch_info(self, out: np.ndarray, episodes: np.ndarray) -> dict[str, np.ndarray]:
-        """The vector env's ``info`` arrays from ``out`` (B, N_OUT) and the episodes' values
+        """The vector env's ``info`` arrays from ``out`` (N_OUT, B) and the episodes' values
         (a (B,) structured array of ``EPISODE_DTYPES``): numbers only, the same keys at every
-        step and reset."""
-        columns = out[:, OUT_INFO:].T.copy()  # one copy, not 33 strided ones (74 -> 52 us at 1024 envs)
-        info = dict(zip(INFO_KEYS, columns))
-        codes = out[:, OUT_REASON].astype(np.int64)
+        step and reset. The numeric entries are ``out``'s rows themselves (``TowingCore`` never
+        writes to an ``out`` again once a step has returned it), the rest copies."""
+        info = dict(zip(INFO_KEYS, out[OUT_INFO:]))
+        codes = out[OUT_REASON].astype(np.int64)
         info["termination_reason"] = codes
         info["numerical_failure"] = codes == 0
         for key in EPISODE_KEYS:
@@ -121,7 +121,7 @@ class Interface:
 
     def batch_info_keys(self) -> tuple[str, ...]:
         """The keys of ``batch_info``, in its order (those of every step's and reset's info)."""
-        return tuple(self.batch_info(np.zeros((1, N_OUT)), np.zeros(1, dtype=list(EPISODE_DTYPES.items()))))
+        return tuple(self.batch_info(np.zeros((N_OUT, 1)), np.zeros(1, dtype=list(EPISODE_DTYPES.items()))))
 
 
 def termination_name(code: Any) -> Any:

@@ -32,12 +32,12 @@ SKY, GROUND, TRACTOR, WHEEL, AIRCRAFT, ROD, STRUT = (
     (90, 90, 110),
 )
 TEXT = (20, 20, 30)
-_OUT = {key: OUT_INFO + j for j, key in enumerate(INFO_KEYS)}  # caption values in the core's out rows
+_OUT = {key: OUT_INFO + j for j, key in enumerate(INFO_KEYS)}  # caption values in the core's out columns
 
 
 def caption(core: TowingCore, i: int) -> str:
     """The frame's caption for env ``i``: time, speed, and both accelerations (step and episode RMS)."""
-    out = core.out[i]
+    out = core.out[:, i]
     step_t, step_n = np.sqrt(np.maximum(out[[_OUT["tractor_acc_ms"], _OUT["nose_gear_acc_ms"]]], 0.0))
     return (
         f"t {out[_OUT['time']]:6.2f} s   {out[_OUT['speed_kmh']]:4.1f} km/h   "

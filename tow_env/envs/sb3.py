@@ -65,7 +65,7 @@ _FILLED = _Filled()
 
 
 class _StepInfos:
-    """One step's info values (copies of the engine's ``out`` and episode values), turned into
+    """One step's info values (the engine's ``out`` and a copy of the episode values), turned into
     per-env dicts on the first request for any of them."""
 
     __slots__ = ("interface", "out", "episodes", "keys", "_dicts")
@@ -76,7 +76,7 @@ class _StepInfos:
 
     def row(self, i: int) -> dict[str, Any]:
         if self._dicts is None:
-            self._dicts = _split_infos(self.interface.batch_info(self.out, self.episodes), len(self.out))
+            self._dicts = _split_infos(self.interface.batch_info(self.out, self.episodes), self.out.shape[1])
         return self._dicts[i]
 
 
@@ -225,11 +225,11 @@ class TowSlipOutSB3VecEnv(VecEnv):
         if core.step(venv._rngs if core.noise.shape[1] else (), venv._all) >= 0:
             raise venv.interface.bad_action(actions)
         out = core.out
-        reward = out[:, OUT_REWARD].astype(np.float32)
-        if not math.isfinite(reward.sum()) and not math.isfinite(out[:, OUT_REWARD].sum()):
-            bad = int(np.flatnonzero(~np.isfinite(out[:, OUT_REWARD]))[0])  # as the vector env: never
-            raise FloatingPointError(nonfinite_reward(out[bad], bad))  # a silent inf/NaN
-        terminated = out[:, OUT_REASON] >= 0
+        reward = out[OUT_REWARD].astype(np.float32)
+        if not math.isfinite(reward.sum()) and not math.isfinite(out[OUT_REWARD].sum()):
+            bad = int(np.flatnonzero(~np.isfinite(out[OUT_REWARD]))[0])  # as the vector env: never
+            raise FloatingPointError(nonfinite_reward(out[:, bad], bad))  # a silent inf/NaN
+        terminated = out[OUT_REASON] >= 0
         venv._steps += 1
         if venv.max_episode_steps is None:
             truncated = np.zeros(n, dtype=bool)
@@ -237,7 +237,7 @@ class TowSlipOutSB3VecEnv(VecEnv):
             truncated = venv._steps >= venv.max_episode_steps
         dones = terminated | truncated
         venv._autoreset = dones.copy()  # its own: the resets of done envs clear it in place
-        src = _StepInfos(venv.interface, out.copy(), core.episode_values.copy(), self._info_keys)
+        src = _StepInfos(venv.interface, out, core.episode_values.copy(), self._info_keys)  # out: never written again
         infos = []
         for i in range(n):
             info = _LazyInfo()

@@ -19,7 +19,8 @@ Records (numpy structured arrays; ``core.TowingCore`` fills them):
 * ``dynamics.system_dtype(lanes)``: the models of the envs' parameters; ``sys`` indexes it.
 
 Outputs per env: the observation row (float32, written in place; kept at its last finite value
-when the state fails) and ``out``: ``[reward, termination code, *INFO_KEYS]`` (float64).
+when the state fails) and its column of ``out`` (N_OUT, B): ``[reward, termination code,
+*INFO_KEYS]`` (float64; one row per quantity, so that each is contiguous over the envs).
 
 The module is long on purpose: the whole control step, in the named parts the spec reads, in one
 place beside it, compiled as one unit.
@@ -830,7 +831,7 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         env.sum_sq[0, t] += s[S_TRACTOR_MS, t] * n_sub
         env.sum_sq[1, t] += s[S_NOSE_MS, t] * n_sub
         env.n_samples[t] += n_sub
-        row = out[base + t]
+        row = out[:, base + t]
         code = termination(task, env, s, t, failed)
         row[OUT_REWARD] = reward(
             task, s, t, w.action, env.prev_action, code, failed, row[OUT_INFO : OUT_INFO + N_COSTS]
@@ -1116,7 +1117,7 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
         observe(task, sys, env, row - t, profiles, noise, obs, w, t)
         # the reset's info: the step's keys at the start (no cost, no lift-off yet), so that every
         # info has them all
-        out_row = out[row]
+        out_row = out[:, row]
         for i in range(N_OUT):
             out_row[i] = 0.0
         out_row[OUT_REASON] = -1

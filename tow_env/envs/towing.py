@@ -18,7 +18,7 @@ _ROW = np.zeros(1, dtype=np.int64)  # the single env is row 0 of its engine
 
 
 def nonfinite_reward(out: Any, env: int | None = None) -> str:
-    """The message of a step whose reward came out non-finite (``out``: the engine's output row)."""
+    """The message of a step whose reward came out non-finite (``out``: the engine's output for the env)."""
     costs = ", ".join(f"{k}={out[OUT_INFO + j]:.3g}" for j, k in enumerate(COSTS))
     which = "" if env is None else f" of env {env}"
     return (
@@ -320,7 +320,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(_ROW, [self.episode], (self.np_random,))
         self._episode_info = episode_info(self.episode)
-        return self.core.obs[0].copy(), self.interface.info(self.core.out[0].tolist(), self._episode_info)
+        return self.core.obs[0].copy(), self.interface.info(self.core.out[:, 0].tolist(), self._episode_info)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One control step: ``substeps`` physics steps toward the action's setpoints."""
@@ -330,7 +330,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         self.interface.check_action(action, None, core.actions)
         if core.step((self.np_random,) if self._noise else (), _ROW) >= 0:
             raise self.interface.bad_action(action)
-        out = core.out[0].tolist()
+        out = core.out[:, 0].tolist()
         if not math.isfinite(out[OUT_REWARD]):  # the settings are checked against this; never a silent inf/NaN
             raise FloatingPointError(nonfinite_reward(out))
         return (

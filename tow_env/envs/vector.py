@@ -207,7 +207,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         for i, ep in zip(idx, episodes):
             self.episodes[i] = ep
         self._steps[idx] = 0
-        info = self.interface.batch_info(self.core.out[idx], self.core.episode_values[idx])
+        info = self.interface.batch_info(self.core.out[:, idx], self.core.episode_values[idx])
         _merge(infos, info, idx, self.num_envs)
 
     # ------------------------------------------------------------------------------------- step
@@ -228,11 +228,11 @@ class TowSlipOutVectorEnv(VectorEnv):
         if core.step(rngs, stepping) >= 0:
             raise self.interface.bad_action(actions)
         out = core.out
-        reward = out[:, OUT_REWARD].copy()
+        reward = out[OUT_REWARD].copy()
         if not math.isfinite(reward.sum()):  # the settings are checked against this; never a silent inf/NaN
             bad = int(np.flatnonzero(~np.isfinite(reward))[0])
-            raise FloatingPointError(nonfinite_reward(out[bad], bad))
-        terminated = out[:, OUT_REASON] >= 0
+            raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
+        terminated = out[OUT_REASON] >= 0
         self._steps += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
