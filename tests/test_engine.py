@@ -406,11 +406,27 @@ print(json.dumps(run.rms))
 """
 
 
+ENV_AFTER = """
+import hashlib, sys, numpy as np, gymnasium as gym, tow_env
+if sys.argv[1] == "simulate first":
+    tow_env.simulate(speed_kmh=40.0, duration=7.0, road_class="A", seed=3, record=False)
+envs = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=70)
+obs, _ = envs.reset(seed=0)
+digest = hashlib.sha256(obs.tobytes())
+for a in np.random.default_rng(0).uniform(-1, 1, (60, 70, 4)).astype(np.float32):
+    obs, reward, *_ = envs.step(a)
+    digest.update(obs.tobytes())
+    digest.update(reward.tobytes())
+print(digest.hexdigest())
+"""
+
+
 def test_simulate_compiles_the_same_after_the_vector_env(tmp_path):
     """The order the kernels compile in changes nothing: ``simulate`` from an empty cache gives
-    the same RMS values alone and after a vector env compiled and stepped in the same process
-    (a change to ``dynamics.sum_links``, reverted, made numba compile ``integrate_blocks`` wrong
-    in the second order only: the nose gear stood still, and a warm cache hid it)."""
+    the same RMS values alone and after a vector env compiled and stepped in the same process,
+    and the vector env the same trajectory alone and after ``simulate``. numba compiled
+    ``integrate_blocks`` wrong in the second order with three unrelated changes (its parallel
+    loop then inlined ``accept_step``): the nose gear stood still, and a warm cache hid it."""
     rms = []
     for order in ("alone", "env first"):
         code = SIMULATE_AFTER.replace("sys.argv[1]", repr(order))
@@ -419,6 +435,13 @@ def test_simulate_compiles_the_same_after_the_vector_env(tmp_path):
         rms.append(json.loads(run.stdout.strip().splitlines()[-1]))
     assert rms[0] == rms[1]
     assert rms[0]["nose_gear_acc"] > 0.5  # m/s^2 on class A at 40 km/h: the nose gear moves
+    digests = []
+    for order in ("env alone", "simulate first"):
+        code = ENV_AFTER.replace("sys.argv[1]", repr(order))
+        run = _python(code, {"NUMBA_CACHE_DIR": str(tmp_path / order.replace(" ", "_"))}, cwd=tmp_path)
+        assert run.returncode == 0, run.stderr[-3000:]
+        digests.append(run.stdout.strip().splitlines()[-1])
+    assert digests[0] == digests[1]
 
 
 def test_first_compile_warns_nothing(tmp_path):

@@ -576,52 +576,102 @@ def integrate_blocks(
     state was not finite (-1 if none). ``states`` start at their ``x`` with tables loaded;
     ``f_active`` and ``a_long`` are (n_blocks, n_t, L); ``work`` (n_blocks,) is scratch.
     """
-    n_blocks, n_t = road.shape[0], road.shape[1]
-    for b in prange(n_blocks):
-        sys, st, w = systems[b], states[b], work[b]
-        n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
-        rate = np.zeros((N_ROAD, st.x.shape[1]))
-        for k in range(k0, k1):
-            kr = min(k, n_t - 2)
-            for j in range(N_ROAD):
-                for t in range(nl):
-                    rate[j, t] = (road[b, kr + 1, j, t] - road[b, kr, j, t]) / dt if n_t > 1 else 0.0
-            accelerations(
-                sys,
-                st,
-                st.x[:n_dof],
-                st.x[n_dof : 2 * n_dof],
-                road[b, k],
-                rate,
-                f_active[b, k],
-                a_long[b, k],
-                st.acc,
-                st.g,
-                st.force,
-                w,
-            )
-            if record:
-                for i in range(2 * n_dof):
-                    for t in range(nl):
-                        xs[b, k, i, t] = st.x[i, t]
-                for i in range(n_dof):
-                    for t in range(nl):
-                        accs[b, k, i, t] = st.acc[i, t]
-                for e in range(n_elem):
-                    for t in range(nl):
-                        forces[b, k, e, t] = st.force[e, t]
-            if window[k]:
-                for i in range(n_dof):
-                    for t in range(nl):
-                        sum_sq[b, i, t] += st.acc[i, t] * st.acc[i, t]
-                for e in range(n_elem):
-                    for t in range(nl):
-                        if st.force[e, t] <= 0.0:
-                            n_open[b, e, t] += 1.0
-            if k == n_t - 1:
-                break
-            etd2_step(sys, st, road[b, k + 1], rate, f_active[b, k + 1], a_long[b, k + 1], w)
-            accept_step(sys, st, w)
+    for b in prange(road.shape[0]):
+        # the block's work is a call, as in ``envs/step.step_parallel``: with ``accept_step``
+        # (``inline="always"``) inlined into this parallel loop's body, numba compiled the body
+        # wrongly when the vector env's kernels had compiled first in the same process (the
+        # states never moved; ``tests/test_engine.py``). Three unrelated changes to other
+        # functions brought it out (a first ``accept_step``, a ``sum_links`` path, the step's
+        # info loops); a function called here is compiled like any other.
+        integrate_block(
+            systems,
+            states,
+            b,
+            road,
+            dt,
+            f_active,
+            a_long,
+            window,
+            record,
+            xs,
+            accs,
+            forces,
+            sum_sq,
+            n_open,
+            bad_step,
+            work,
+            k0,
+            k1,
+        )
+
+
+@jit
+def integrate_block(
+    systems,
+    states,
+    b,
+    road,
+    dt,
+    f_active,
+    a_long,
+    window,
+    record,
+    xs,
+    accs,
+    forces,
+    sum_sq,
+    n_open,
+    bad_step,
+    work,
+    k0,
+    k1,
+):
+    """Block ``b`` of ``integrate_blocks``."""
+    n_t = road.shape[1]
+    sys, st, w = systems[b], states[b], work[b]
+    n_dof, n_elem, nl = sys.n_dof, sys.n_elem, lanes_in_use(st)
+    rate = np.zeros((N_ROAD, st.x.shape[1]))
+    for k in range(k0, k1):
+        kr = min(k, n_t - 2)
+        for j in range(N_ROAD):
             for t in range(nl):
-                if st.failed[t] and bad_step[b, t] < 0:
-                    bad_step[b, t] = k + 1
+                rate[j, t] = (road[b, kr + 1, j, t] - road[b, kr, j, t]) / dt if n_t > 1 else 0.0
+        accelerations(
+            sys,
+            st,
+            st.x[:n_dof],
+            st.x[n_dof : 2 * n_dof],
+            road[b, k],
+            rate,
+            f_active[b, k],
+            a_long[b, k],
+            st.acc,
+            st.g,
+            st.force,
+            w,
+        )
+        if record:
+            for i in range(2 * n_dof):
+                for t in range(nl):
+                    xs[b, k, i, t] = st.x[i, t]
+            for i in range(n_dof):
+                for t in range(nl):
+                    accs[b, k, i, t] = st.acc[i, t]
+            for e in range(n_elem):
+                for t in range(nl):
+                    forces[b, k, e, t] = st.force[e, t]
+        if window[k]:
+            for i in range(n_dof):
+                for t in range(nl):
+                    sum_sq[b, i, t] += st.acc[i, t] * st.acc[i, t]
+            for e in range(n_elem):
+                for t in range(nl):
+                    if st.force[e, t] <= 0.0:
+                        n_open[b, e, t] += 1.0
+        if k == n_t - 1:
+            break
+        etd2_step(sys, st, road[b, k + 1], rate, f_active[b, k + 1], a_long[b, k + 1], w)
+        accept_step(sys, st, w)
+        for t in range(nl):
+            if st.failed[t] and bad_step[b, t] < 0:
+                bad_step[b, t] = k + 1
