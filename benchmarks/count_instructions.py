@@ -1,4 +1,4 @@
-"""Instructions per env-step of the compiled step and of the physics alone, counted by ``perf``.
+"""Instructions per env-step of the vector env's step, its compiled step and the physics alone, counted by ``perf``.
 
 Run from the repository root (Linux, with ``perf`` installed)::
 
@@ -12,8 +12,12 @@ measure of speed). Each count is the difference of two fresh processes under ``p
 instructions:u``, on one numba thread, which run the same set-up and then ``--steps`` and 0
 control steps: what is left is the steps alone, divided by envs and steps.
 
-* compiled step: ``TowingCore.step`` of ``TowSlipOut-v0`` at ``--num-envs`` envs on random
-  actions, from 20 steps after a reset (the road refills and the fade-in included; no resets);
+* ``step()``: the native vector env's ``step`` of ``TowSlipOut-v0`` at ``--num-envs`` envs on
+  random float32 actions, from 20 steps after a reset (its action check, flags, copies and
+  ``info`` arrays, the Python around the compiled step, included; no episode ends in the 1000
+  steps of the default);
+* compiled step: ``TowingCore.step`` of the same, the same actions (the road refills and the
+  fade-in included; no resets);
 * the physics alone: ``integrate_fast`` of as many systems, rods fixed, ``substeps`` ETD2RK
   steps per env-step (``bench_env.py``'s "physics only" row), with its copy of the road into
   blocks of lanes (15 numbers per env-step; the same road array is drawn in both processes).
@@ -44,6 +48,19 @@ for a in actions[:20]:
 for a in actions[20 : 20 + steps]:
     core.actions[...] = a
     core.step()
+"""
+
+VECTOR = """
+import sys, numpy as np, gymnasium as gym, tow_env
+n, steps = int(sys.argv[1]), int(sys.argv[2])
+venv = gym.make_vec("tow_env:TowSlipOut-v0", num_envs=n)
+venv.reset(seed=0)
+total = int(sys.argv[3])
+actions = np.random.default_rng(0).uniform(-1, 1, (20 + total,) + venv.action_space.shape).astype(np.float32)
+for a in actions[:20]:
+    venv.step(a)
+for a in actions[20 : 20 + steps]:
+    venv.step(a)
 """
 
 PHYSICS = """
@@ -104,9 +121,10 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit("perf is not installed (Linux: the linux-perf or linux-tools package); nothing counted")
     print(f"instructions per env-step, {args.num_envs} envs, {args.steps} control steps, one thread (perf stat)")
     for tree in trees:
+        whole = per_env_step(tree, VECTOR, args.num_envs, args.steps)
         step = per_env_step(tree, STEP, args.num_envs, args.steps)
         physics = per_env_step(tree, PHYSICS, args.num_envs, args.steps)
-        print(f"  {str(tree):40s}  compiled step {step:8.0f}   physics alone {physics:8.0f}")
+        print(f"  {str(tree):40s}  step() {whole:8.0f}   compiled step {step:8.0f}   physics alone {physics:8.0f}")
 
 
 if __name__ == "__main__":

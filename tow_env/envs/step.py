@@ -384,6 +384,8 @@ def step_work_dtype(lanes: int = LANES) -> np.dtype:
         "front",
         "seat",
         "lookup_frac",
+        "code",  # the step's termination codes (reward and info read them)
+        "lever",  # the clamp actions' mean squared change (reward)
     )
     # road: the heights under the wheels at a reset's first two physics steps, rows of a 3-D field
     # like env.heights, so that a row has the type of a heights row (see ``ONE_TYPE``)
@@ -622,9 +624,9 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
 
 
 @jit_inline
-def reward(task, summary, t, action, prev_action, code, failed, costs):
-    """Lane ``t``'s reward and its six cost terms (into ``costs``, in the order of ``COSTS``),
-    per the spec's formula.
+def reward(task, summary, action, prev_action, code, failed, lever, out, base, nl):
+    """The reward of the block's lanes and its cost terms (in the order of ``COSTS``), per the
+    spec's formula, into their rows of ``out`` (columns ``base .. base + nl - 1``).
 
     ``r = -(w_tractor <a_t^2>/a_ref_t^2 + w_nose <a_n^2>/a_ref_n^2 + w_effort (lever + force)
     + w_contact open + termination_penalty terminated + w_lift_off tractor_off)``; ``lever`` is
@@ -632,27 +634,38 @@ def reward(task, summary, t, action, prev_action, code, failed, costs):
     steps with either tractor tyre off the road. The lift-off term is added last, so that with
     ``w_lift_off = 0`` (+0.0) the sum is the five-term one bit for bit; the strut-load term
     ``w_strut <((F_strut - F_static) / strut_ref)^2>`` comes after it for the same reason. A
-    failed state's terms are meaningless, so only its penalty counts.
+    failed state's terms are meaningless, so only its penalty counts. Each term is a loop over
+    the lanes (``code``, ``lever``: (L,) scratch), which the compiler vectorises.
     """
-    lever = 0.0
+    for t in range(nl):
+        lever[t] = 0.0
     for k in range(task.n_rod_channels):
         i = task.rod_channels[k]
-        da = action[i, t] - prev_action[i, t]
-        lever += da * da
-    lever /= max(task.n_rod_channels, 1)
-    costs[0] = task.w_tractor * summary[S_TRACTOR_MS, t] / task.a_ref_tractor**2
-    costs[1] = task.w_nose * summary[S_NOSE_MS, t] / task.a_ref_nose**2
-    costs[2] = task.w_effort * (lever + summary[S_FORCE_MS, t])
-    costs[3] = task.w_contact * summary[S_OPEN, t]
-    costs[4] = task.termination_penalty if code >= 0 else 0.0
-    costs[5] = task.w_lift_off * summary[S_LIFT_TRACTOR, t]
-    costs[6] = task.w_strut * summary[S_STRUT_MS, t]
-    if failed:
-        for i in range(4):
-            costs[i] = 0.0
-        costs[5] = 0.0
-        costs[6] = 0.0
-    return -(costs[0] + costs[1] + costs[2] + costs[3] + costs[4] + costs[5] + costs[6])
+        for t in range(nl):
+            da = action[i, t] - prev_action[i, t]
+            lever[t] += da * da
+    n_lever = max(task.n_rod_channels, 1)
+    ref_tractor, ref_nose = task.a_ref_tractor**2, task.a_ref_nose**2
+    c0, c1 = out[OUT_INFO, base : base + nl], out[OUT_INFO + 1, base : base + nl]
+    c2, c3 = out[OUT_INFO + 2, base : base + nl], out[OUT_INFO + 3, base : base + nl]
+    c4, c5 = out[OUT_INFO + 4, base : base + nl], out[OUT_INFO + 5, base : base + nl]
+    c6 = out[OUT_INFO + 6, base : base + nl]
+    for t in range(nl):
+        ok = failed[t] == 0
+        c0[t] = task.w_tractor * summary[S_TRACTOR_MS, t] / ref_tractor if ok else 0.0
+        c1[t] = task.w_nose * summary[S_NOSE_MS, t] / ref_nose if ok else 0.0
+    for t in range(nl):
+        ok = failed[t] == 0
+        c2[t] = task.w_effort * (lever[t] / n_lever + summary[S_FORCE_MS, t]) if ok else 0.0
+        c3[t] = task.w_contact * summary[S_OPEN, t] if ok else 0.0
+    for t in range(nl):
+        ok = failed[t] == 0
+        c4[t] = task.termination_penalty if code[t] >= 0.0 else 0.0
+        c5[t] = task.w_lift_off * summary[S_LIFT_TRACTOR, t] if ok else 0.0
+        c6[t] = task.w_strut * summary[S_STRUT_MS, t] if ok else 0.0
+    r = out[OUT_REWARD, base : base + nl]
+    for t in range(nl):
+        r[t] = -(c0[t] + c1[t] + c2[t] + c3[t] + c4[t] + c5[t] + c6[t])
 
 
 @jit_inline
@@ -831,51 +844,89 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         env.sum_sq[0, t] += s[S_TRACTOR_MS, t] * n_sub
         env.sum_sq[1, t] += s[S_NOSE_MS, t] * n_sub
         env.n_samples[t] += n_sub
-        row = out[:, base + t]
-        code = termination(task, env, s, t, failed)
-        row[OUT_REWARD] = reward(
-            task, s, t, w.action, env.prev_action, code, failed, row[OUT_INFO : OUT_INFO + N_COSTS]
-        )
-        row[OUT_REASON] = code
-        info = row[OUT_INFO + N_COSTS :]
-        info[0] = s[S_TRACTOR_MS, t]
-        info[1] = s[S_NOSE_MS, t]
-        samples = max(env.n_samples[t], 1)
-        info[2] = np.sqrt(env.sum_sq[0, t] / samples)
-        info[3] = np.sqrt(env.sum_sq[1, t] / samples)
-        info[4] = s[S_OPEN, t]
-        info[5] = s[S_U_MAX, t]
-        info[6] = s[S_STRUT_MAX, t]
-        info[7] = s[S_ROD_MAX, t]
-        info[8] = speed_now(task, env, t) * 3.6
-        info[9] = env.n_sub[t] * h
-        for k in range(N_ROAD):
-            info[I_LIFT_OFF + k] = s[S_LIFT + k, t]
-            info[I_LIFT_OFF_EPISODE + k] = env.lift_count[k, t] / samples
-        info[I_SEAT] = s[S_SEAT_MS, t]
-        info[I_SEAT + 1] = np.sqrt(env.wk_sum_sq[t] / samples)
-        strut_info(sys, env, t, s[S_STRUT_MIN, t], w, info)
-        if failed:  # no NaN or inf leaves a failed env
+        w.code[t] = termination(task, env, s, t, failed)
+    # reward, termination and info, each entry a loop over the lanes into its row of ``out``
+    reward(task, s, w.action, env.prev_action, w.code, env.failed, w.lever, out, base, nl)
+    reason = out[OUT_REASON, base : base + nl]
+    for t in range(nl):
+        reason[t] = w.code[t]
+    info_rows(task, sys, env, s, w, out, base, nl)
+    for t in range(nl):
+        if env.failed[t] != 0:  # no NaN or inf leaves a failed env
             for i in range(OUT_INFO, N_OUT):
-                row[i] = _finite(row[i])
-        for i in range(n_act):
+                out[i, base + t] = _finite(out[i, base + t])
+    for i in range(n_act):
+        for t in range(nl):
             env.prev_action[i, t] = w.action[i, t]
     observe(task, sys, env, base, profiles, noise, obs, w, np.int64(-1))  # ONE_TYPE
 
 
 @jit_inline
-def strut_info(sys, env, t, strut_min, w, info):
-    """The strut and rod entries of lane ``t``'s ``info`` (from ``I_STRUT``): the strut force now,
-    its least value this step (``strut_min``), its episode peak and range, the rod forces now, and
-    the tow's acceleration and force (``H = long_mass a_x + R``; 0 without longitudinal loads)."""
-    info[I_STRUT] = env.force[NOSE_STRUT, t]
-    info[I_STRUT + 1] = strut_min
-    info[I_STRUT + 2] = env.strut_hi[t]
-    info[I_STRUT + 3] = env.strut_hi[t] - env.strut_lo[t]
-    info[I_STRUT + 4] = env.force[FRONT_ROD, t]
-    info[I_STRUT + 5] = env.force[REAR_ROD, t]
-    info[I_STRUT + 6] = w.a_long[t] if sys.long_on else 0.0
-    info[I_STRUT + 7] = sys.long_mass[t] * w.a_long[t] + w.roll[t] if sys.long_on else 0.0
+def info_rows(task, sys, env, s, w, out, base, nl):
+    """The step's ``info`` entries of the block's lanes from the summary ``s`` and the episode's
+    running sums, into their rows of ``out`` (columns ``base .. base + nl - 1``), a loop over
+    the lanes for each."""
+    i0 = OUT_INFO + N_COSTS
+    a, b = out[i0, base : base + nl], out[i0 + 1, base : base + nl]
+    for t in range(nl):
+        a[t] = s[S_TRACTOR_MS, t]
+        b[t] = s[S_NOSE_MS, t]
+    a, b = out[i0 + 2, base : base + nl], out[i0 + 3, base : base + nl]
+    for t in range(nl):
+        samples = max(env.n_samples[t], 1)
+        a[t] = np.sqrt(env.sum_sq[0, t] / samples)
+        b[t] = np.sqrt(env.sum_sq[1, t] / samples)
+    a, b = out[i0 + 4, base : base + nl], out[i0 + 5, base : base + nl]
+    for t in range(nl):
+        a[t] = s[S_OPEN, t]
+        b[t] = s[S_U_MAX, t]
+    a, b = out[i0 + 6, base : base + nl], out[i0 + 7, base : base + nl]
+    for t in range(nl):
+        a[t] = s[S_STRUT_MAX, t]
+        b[t] = s[S_ROD_MAX, t]
+    a, b = out[i0 + 8, base : base + nl], out[i0 + 9, base : base + nl]
+    for t in range(nl):
+        a[t] = env.speed[t] * 3.6
+        b[t] = env.n_sub[t] * task.h
+    for t in range(nl):
+        if env.has_profile[t] != CONSTANT:
+            a[t] = speed_now(task, env, t) * 3.6
+    for k in range(N_ROAD):
+        a, b = out[i0 + I_LIFT_OFF + k, base : base + nl], out[i0 + I_LIFT_OFF_EPISODE + k, base : base + nl]
+        for t in range(nl):
+            a[t] = s[S_LIFT + k, t]
+            b[t] = env.lift_count[k, t] / max(env.n_samples[t], 1)
+    a, b = out[i0 + I_SEAT, base : base + nl], out[i0 + I_SEAT + 1, base : base + nl]
+    for t in range(nl):
+        a[t] = s[S_SEAT_MS, t]
+        b[t] = np.sqrt(env.wk_sum_sq[t] / max(env.n_samples[t], 1))
+    strut_info(sys, env, s[S_STRUT_MIN], w, out, base, np.int64(0), nl)  # ONE_TYPE
+
+
+@jit_inline
+def strut_info(sys, env, strut_min, w, out, base, lo, hi):
+    """The strut and rod entries of lanes ``lo .. hi - 1``'s ``info`` (rows from ``I_STRUT`` of
+    ``out``, columns ``base + t``): the strut force now, its least value this step
+    (``strut_min[t]``), its episode peak and range, the rod forces now, and the tow's
+    acceleration and force (``H = long_mass a_x + R``; 0 without longitudinal loads)."""
+    i0 = OUT_INFO + N_COSTS + I_STRUT
+    f = env.force
+    a, b = out[i0, base + lo : base + hi], out[i0 + 1, base + lo : base + hi]
+    for t in range(hi - lo):
+        a[t] = f[NOSE_STRUT, lo + t]
+        b[t] = strut_min[lo + t]
+    a, b = out[i0 + 2, base + lo : base + hi], out[i0 + 3, base + lo : base + hi]
+    for t in range(hi - lo):
+        a[t] = env.strut_hi[lo + t]
+        b[t] = env.strut_hi[lo + t] - env.strut_lo[lo + t]
+    a, b = out[i0 + 4, base + lo : base + hi], out[i0 + 5, base + lo : base + hi]
+    for t in range(hi - lo):
+        a[t] = f[FRONT_ROD, lo + t]
+        b[t] = f[REAR_ROD, lo + t]
+    a, b = out[i0 + 6, base + lo : base + hi], out[i0 + 7, base + lo : base + hi]
+    for t in range(hi - lo):
+        a[t] = w.a_long[lo + t] if sys.long_on else 0.0
+        b[t] = sys.long_mass[lo + t] * w.a_long[lo + t] + w.roll[lo + t] if sys.long_on else 0.0
 
 
 @jit_inline
@@ -1117,17 +1168,16 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
         observe(task, sys, env, row - t, profiles, noise, obs, w, t)
         # the reset's info: the step's keys at the start (no cost, no lift-off yet), so that every
         # info has them all
-        out_row = out[:, row]
         for i in range(N_OUT):
-            out_row[i] = 0.0
-        out_row[OUT_REASON] = -1
-        info = out_row[OUT_INFO + N_COSTS :]
-        info[6] = env.force[NOSE_STRUT, t]
-        info[7] = max(env.force[FRONT_ROD, t], env.force[REAR_ROD, t])
-        info[8] = speed_now(task, env, t) * 3.6
+            out[i, row] = 0.0
+        out[OUT_REASON, row] = -1
+        i0 = OUT_INFO + N_COSTS
+        out[i0 + 6, row] = env.force[NOSE_STRUT, t]
+        out[i0 + 7, row] = max(env.force[FRONT_ROD, t], env.force[REAR_ROD, t])
+        out[i0 + 8, row] = speed_now(task, env, t) * 3.6
         env.strut_hi[t] = env.force[NOSE_STRUT, t]
         env.strut_lo[t] = env.force[NOSE_STRUT, t]
-        strut_info(sys, env, t, env.force[NOSE_STRUT, t], w, info)
+        strut_info(sys, env, env.force[NOSE_STRUT], w, out, row - t, t, t + 1)
 
 
 @jit
