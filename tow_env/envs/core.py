@@ -145,7 +145,8 @@ class TowingCore:
         self.out = np.zeros((kernels.N_OUT, batch))
         self.noise = np.zeros((batch, int(interface.noisy.sum()) if task.observation.obs_noise > 0.0 else 0))
         self.actions = np.zeros((batch, interface.n_act))
-        self.episode_values = np.zeros(batch, dtype=list(EPISODE_DTYPES.items()))  # each env's episode_info
+        # each env's episode_info; a new array at each reset, as out at each step
+        self.episode_values = np.zeros(batch, dtype=list(EPISODE_DTYPES.items()))
         self.params: list[TowingParams] = [task.params] * batch
         # System block 0: the task's parameters in every lane, shared by every block whose envs
         # all have them; block b + 1: env block b's own (domain randomisation, or a reset option).
@@ -221,6 +222,7 @@ class TowingCore:
         self.out = self.out.copy()  # the last step's infos may be views of it (``step``)
         args = (self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.out, self.work)
         self._call(kernels.reset_rows, *args)
+        self.episode_values = self.episode_values.copy()  # as out: a step's infos may hold the last one
         for i, ep in zip(idx, episodes):
             self.episode_values[i] = tuple(episode_info(ep).values())
 

@@ -17,7 +17,6 @@ env's infos give, and a step nobody reads costs no info at all.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import gymnasium as gym
@@ -26,9 +25,9 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from .step import OUT_REASON, OUT_REWARD
+from .step import step_flags
 from .towing import nonfinite_reward
-from .vector import TowSlipOutVectorEnv
+from .vector import TowSlipOutVectorEnv, _time_limit
 
 
 def _item(v: Any) -> Any:
@@ -215,7 +214,7 @@ class TowSlipOutSB3VecEnv(VecEnv):
     def _step_direct(self, actions: np.ndarray) -> tuple[np.ndarray, ...]:
         """``TowSlipOutVectorEnv.step`` when every env steps (none waits for its next-step
         autoreset), with lazy per-env infos instead of the vector infos: the same engine calls,
-        checks, counters and errors, in the same order. Returns ``dones`` for the flags."""
+        checks, counters and errors, in the same order. Returns ``dones`` and their number too."""
         venv = self.venv
         core, n = venv.core, venv.num_envs
         if type(actions) is np.ndarray and actions.shape == core.actions.shape and actions.dtype.kind == "f":
@@ -225,25 +224,21 @@ class TowSlipOutSB3VecEnv(VecEnv):
         if core.step(venv._rngs if core.noise.shape[1] else (), venv._all) >= 0:
             raise venv.interface.bad_action(actions)
         out = core.out
-        reward = out[OUT_REWARD].astype(np.float32)
-        if not math.isfinite(reward.sum()) and not math.isfinite(out[OUT_REWARD].sum()):
-            bad = int(np.flatnonzero(~np.isfinite(out[OUT_REWARD]))[0])  # as the vector env: never
-            raise FloatingPointError(nonfinite_reward(out[:, bad], bad))  # a silent inf/NaN
-        terminated = out[OUT_REASON] >= 0
-        venv._steps += 1
-        if venv.max_episode_steps is None:
-            truncated = np.zeros(n, dtype=bool)
-        else:
-            truncated = venv._steps >= venv.max_episode_steps
-        dones = terminated | truncated
+        reward = np.empty(n, dtype=np.float32)
+        terminated, truncated, dones, n_done, bad = step_flags(
+            out, venv._steps, _time_limit(venv.max_episode_steps), reward
+        )
+        if bad >= 0:  # as the vector env: never a silent inf/NaN
+            raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
         venv._autoreset = dones.copy()  # its own: the resets of done envs clear it in place
-        src = _StepInfos(venv.interface, out, core.episode_values.copy(), self._info_keys)  # out: never written again
+        # neither array is ever written again: a step writes a new out, a reset a new episode_values
+        src = _StepInfos(venv.interface, out, core.episode_values, self._info_keys)
         infos = []
         for i in range(n):
             info = _LazyInfo()
             info._src, info._i = src, i
             infos.append(info)
-        return core.obs.copy(), reward, terminated, truncated, dones, infos
+        return core.obs.copy(), reward, terminated, truncated, dones, n_done, infos
 
     def step_wait(self) -> VecEnvStepReturn:
         venv = self.venv
@@ -255,12 +250,13 @@ class TowSlipOutSB3VecEnv(VecEnv):
             and (venv._autoreset is self._cleared or (venv._started and not venv._autoreset.any()))
         )
         if direct:
-            obs, reward, terminated, truncated, dones, info_list = self._step_direct(self._actions)
+            obs, reward, terminated, truncated, dones, n_done, info_list = self._step_direct(self._actions)
         else:
             obs, reward, terminated, truncated, infos = venv.step(self._actions)
             reward, dones = reward.astype(np.float32), terminated | truncated
+            n_done = dones.any()
             info_list = _split_infos(infos, self.num_envs)
-        any_done = dones.any()
+        any_done = n_done > 0
         if any_done:
             ended = np.flatnonzero(dones)
             for i in ended:

@@ -978,6 +978,38 @@ def _finite(value):
 
 
 @jit
+def step_flags(out, steps, max_steps, reward):
+    """A vector step's reward and flags from its ``out`` (one compiled pass: each numpy call
+    on a 16-env batch costs about a microsecond, as much as a 16-env step's physics).
+
+    Writes ``reward[i] = out[OUT_REWARD, i]`` (in ``reward``'s dtype). If every reward is finite,
+    adds 1 to each env's episode step count ``steps`` and returns ``(terminated, truncated,
+    dones, n_done, -1)``: ``terminated`` where ``out[OUT_REASON] >= 0``, ``truncated`` where the
+    count reached ``max_steps`` (< 0: no time limit), ``dones`` either, ``n_done`` their number.
+    Else returns the first env whose reward is not finite last, with ``steps`` unchanged and
+    every flag False.
+    """
+    n = out.shape[1]
+    bad = -1
+    for i in range(n):
+        r = out[OUT_REWARD, i]
+        reward[i] = r
+        if bad < 0 and not np.isfinite(r):
+            bad = i
+    terminated, truncated, dones = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    if bad >= 0:
+        return terminated, truncated, dones, 0, bad
+    n_done = 0
+    for i in range(n):
+        steps[i] += 1
+        terminated[i] = out[OUT_REASON, i] >= 0.0
+        truncated[i] = max_steps >= 0 and steps[i] >= max_steps
+        dones[i] = terminated[i] or truncated[i]
+        n_done += dones[i]
+    return terminated, truncated, dones, n_done, -1
+
+
+@jit
 def first_bad_action(actions):
     """Row of the first action with a NaN or inf (-1 if none): checked before any env is touched."""
     for b in range(actions.shape[0]):

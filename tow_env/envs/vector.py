@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from numbers import Integral
 from typing import Any, Sequence
 
@@ -11,10 +10,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import step as kernels
 from .config import BadSeed, check_options, check_road_seed, check_seed
 from .core import TowingCore, threads
 from .interface import Interface
-from .step import OUT_REASON, OUT_REWARD
 from .task import Task
 from .towing import nonfinite_reward
 
@@ -228,21 +227,15 @@ class TowSlipOutVectorEnv(VectorEnv):
         if core.step(rngs, stepping) >= 0:
             raise self.interface.bad_action(actions)
         out = core.out
-        reward = out[OUT_REWARD].copy()
-        if not math.isfinite(reward.sum()):  # the settings are checked against this; never a silent inf/NaN
-            bad = int(np.flatnonzero(~np.isfinite(reward))[0])
+        reward = np.empty(self.num_envs)
+        terminated, truncated, dones, _, bad = kernels.step_flags(
+            out, self._steps, _time_limit(self.max_episode_steps), reward
+        )
+        if bad >= 0:  # the settings are checked against this; never a silent inf/NaN
             raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
-        terminated = out[OUT_REASON] >= 0
-        self._steps += 1
-        if self.max_episode_steps is None:
-            truncated = np.zeros(self.num_envs, dtype=bool)
-        else:
-            truncated = self._steps >= self.max_episode_steps
         info = self.interface.batch_info(out, self.core.episode_values)
         infos: dict[str, Any] = {}
-        ended = (
-            np.flatnonzero(terminated | truncated) if self.autoreset_mode == AutoresetMode.SAME_STEP else self._all[:0]
-        )
+        ended = np.flatnonzero(dones) if self.autoreset_mode == AutoresetMode.SAME_STEP else self._all[:0]
         if resetting.size:  # NEXT_STEP: the envs that ended last step start again, ignoring their action
             _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
             episodes = [self.task.sample_episode(self._rngs[i]) for i in resetting]
@@ -251,7 +244,7 @@ class TowSlipOutVectorEnv(VectorEnv):
             terminated[resetting] = False
             truncated[resetting] = False
         elif ended.size:  # SAME_STEP: the envs that end now start again at once; their step is in final_*
-            going = np.flatnonzero(~(terminated | truncated))
+            going = np.flatnonzero(~dones)
             _merge(infos, {k: v[going] for k, v in info.items()}, going, self.num_envs)
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in ended:
@@ -266,7 +259,7 @@ class TowSlipOutVectorEnv(VectorEnv):
             columns[::2] = info.values()  # key, _key, ... in one C-level pass (a loop: ~20 us a step)
             infos = dict(zip(self._masked_keys, columns))
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
-            self._autoreset = terminated | truncated
+            self._autoreset = terminated | truncated  # not dones: a NEXT_STEP reset cleared some flags
         return core.obs.copy(), reward, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
@@ -285,3 +278,8 @@ class TowSlipOutVectorEnv(VectorEnv):
     def _obs(self) -> np.ndarray:
         """The current observations (the engine's buffer)."""
         return self.core.obs
+
+
+def _time_limit(max_episode_steps: int | None) -> int:
+    """``max_episode_steps`` as ``step.step_flags`` takes it (-1: none)."""
+    return -1 if max_episode_steps is None else max_episode_steps
