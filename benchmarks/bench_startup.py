@@ -8,12 +8,14 @@ Run from the repository root::
 Cold: numba compiles every kernel the first step needs (a new, empty ``NUMBA_CACHE_DIR``, as on
 a fresh install). Warm: a second process with that cache. Each process's wall time includes
 starting Python and importing gymnasium, numpy and tow_env. Targets (issue 8): cold <= 20 s,
-warm <= 2 s.
+warm <= 2 s. The cold run also records numba's compile events: where its compile time goes,
+function by function.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -31,11 +33,38 @@ VECTOR = (
 )
 
 
-def run(code: str, cache: str) -> float:
-    """Wall time (s) of a fresh Python running ``code`` with numba's cache in ``cache``."""
+# Prepended to a cold run's code: numba's compile events, nested as the compiles are (a kernel's
+# callees compile inside its compile), give each compiled function's own time (its compile less
+# that of the callees it compiled), summed over its signatures, written as JSON to argv[1].
+RECORD_COMPILES = """
+import atexit, json, sys, time
+from numba.core import event
+_stack, _own = [], {}
+class _Compiles(event.Listener):
+    def on_start(self, ev):
+        d = ev.data
+        name = d["dispatcher"].py_func.__qualname__ if isinstance(d, dict) and "dispatcher" in d else "?"
+        _stack.append([name, time.perf_counter(), 0.0])
+    def on_end(self, ev):
+        name, t0, inner = _stack.pop()
+        spent = time.perf_counter() - t0
+        _own[name] = _own.get(name, 0.0) + spent - inner
+        if _stack:
+            _stack[-1][2] += spent
+event.register("numba:compile", _Compiles())
+atexit.register(lambda: json.dump(_own, open(sys.argv[1], "w")))
+"""
+
+
+def run(code: str, cache: str, compiles: str | None = None) -> float:
+    """Wall time (s) of a fresh Python running ``code`` with numba's cache in ``cache``; with
+    ``compiles``, that file gets each compiled function's own compile time (``RECORD_COMPILES``)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+    argv = (
+        [sys.executable, "-c", code] if compiles is None else [sys.executable, "-c", RECORD_COMPILES + code, compiles]
+    )
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code], env=env, check=True)
+    subprocess.run(argv, env=env, check=True)
     return time.perf_counter() - t0
 
 
@@ -53,10 +82,19 @@ def main(argv: list[str] | None = None) -> None:
     print(f"python {sys.version.split()[0]}; a fresh Python importing numpy and gymnasium alone: {base:.2f} s")
     for name, code in cases:
         with tempfile.TemporaryDirectory(prefix="tow-env-numba-cache-") as cache:
-            cold = run(code, cache)
+            compiles = os.path.join(cache, "compiles.json")
+            cold = run(code, cache, compiles)
+            with open(compiles) as f:
+                own = json.load(f)
             warm = statistics.median(run(code, cache) for _ in range(args.repeats))
         print(
             f"{name:16s}: first make + reset + step, cold cache {cold:6.1f} s (target <= 20), warm cache {warm:5.2f} s (target <= 2)"
+        )
+        top = sorted(own.items(), key=lambda kv: -kv[1])
+        print(
+            f"  of the cold run, compiling: {sum(own.values()):.1f} s in {len(own)} functions; each one's own time "
+            "(less its callees'; inlined functions count as their caller's): "
+            + ", ".join(f"{k} {v:.1f}" for k, v in top[:8])
         )
 
 
