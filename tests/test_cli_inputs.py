@@ -321,6 +321,19 @@ def test_count_instructions_bad_options(argv, name, capsys):
     rejects(capsys, count.main, argv, name)
 
 
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--tree", ".", "--num-envs", "0"], "--num-envs"),
+        (["--tree", ".", "--pairs", "-1"], "--pairs"),
+        (["--tree", "no/such/tree"], "--tree"),
+    ],
+)
+def test_ab_step_bad_options(argv, name, capsys):
+    ab = load("benchmarks/ab_step.py", "cli_ab_step")
+    rejects(capsys, ab.main, argv, name)
+
+
 def test_control_authority_out_is_a_file(tmp_path, capsys):
     authority = load("benchmarks/control_authority.py", "cli_control_authority")
     (tmp_path / "file").write_text("x")
@@ -341,6 +354,7 @@ def _entry_points():
     for rel in (
         "agents/ship.py",
         "agents/validate.py",
+        "benchmarks/ab_step.py",
         "benchmarks/bench_env.py",
         "benchmarks/bench_integrator.py",
         "benchmarks/control_authority.py",

@@ -237,11 +237,27 @@ def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period
     assert min(checked.values()) > 1000, checked
 
 
+def test_remainder_is_the_float_remainder_bit_for_bit():
+    """``step.remainder`` (binary long division) is Python's ``%`` for any position >= 0: up to a
+    million periods on, at multiples of the period and next to them; NaN and inf give NaN."""
+    from tow_env.envs import step
+
+    rng = np.random.default_rng(2)
+    for period in (327.68, 0.1, 1.0 / 3.0, 1e-3 * np.pi):
+        k = np.arange(0, 40)
+        xs = np.concatenate([rng.uniform(0.0, 1e6 * period, 5000), rng.uniform(0.0, 5 * period, 5000), k * period])
+        xs = np.concatenate([xs, np.nextafter(xs, np.inf), np.nextafter(xs[xs > 0], -np.inf), [0.0, 1e300]])
+        for x in xs:
+            assert step.remainder(float(x), period) == float(x) % period, (x, period)
+    for x in (np.nan, np.inf):
+        assert np.isnan(step.remainder(x, 327.68))
+
+
 def test_the_road_wraps_into_its_period_as_the_remainder_does_bit_for_bit():
     """``step.wrapped`` subtracts the period once instead of calling fmod (Python's ``%``): for
     every position in [0, 2 period) it must be ``pos % period`` bit for bit (exactly one period,
     the floats next to it and to two periods included), and ``road_height`` must be the height of
-    ``pos % period`` up to three periods on (beyond two, it takes the remainder itself)."""
+    ``pos % period`` up to three periods on."""
     from tow_env.envs import step
 
     venv = TowSlipOutVectorEnv(num_envs=1)
@@ -259,6 +275,7 @@ def test_the_road_wraps_into_its_period_as_the_remainder_does_bit_for_bit():
         if x < 2.0 * period:
             w = step.wrapped(task, x)
             assert w == x % period and np.signbit(w) == np.signbit(x % period), x
+        assert step.remainder(x, period) == x % period, x
         weight = step.fade_weight(x - task["start"], task["fade"]) if x < task["start"] + task["fade"] else 1.0
         i0, frac = step.road_index(task, x % period)
         assert step.road_height(task, profile, x) == step.road_sample(profile, i0, frac) * weight, x

@@ -500,8 +500,31 @@ def road_height(task, profile, pos):
     weight = 1.0
     if task.fade > 0.0 and pos < task.start + task.fade:
         weight = fade_weight(pos - task.start, task.fade)
-    i0, frac = road_index(task, wrapped(task, pos) if pos < 2.0 * task.period else pos % task.period)
+    i0, frac = road_index(task, remainder(pos, task.period))
     return road_sample(profile, i0, frac) * weight
+
+
+@jit_inline
+def remainder(pos, period):
+    """``pos % period`` for ``pos >= 0``, bit for bit, by binary long division: subtract the
+    largest ``period * 2**k`` (exact) not above the rest, until the rest is below the period.
+    Each subtraction is exact (Sterbenz: ``d <= r < 2 d``), so the rest is the exact remainder,
+    as fmod's; NaN and inf give NaN, as ``%``.
+
+    Not a ``%``: numba's float ``%`` is LLVM's ``frem``, which the compiler may compute on both
+    sides of a branch (it is safe to compute ahead), so that a vectorised loop calls ``fmod``
+    for every lane whether or not the branch wants it (8 % of a 16-env step's time was in
+    ``fmod``, ``perf record -e cpu-clock``). A loop of unknown length is never computed ahead.
+    """
+    if not np.isfinite(pos):
+        return np.nan
+    r = pos
+    while r >= period:
+        d = period
+        while d + d <= r:
+            d += d
+        r -= d
+    return r
 
 
 @jit_inline
@@ -510,9 +533,8 @@ def wrapped(task, pos):
 
     Below the period it is ``pos``; from it on, ``pos - period``, which is exact there (Sterbenz:
     ``x - y`` is exact for ``y / 2 <= x <= 2 y``) and so equal to the remainder, which is exact
-    too (+0.0 at ``pos == period``, as ``%``). A select: the lookups' loops stay vectorised.
-    A ``%`` of floats is a call (numba's ``fmod`` with Python's sign rule), which kept the
-    preview's and the road lookups' loops scalar: 8 % of a 16-env step's time was in it.
+    too (+0.0 at ``pos == period``, as ``%``). A select, without ``remainder``'s loop: the
+    lookups' loops stay vectorised.
     """
     return pos - task.period if pos >= task.period else pos
 

@@ -1,0 +1,112 @@
+"""The compiled step of this tree against another's, in paired runs a second apart: the ratio of their times.
+
+Run from the repository root::
+
+    python benchmarks/ab_step.py --tree ../worktree                   # 16 envs, 25 pairs
+    python benchmarks/ab_step.py --tree ../worktree --num-envs 1024 --pairs 15
+
+On a shared machine one tree's wall time moves by 1.5-2x within minutes, so two trees timed one
+after the other in separate runs cannot be told apart by less than that. Here each tree runs in
+a process of its own that stays up (kernels compiled, env built, stepped 50 times first); the
+processes take turns timing ``TowingCore.step`` of ``TowSlipOut-v0`` (``--num-envs`` envs, one
+thread, the training config's preview of ``configs/ppo_clamp.yaml``, actions 0.1) for
+``--steps`` env-steps each, the order alternating from pair to pair. A drift of the machine's
+speed moves both runs of a pair alike, so the median of the pairs' ratios (other / this) is the
+measure to quote, with its quartiles; the two trees' median times are printed too. Where the
+machine counts instructions, ``count_instructions.py`` is the finer measure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+WORKER = """
+import sys, time
+from tow_env.envs.vector import TowSlipOutVectorEnv
+n, steps = int(sys.argv[1]), int(sys.argv[2])
+venv = TowSlipOutVectorEnv(num_envs=n, num_threads=1, road_split="train", preview_points=10, preview_distance=5.0)
+venv.reset(seed=0)
+core = venv.core
+core.actions[:] = 0.1
+for _ in range(50):
+    core.step()
+reps = max(1, steps // n)
+print("ready", flush=True)
+for _ in sys.stdin:
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        core.step()
+    print((time.perf_counter() - t0) / (reps * n) * 1e9, flush=True)
+"""
+
+
+def start(tree: Path, n: int, steps: int) -> subprocess.Popen:
+    """A worker process stepping ``tree``'s engine, ready to time."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WORKER, str(n), str(steps)],
+        cwd=tree,
+        env=env,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    if proc.stdout.readline().strip() != "ready":
+        raise SystemExit(f"the worker of {tree} did not start")
+    return proc
+
+
+def timed(proc: subprocess.Popen) -> float:
+    """One timing by ``proc``: ns per env-step."""
+    proc.stdin.write("go\n")
+    proc.stdin.flush()
+    return float(proc.stdout.readline())
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--tree", type=Path, required=True, help="the other tree (a git worktree of this repository)")
+    ap.add_argument("--num-envs", type=int, default=16, help="envs per step (default 16, SB3 training's)")
+    ap.add_argument("--pairs", type=int, default=25, help="timed pairs (default 25)")
+    ap.add_argument("--steps", type=int, default=160_000, help="env-steps per timing (default 160000)")
+    args = ap.parse_args(argv)
+    for name in ("num_envs", "pairs", "steps"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if not (args.tree / "tow_env" / "envs" / "step.py").is_file():
+        ap.error(f"--tree {args.tree} holds no tow_env")
+    this, other = start(ROOT, args.num_envs, args.steps), start(args.tree.resolve(), args.num_envs, args.steps)
+    try:
+        timed(this), timed(other)  # a first timing each, not counted
+        mine, theirs = [], []
+        for i in range(args.pairs):
+            if i % 2:
+                theirs.append(timed(other))
+                mine.append(timed(this))
+            else:
+                mine.append(timed(this))
+                theirs.append(timed(other))
+    finally:
+        for proc in (this, other):
+            proc.stdin.close()
+            proc.wait()
+    ratios = [b / a for a, b in zip(mine, theirs)]
+    q = statistics.quantiles(ratios, n=4) if len(ratios) > 1 else ratios * 3
+    print(
+        f"compiled step, {args.num_envs} envs, one thread, {args.pairs} pairs: this tree {statistics.median(mine):.0f}, "
+        f"{args.tree} {statistics.median(theirs):.0f} ns per env-step (medians); "
+        f"other / this {statistics.median(ratios):.3f} (quartiles {q[0]:.3f}-{q[2]:.3f})"
+    )
+
+
+if __name__ == "__main__":
+    main()
