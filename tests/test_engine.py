@@ -237,50 +237,6 @@ def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period
     assert min(checked.values()) > 1000, checked
 
 
-def test_remainder_is_the_float_remainder_bit_for_bit():
-    """``step.remainder`` (binary long division) is Python's ``%`` for any position >= 0: up to a
-    million periods on, at multiples of the period and next to them; NaN and inf give NaN."""
-    from tow_env.envs import step
-
-    rng = np.random.default_rng(2)
-    for period in (327.68, 0.1, 1.0 / 3.0, 1e-3 * np.pi):
-        k = np.arange(0, 40)
-        xs = np.concatenate([rng.uniform(0.0, 1e6 * period, 5000), rng.uniform(0.0, 5 * period, 5000), k * period])
-        xs = np.concatenate([xs, np.nextafter(xs, np.inf), np.nextafter(xs[xs > 0], -np.inf), [0.0, 1e300]])
-        for x in xs:
-            assert step.remainder(float(x), period) == float(x) % period, (x, period)
-    for x in (np.nan, np.inf):
-        assert np.isnan(step.remainder(x, 327.68))
-
-
-def test_the_road_wraps_into_its_period_as_the_remainder_does_bit_for_bit():
-    """``step.wrapped`` subtracts the period once instead of calling fmod (Python's ``%``): for
-    every position in [0, 2 period) it must be ``pos % period`` bit for bit (exactly one period,
-    the floats next to it and to two periods included), and ``road_height`` must be the height of
-    ``pos % period`` up to three periods on."""
-    from tow_env.envs import step
-
-    venv = TowSlipOutVectorEnv(num_envs=1)
-    venv.reset(seed=0)
-    core = venv.unwrapped.core
-    task, period, profile = core.tasks[0], float(core.tasks[0]["period"]), core.profile[0]
-    rng = np.random.default_rng(1)
-    edges = [period, 2.0 * period, 0.0, task["start"], task["start"] + task["fade"]]
-    edges = [np.nextafter(x, d) for x in edges for d in (-np.inf, np.inf)] + edges
-    pos = np.concatenate([rng.uniform(0.0, 3.0 * period, 20_000), edges])
-    pos = pos[(pos >= 0.0) & (pos < 3.0 * period)]
-    assert (pos >= period).sum() > 10_000 and (pos >= 2.0 * period).sum() > 5_000
-    for x in pos:
-        x = float(x)
-        if x < 2.0 * period:
-            w = step.wrapped(task, x)
-            assert w == x % period and np.signbit(w) == np.signbit(x % period), x
-        assert step.remainder(x, period) == x % period, x
-        weight = step.fade_weight(x - task["start"], task["fade"]) if x < task["start"] + task["fade"] else 1.0
-        i0, frac = step.road_index(task, x % period)
-        assert step.road_height(task, profile, x) == step.road_sample(profile, i0, frac) * weight, x
-
-
 def test_sum_links_is_the_link_by_link_sum_bit_for_bit():
     """``dynamics.sum_links`` sums each row's links in registers, four at a time; it must give the
     bits of the loop it replaced (zero every row, then add each link to its row in link order),

@@ -500,43 +500,10 @@ def road_height(task, profile, pos):
     weight = 1.0
     if task.fade > 0.0 and pos < task.start + task.fade:
         weight = fade_weight(pos - task.start, task.fade)
-    i0, frac = road_index(task, remainder(pos, task.period))
+    if pos >= task.period:
+        pos = pos % task.period
+    i0, frac = road_index(task, pos)
     return road_sample(profile, i0, frac) * weight
-
-
-@jit_inline
-def remainder(pos, period):
-    """``pos % period`` for ``pos >= 0``, bit for bit, by binary long division: subtract the
-    largest ``period * 2**k`` (exact) not above the rest, until the rest is below the period.
-    Each subtraction is exact (Sterbenz: ``d <= r < 2 d``), so the rest is the exact remainder,
-    as fmod's; NaN and inf give NaN, as ``%``.
-
-    Not a ``%``: numba's float ``%`` is LLVM's ``frem``, which the compiler may compute on both
-    sides of a branch (it is safe to compute ahead), so that a vectorised loop calls ``fmod``
-    for every lane whether or not the branch wants it (8 % of a 16-env step's time was in
-    ``fmod``, ``perf record -e cpu-clock``). A loop of unknown length is never computed ahead.
-    """
-    if not np.isfinite(pos):
-        return np.nan
-    r = pos
-    while r >= period:
-        d = period
-        while d + d <= r:
-            d += d
-        r -= d
-    return r
-
-
-@jit_inline
-def wrapped(task, pos):
-    """``pos % task.period`` for ``pos`` in [0, 2 period), bit for bit, without a call to fmod.
-
-    Below the period it is ``pos``; from it on, ``pos - period``, which is exact there (Sterbenz:
-    ``x - y`` is exact for ``y / 2 <= x <= 2 y``) and so equal to the remainder, which is exact
-    too (+0.0 at ``pos == period``, as ``%``). A select, without ``remainder``'s loop: the
-    lookups' loops stay vectorised.
-    """
-    return pos - task.period if pos >= task.period else pos
 
 
 @jit_inline
@@ -1091,11 +1058,11 @@ def fill_heights(task, env, base, profiles, only, w):
 
     The block's rows are filled physics step by physics step, each in loops over the lanes: the
     front axles' distances (vectorised at constant speed, then each lane whose speed changes),
-    for each wheel the profile samples and fractions (``road_index`` of the position ``wrapped``
-    into the period, vectorised) and the interpolation (``road_sample``: a load per lane from its
-    own profile), and last, for the lanes with a wheel on the fade-in or two periods on, the
-    whole ``road_height`` (the fade's cosine, the period's remainder). Every height has the bits
-    of ``road_height`` (``tests/test_engine.py``).
+    for each wheel the profile samples and fractions (``road_index``, vectorised) and the
+    interpolation (``road_sample``: a load per lane from its own profile), and last, for the
+    lanes with a wheel on the fade-in or past the profile's period, the whole ``road_height``
+    (the fade's cosine and the period's remainder). Every height has the bits of
+    ``road_height`` (``tests/test_engine.py``).
     """
     cap = env.heights.shape[0]
     if only >= 0:  # one lane: its rows from the block's current one on
@@ -1135,11 +1102,11 @@ def fill_heights(task, env, base, profiles, only, w):
         for wheel in range(N_ROAD):
             offset, out = task.offsets[wheel], heights[wheel]
             for t in range(nl):
-                index[t], frac[t] = road_index(task, wrapped(task, front[t] - offset))
+                index[t], frac[t] = road_index(task, front[t] - offset)
             for t in range(nl):
                 out[t] = road_sample(profiles[base + t], index[t], frac[t])
         for t in range(nl):  # the lookups road_sample alone does not give
-            if (task.fade > 0.0 and front[t] - far < edge) or front[t] - near >= 2.0 * task.period:
+            if (task.fade > 0.0 and front[t] - far < edge) or front[t] - near >= task.period:
                 heights_at(task, profiles[base + t], front[t], t, heights)
 
 
