@@ -979,15 +979,15 @@ def _finite(value):
 
 @jit
 def step_flags(out, steps, max_steps, reward):
-    """A vector step's reward and flags from its ``out`` (one compiled pass: each numpy call
-    on a 16-env batch costs about a microsecond, as much as a 16-env step's physics).
+    """A vector step's reward and flags from its ``out``, in one compiled pass (the vector env
+    and the SB3 adapter made them in nine numpy calls, about a microsecond each on 16 envs).
 
     Writes ``reward[i] = out[OUT_REWARD, i]`` (in ``reward``'s dtype). If every reward is finite,
     adds 1 to each env's episode step count ``steps`` and returns ``(terminated, truncated,
     dones, n_done, -1)``: ``terminated`` where ``out[OUT_REASON] >= 0``, ``truncated`` where the
     count reached ``max_steps`` (< 0: no time limit), ``dones`` either, ``n_done`` their number.
-    Else returns the first env whose reward is not finite last, with ``steps`` unchanged and
-    every flag False.
+    Else ``steps`` is left as it was and the return is ``(False..., False..., False..., 0, i)``,
+    ``i`` the first env whose reward is not finite.
     """
     n = out.shape[1]
     bad = -1
