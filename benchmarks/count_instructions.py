@@ -95,6 +95,22 @@ def instructions(tree: Path, code: str, args: list[str]) -> int:
     raise SystemExit(f"no instruction count in perf's output:\n{run.stderr[-2000:]}")
 
 
+def cannot_count() -> str | None:
+    """Why ``perf`` cannot count user-mode instructions on this machine (None: it can).
+
+    A virtual machine without a PMU has only software events: ``perf stat`` runs, but reports
+    ``<not supported>`` for instructions (dmesg: "PMU not available due to virtualization").
+    """
+    if shutil.which("perf") is None:
+        return "perf is not installed (Linux: the linux-perf or linux-tools package)"
+    run = subprocess.run(["perf", "stat", "-x", ",", "-e", "instructions:u", "true"], capture_output=True, text=True)
+    for line in run.stderr.splitlines():
+        fields = line.split(",")
+        if len(fields) > 2 and fields[2].startswith("instructions"):
+            return None if fields[0].isdigit() else f"perf cannot count instructions here ({fields[0]})"
+    return f"perf stat failed: {run.stderr.strip()[-300:]}"
+
+
 def per_env_step(tree: Path, code: str, n: int, steps: int) -> float:
     """Instructions per env-step of ``code``'s steps: (``steps`` steps - 0 steps) / (n steps)."""
     instructions(tree, code, [str(n), "1", str(steps)])  # compiled and cached before counting
@@ -117,8 +133,9 @@ def main(argv: list[str] | None = None) -> None:
     for tree in trees:
         if not (tree / "tow_env" / "__init__.py").is_file():
             parser.error(f"--tree {tree}: no tow_env package there")
-    if shutil.which("perf") is None:
-        raise SystemExit("perf is not installed (Linux: the linux-perf or linux-tools package); nothing counted")
+    reason = cannot_count()
+    if reason is not None:
+        raise SystemExit(f"{reason}; nothing counted")
     print(f"instructions per env-step, {args.num_envs} envs, {args.steps} control steps, one thread (perf stat)")
     for tree in trees:
         whole = per_env_step(tree, VECTOR, args.num_envs, args.steps)

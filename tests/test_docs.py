@@ -11,6 +11,7 @@ them after the README's test command with ``python -m pytest -q -m docs tests/te
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -53,6 +54,19 @@ def _leaderboard_is_the_readmes() -> None:
     assert shown and shown == produced, "README's leaderboard differs from out/leaderboard/results.md"
 
 
+def _instruction_counter() -> str | None:
+    """Why this machine cannot run ``count_instructions.py`` (no PMU, no perf), or None."""
+    spec = importlib.util.spec_from_file_location(
+        "docs_count_instructions", ROOT / "benchmarks" / "count_instructions.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.cannot_count()
+
+
+# Commands that need what a machine may lack: the reason to skip them there, or None.
+NEEDS = {"python benchmarks/count_instructions.py": _instruction_counter}
+
 # What a command must leave behind beyond its exit status 0.
 CHECKS = {"python -m rl_zoo3.train": _zoo_evaluated, "python evaluate.py --suite": _leaderboard_is_the_readmes}
 
@@ -74,6 +88,9 @@ def test_installs_and_the_test_command_run_in_ci_and_the_rest_here():
 @pytest.mark.docs
 @pytest.mark.parametrize("command", HERE, ids=[f"{c.where}" for c in HERE])
 def test_documented_command_runs(command):
+    for prefix, lacking in NEEDS.items():
+        if command.text.startswith(prefix) and (reason := lacking()) is not None:
+            pytest.skip(f"{command.where}: {reason}")
     for flag, paths in FRESH.items():
         if flag in command.text:
             for path in paths:
