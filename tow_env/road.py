@@ -14,6 +14,7 @@ hence its ~430 lines.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -114,6 +115,50 @@ def _synthesis_grid(length: float, dx: float, n_min: float, n_max: float) -> tup
     return n_points, n_fft
 
 
+@functools.lru_cache(maxsize=32)
+def _harmonic_grid(
+    road_class: str, length: float, dx: float, n_min: float, n_max: float
+) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What a synthesis computes before drawing phases (validated arguments):
+    ``(n_points, n_fft, n_i, A_i, rfft cells of n_i, A_i (-1j) / 2)``, read-only.
+
+    None of it depends on the generator, and an env resets its road with the same class, length
+    and ``dx`` every episode: kept, the arange, band mask, power and square root over the grid
+    (half of a 16384-point synthesis's time, as much as its ``irfft``) are done once. The arrays
+    are those the expressions give, so the profiles are the same bit for bit.
+    """
+    g0 = ROAD_CLASSES[validate_road_class(road_class)]
+    n_points, n_fft = _synthesis_grid(length, dx, n_min, n_max)
+    dn = 1.0 / (n_fft * dx)
+    i = np.arange(1, n_fft // 2 + 1)  # rfft cells 1..Nyquist (n_min > 0 excludes DC)
+    freqs = i * dn
+    keep = (freqs >= n_min * (1 - _REL_TOL)) & (freqs <= n_max * (1 + _REL_TOL))
+    freqs = freqs[keep]
+    amps = np.sqrt(2.0 * g0 * (freqs / N0) ** (-WAVINESS) * dn)
+    cells = np.rint(freqs * n_fft * dx).astype(np.int64)
+    # irfft(norm="forward"): x_k = X_0 + 2 Re sum X_i e^{2 pi i ik/N} + Re(X_{N/2}) (-1)^k, so an
+    # interior cell needs X_i = A (-1j) e^{i phi} / 2, the Nyquist cell A sin(phi) (counted once).
+    coef = 0.5 * amps * (-1j)
+    for a in (freqs, amps, cells, coef):
+        a.flags.writeable = False
+    return n_points, n_fft, freqs, amps, cells, coef
+
+
+def _harmonics(
+    road_class: str, length: float, dx: float, rng: np.random.Generator, n_min: float, n_max: float
+) -> tuple[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """``_harmonic_grid`` of the arguments (checked first: its cache takes the checked values)
+    and the phases drawn from ``rng``."""
+    length, dx = _finite_positive(length, "length"), _finite_positive(dx, "dx")
+    n_min, n_max = _band(n_min, n_max)
+    road_class = validate_road_class(road_class)
+    # Only an explicit Generator: no global/legacy random state, so runs are reproducible.
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    grid = _harmonic_grid(road_class, length, dx, n_min, n_max)
+    return grid, rng.uniform(0.0, 2.0 * np.pi, size=grid[2].size)
+
+
 def iso8608_harmonics(
     road_class: str, length: float, dx: float, rng: np.random.Generator, *, n_min: float = N_MIN, n_max: float = N_MAX
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -125,19 +170,8 @@ def iso8608_harmonics(
     ``G_q(n_i) dn``, so the one-sided PSD is reproduced (dropping it halves the PSD).
     Phases: one ``rng.uniform(0, 2*pi, size=len(n_i))`` call in ascending frequency order.
     """
-    g0 = ROAD_CLASSES[validate_road_class(road_class)]
-    # Only an explicit Generator: no global/legacy random state, so runs are reproducible.
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    _, n_fft = _synthesis_grid(length, dx, n_min, n_max)
-    dn = 1.0 / (n_fft * dx)
-    i = np.arange(1, n_fft // 2 + 1)  # rfft cells 1..Nyquist (n_min > 0 excludes DC)
-    freqs = i * dn
-    keep = (freqs >= n_min * (1 - _REL_TOL)) & (freqs <= n_max * (1 + _REL_TOL))
-    freqs = freqs[keep]
-    amps = np.sqrt(2.0 * g0 * (freqs / N0) ** (-WAVINESS) * dn)
-    phases = rng.uniform(0.0, 2.0 * np.pi, size=freqs.size)
-    return freqs, amps, phases
+    (_, _, freqs, amps, _, _), phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
+    return freqs.copy(), amps.copy(), phases
 
 
 def iso8608_profile(
@@ -150,13 +184,9 @@ def iso8608_profile(
     grid of ``N_fft`` points, the sum is evaluated *exactly* by one inverse real FFT:
     ``sin(theta + phi) = Re(-1j e^{i phi} e^{i theta})``.  Requires ``n_max <= 1/(2 dx)``.
     """
-    n_points, n_fft = _synthesis_grid(length, dx, n_min, n_max)
-    freqs, amps, phases = iso8608_harmonics(road_class, length, dx, rng, n_min=n_min, n_max=n_max)
-    idx = np.rint(freqs * n_fft * dx).astype(np.int64)
+    (n_points, n_fft, _, amps, idx, coef), phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
     spec = np.zeros(n_fft // 2 + 1, dtype=complex)
-    # irfft(norm="forward"): x_k = X_0 + 2 Re sum X_i e^{2 pi i ik/N} + Re(X_{N/2}) (-1)^k, so an
-    # interior cell needs X_i = A (-1j) e^{i phi} / 2, the Nyquist cell A sin(phi) (counted once).
-    spec[idx] = 0.5 * amps * (-1j) * np.exp(1j * phases)
+    spec[idx] = coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
     if idx.size and idx[-1] == n_fft // 2:
         spec[-1] = amps[-1] * np.sin(phases[-1])
     return np.fft.irfft(spec, n=n_fft, norm="forward")[:n_points]

@@ -25,9 +25,8 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from .step import step_flags
 from .towing import nonfinite_reward
-from .vector import TowSlipOutVectorEnv, _time_limit
+from .vector import TowSlipOutVectorEnv, episode_flags
 
 
 def _item(v: Any) -> Any:
@@ -225,19 +224,19 @@ class TowSlipOutSB3VecEnv(VecEnv):
             raise venv.interface.bad_action(actions)
         out = core.out
         reward = np.empty(n, dtype=np.float32)
-        terminated, truncated, dones, n_done, bad = step_flags(
-            out, venv._steps, _time_limit(venv.max_episode_steps), reward
-        )
+        terminated, truncated, dones, n_done, bad = episode_flags(out, venv._steps, venv.max_episode_steps, reward)
         if bad >= 0:  # as the vector env: never a silent inf/NaN
             raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
         venv._autoreset = dones.copy()  # its own: the resets of done envs clear it in place
         # neither array is ever written again: a step writes a new out, a reset a new episode_values
         src = _StepInfos(venv.interface, out, core.episode_values, self._info_keys)
-        infos = []
-        for i in range(n):
+        infos: list[_LazyInfo] = []
+        append = infos.append
+        for i in range(n):  # the cheapest of the loops timed (2-3 us for 16 envs): no tuples, no __init__
             info = _LazyInfo()
-            info._src, info._i = src, i
-            infos.append(info)
+            info._src = src
+            info._i = i
+            append(info)
         return core.obs.copy(), reward, terminated, truncated, dones, n_done, infos
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -254,7 +253,7 @@ class TowSlipOutSB3VecEnv(VecEnv):
         else:
             obs, reward, terminated, truncated, infos = venv.step(self._actions)
             reward, dones = reward.astype(np.float32), terminated | truncated
-            n_done = dones.any()
+            n_done = int(np.count_nonzero(dones))
             info_list = _split_infos(infos, self.num_envs)
         any_done = n_done > 0
         if any_done:

@@ -978,16 +978,19 @@ def _finite(value):
 
 
 @jit
-def step_flags(out, steps, max_steps, reward):
+def step_flags(out, steps, max_steps, reward, flags):
     """A vector step's reward and flags from its ``out``, in one compiled pass (the vector env
     and the SB3 adapter made them in nine numpy calls, about a microsecond each on 16 envs).
 
     Writes ``reward[i] = out[OUT_REWARD, i]`` (in ``reward``'s dtype). If every reward is finite,
-    adds 1 to each env's episode step count ``steps`` and returns ``(terminated, truncated,
-    dones, n_done, -1)``: ``terminated`` where ``out[OUT_REASON] >= 0``, ``truncated`` where the
-    count reached ``max_steps`` (< 0: no time limit), ``dones`` either, ``n_done`` their number.
-    Else ``steps`` is left as it was and the return is ``(False..., False..., False..., 0, i)``,
-    ``i`` the first env whose reward is not finite.
+    adds 1 to each env's episode step count ``steps``, writes ``flags`` (3, n) (bool): its rows
+    ``terminated`` where ``out[OUT_REASON] >= 0``, ``truncated`` where the count reached
+    ``max_steps`` (< 0: no time limit), and ``dones``, either; and returns ``(n_done, -1)``,
+    ``n_done`` the number of dones. Else ``steps`` is left as it was, ``flags`` is all False and
+    the return is ``(0, i)``, ``i`` the first env whose reward is not finite.
+
+    The caller makes ``flags`` (``numpy.empty``) and hands out its rows: three arrays made here
+    and returned would cost a microsecond more per step to box (numba's array boxing).
     """
     n = out.shape[1]
     bad = -1
@@ -996,17 +999,19 @@ def step_flags(out, steps, max_steps, reward):
         reward[i] = r
         if bad < 0 and not np.isfinite(r):
             bad = i
-    terminated, truncated, dones = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     if bad >= 0:
-        return terminated, truncated, dones, 0, bad
+        flags[:, :] = False
+        return 0, bad
     n_done = 0
     for i in range(n):
         steps[i] += 1
-        terminated[i] = out[OUT_REASON, i] >= 0.0
-        truncated[i] = max_steps >= 0 and steps[i] >= max_steps
-        dones[i] = terminated[i] or truncated[i]
-        n_done += dones[i]
-    return terminated, truncated, dones, n_done, -1
+        terminated = out[OUT_REASON, i] >= 0.0
+        truncated = max_steps >= 0 and steps[i] >= max_steps
+        flags[0, i] = terminated
+        flags[1, i] = truncated
+        flags[2, i] = terminated or truncated
+        n_done += terminated or truncated
+    return n_done, -1
 
 
 @jit

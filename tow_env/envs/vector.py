@@ -228,9 +228,7 @@ class TowSlipOutVectorEnv(VectorEnv):
             raise self.interface.bad_action(actions)
         out = core.out
         reward = np.empty(self.num_envs)
-        terminated, truncated, dones, _, bad = kernels.step_flags(
-            out, self._steps, _time_limit(self.max_episode_steps), reward
-        )
+        terminated, truncated, dones, _, bad = episode_flags(out, self._steps, self.max_episode_steps, reward)
         if bad >= 0:  # the settings are checked against this; never a silent inf/NaN
             raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
         info = self.interface.batch_info(out, self.core.episode_values)
@@ -280,6 +278,15 @@ class TowSlipOutVectorEnv(VectorEnv):
         return self.core.obs
 
 
-def _time_limit(max_episode_steps: int | None) -> int:
-    """``max_episode_steps`` as ``step.step_flags`` takes it (-1: none)."""
-    return -1 if max_episode_steps is None else max_episode_steps
+def episode_flags(
+    out: np.ndarray, steps: np.ndarray, max_episode_steps: int | None, reward: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """A vector step's ``terminated``, ``truncated``, ``dones``, their number and the first env
+    with a non-finite reward (-1 if none), with ``reward`` and the step counts ``steps`` written:
+    ``step.step_flags`` (which says what it does on a non-finite reward), and the three flag
+    arrays as rows of one new array."""
+    flags = np.empty((3, out.shape[1]), dtype=np.bool_)
+    limit = -1 if max_episode_steps is None else max_episode_steps
+    n_done, bad = kernels.step_flags(out, steps, limit, reward, flags)
+    terminated, truncated, dones = flags
+    return terminated, truncated, dones, n_done, bad
