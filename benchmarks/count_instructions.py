@@ -86,13 +86,22 @@ def instructions(tree: Path, code: str, args: list[str]) -> int:
     run = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
     if run.returncode != 0:
         raise SystemExit(f"{' '.join(cmd[:6])} ... failed in {tree}:\n{run.stderr[-2000:]}")
-    for line in run.stderr.splitlines():
+    count = perf_count(run.stderr)
+    if count is None:
+        raise SystemExit(f"no instruction count in perf's output:\n{run.stderr[-2000:]}")
+    if not count.isdigit():
+        raise SystemExit(f"perf could not count instructions here ({count})")
+    return int(count)
+
+
+def perf_count(stderr: str) -> str | None:
+    """The instructions field of ``perf stat -x ,``'s output (a number, or ``<not supported>``...;
+    None if there is none)."""
+    for line in stderr.splitlines():
         fields = line.split(",")
         if len(fields) > 2 and fields[2].startswith("instructions"):
-            if not fields[0].isdigit():
-                raise SystemExit(f"perf could not count instructions here ({fields[0]}): {line}")
-            return int(fields[0])
-    raise SystemExit(f"no instruction count in perf's output:\n{run.stderr[-2000:]}")
+            return fields[0]
+    return None
 
 
 def cannot_count() -> str | None:
@@ -104,11 +113,10 @@ def cannot_count() -> str | None:
     if shutil.which("perf") is None:
         return "perf is not installed (Linux: the linux-perf or linux-tools package)"
     run = subprocess.run(["perf", "stat", "-x", ",", "-e", "instructions:u", "true"], capture_output=True, text=True)
-    for line in run.stderr.splitlines():
-        fields = line.split(",")
-        if len(fields) > 2 and fields[2].startswith("instructions"):
-            return None if fields[0].isdigit() else f"perf cannot count instructions here ({fields[0]})"
-    return f"perf stat failed: {run.stderr.strip()[-300:]}"
+    count = perf_count(run.stderr)
+    if count is None:
+        return f"perf stat failed: {run.stderr.strip()[-300:]}"
+    return None if count.isdigit() else f"perf cannot count instructions here ({count})"
 
 
 def per_env_step(tree: Path, code: str, n: int, steps: int) -> float:

@@ -321,6 +321,16 @@ def test_count_instructions_bad_options(argv, name, capsys):
     rejects(capsys, count.main, argv, name)
 
 
+def test_count_instructions_reads_perf_output():
+    """The instructions field of ``perf stat -x ,``: a count, what perf says where there is no PMU,
+    or None (another event, no output); both the count and the machine check read it so."""
+    count = load("benchmarks/count_instructions.py", "cli_count_instructions")
+    assert count.perf_count("1234567,,instructions:u,812345,100.00,,\n") == "1234567"
+    assert count.perf_count("note\n<not supported>,,instructions:u,0,100.00,,\n") == "<not supported>"
+    assert count.perf_count("5,,cycles:u,1,100.00,,\n") is None
+    assert count.perf_count("") is None
+
+
 @pytest.mark.parametrize(
     "argv, name",
     [
