@@ -12,6 +12,11 @@ its ``BoundedMeanPolicy``, one torch thread), times every call into the env (``s
 that time's share of the wall time of ``model.learn`` with SB3's own throughput (total timesteps
 per second), and the share of it in the engine's compiled step (``TowingCore.step``). Target
 (issue 8): the env's share <= 5 %. No files are written.
+
+One reset and one step run before ``learn`` and outside the timing (their time is printed): the
+first call of each compiled kernel in a process loads it from numba's cache, a one-off of about
+0.1 s that would be a tenth of the env's time in these 100k steps and nothing in a training run
+of millions (``bench_startup.py`` times the first ``make`` + ``reset`` + ``step``).
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ def main(argv: list[str] | None = None) -> None:
     if not args.config.is_file():
         ap.error(f"--config {args.config} is not a file")
 
+    import numpy as np
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -71,6 +77,14 @@ def main(argv: list[str] | None = None) -> None:
                 spent[_slot] += time.perf_counter() - t0
 
         setattr(obj, name, timed)
+    # Warm-up, outside the timing: a process's first call of each compiled kernel loads it from
+    # numba's cache (~0.1 s: bench_startup.py measures that start-up), once per process, which a
+    # training run of the config's millions of steps never sees again. Then seeded as train.py.
+    t0 = time.perf_counter()
+    env.reset()
+    env.step_async(np.zeros((env.num_envs, *env.action_space.shape), dtype=env.action_space.dtype))
+    env.step_wait()
+    warm_up = time.perf_counter() - t0
     env.seed(0)
     venv = VecNormalize(VecMonitor(env), **s["normalize"])
     model = PPO(
@@ -91,6 +105,7 @@ def main(argv: list[str] | None = None) -> None:
         f"wall time of learn()     : {wall:8.1f} s   ({model.num_timesteps / wall:,.0f} timesteps/s, SB3's total throughput)"
     )
     print(f"of which in the env      : {spent[0]:8.2f} s   = {share:.3f} of the wall time (target <= {TARGET_SHARE})")
+    print(f"  (not in it: the warm-up, a reset and a step before learn(), {warm_up:.2f} s)")
     print(
         f"  in its compiled step   : {spent[1]:8.2f} s   = {spent[1] / wall:.3f} (TowingCore.step; the rest: the adapter's "
         "Python and the resets)"

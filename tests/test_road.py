@@ -123,6 +123,24 @@ def test_determinism() -> None:
     assert not np.allclose(a, c)
 
 
+def test_kept_harmonic_grid_changes_nothing() -> None:
+    """A synthesis takes its grid (cells, amplitudes) from a cache after the first: the same bits
+    as one made afresh, and the harmonics a caller gets are its own (writing them changes no
+    later road)."""
+    from tow_env import road
+
+    road._harmonic_grid.cache_clear()
+    fresh = iso8608_profile("C", 200.0, DX, np.random.default_rng(42))
+    n, amp, _ = iso8608_harmonics("C", 200.0, DX, np.random.default_rng(42))
+    n[:] = 1.0
+    amp[:] = 0.0
+    assert road._harmonic_grid.cache_info().hits >= 1
+    assert_array_equal(iso8608_profile("C", 200.0, DX, np.random.default_rng(42)), fresh)
+    assert_array_equal(iso8608_profile("c", 200.0, DX, np.random.default_rng(42)), fresh)  # the same entry
+    with pytest.raises(ValueError, match="length"):
+        iso8608_profile("C", [200.0], DX, np.random.default_rng(42))  # checked before the cache: no TypeError
+
+
 def test_wheel_delay_integer_shift() -> None:
     prof = iso8608_profile("C", 100.0, 0.02, np.random.default_rng(1))
     v, dt = 2.0, 0.01  # 0.02 m per step
