@@ -104,10 +104,12 @@ def main(argv: list[str] | None = None) -> None:
     print(
         f"wall time of learn()     : {wall:8.1f} s   ({model.num_timesteps / wall:,.0f} timesteps/s, SB3's total throughput)"
     )
-    print(f"of which in the env      : {spent[0]:8.2f} s   = {share:.3f} of the wall time (target <= {TARGET_SHARE})")
+    print(
+        f"of which in the env      : {spent[0]:8.2f} s   = {share:.2%} of the wall time (target <= {TARGET_SHARE:.0%})"
+    )
     print(f"  (not in it: the warm-up, a reset and a step before learn(), {warm_up:.2f} s)")
     print(
-        f"  in its compiled step   : {spent[1]:8.2f} s   = {spent[1] / wall:.3f} (TowingCore.step; the rest: the adapter's "
+        f"  in its compiled step   : {spent[1]:8.2f} s   = {spent[1] / wall:.2%} (TowingCore.step; the rest: the adapter's "
         "Python and the resets)"
     )
     venv.close()
