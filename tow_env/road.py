@@ -115,7 +115,8 @@ def _synthesis_grid(length: float, dx: float, n_min: float, n_max: float) -> tup
     return n_points, n_fft
 
 
-@functools.lru_cache(maxsize=32)
+# An entry is 40 B a harmonic: 37 kB for an env's 16384-point road of 0.02 m, 2.4 MB for 20 km.
+@functools.lru_cache(maxsize=16)
 def _harmonic_grid(
     road_class: str, length: float, dx: float, n_min: float, n_max: float
 ) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
