@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts import load_script
 
-ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("control_authority", ROOT / "benchmarks" / "control_authority.py")
-authority = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(authority)
+authority = load_script("benchmarks/control_authority.py", "control_authority")
 
 
 def test_settings_hold_nominal_first_the_corners_and_a_grid():

@@ -9,26 +9,14 @@ function that fails. No test runs a benchmark, a rollout or a training.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import shutil
 from pathlib import Path
 
 import pytest
+from scripts import load_script
 
 from agents.resources import POLICY_DIR
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def load(relpath: str, name: str):
-    """The script at ``ROOT / relpath`` as a module (benchmarks/ is not a package; agents/ is)."""
-    if relpath.startswith("agents/"):
-        return importlib.import_module(relpath.removesuffix(".py").replace("/", "."))
-    spec = importlib.util.spec_from_file_location(name, ROOT / relpath)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def rejects(capsys, fn, argv: list[str], *names: str) -> str:
@@ -72,7 +60,7 @@ def no_ray(*args, **kwargs):
 
 @pytest.fixture
 def ship(tmp_path, monkeypatch):
-    module = load("agents/ship.py", "cli_ship")
+    module = load_script("agents/ship.py", "cli_ship")
     monkeypatch.setattr(module, "POLICIES", tmp_path / "policies")
     return module
 
@@ -150,7 +138,7 @@ def test_ship_replaces_an_old_policy_completely(ship, tmp_path):
 
 @pytest.fixture(scope="module")
 def validate():
-    return load("agents/validate.py", "cli_validate")
+    return load_script("agents/validate.py", "cli_validate")
 
 
 @pytest.fixture
@@ -292,7 +280,7 @@ def test_rllib_ppo_out_is_a_file(tmp_path, monkeypatch, capsys):
 @pytest.mark.parametrize("option", ["--num-envs", "--repeats", "--single-steps", "--vector-steps"])
 @pytest.mark.parametrize("value", ["0", "-1"])
 def test_bench_env_bad_counts(option, value, capsys):
-    bench_env = load("benchmarks/bench_env.py", "cli_bench_env")
+    bench_env = load_script("benchmarks/bench_env.py", "cli_bench_env")
     rejects(capsys, bench_env.main, [option, value], option)
 
 
@@ -307,7 +295,7 @@ def test_bench_env_bad_counts(option, value, capsys):
     ],
 )
 def test_bench_integrator_bad_options(argv, name, tmp_path, capsys):
-    bench_integrator = load("benchmarks/bench_integrator.py", "cli_bench_integrator")
+    bench_integrator = load_script("benchmarks/bench_integrator.py", "cli_bench_integrator")
     rejects(capsys, bench_integrator.main, [*argv, "--json", str(tmp_path / "new" / "out.json")], name)
     assert not (tmp_path / "new").exists()
 
@@ -317,14 +305,14 @@ def test_bench_integrator_bad_options(argv, name, tmp_path, capsys):
     [(["--num-envs", "0"], "--num-envs"), (["--steps", "-1"], "--steps"), (["--tree", "no/such/tree"], "--tree")],
 )
 def test_count_instructions_bad_options(argv, name, capsys):
-    count = load("benchmarks/count_instructions.py", "cli_count_instructions")
+    count = load_script("benchmarks/count_instructions.py", "cli_count_instructions")
     rejects(capsys, count.main, argv, name)
 
 
 def test_count_instructions_reads_perf_output():
     """The instructions field of ``perf stat -x ,``: a count, what perf says where there is no PMU,
     or None (another event, no output); both the count and the machine check read it so."""
-    count = load("benchmarks/count_instructions.py", "cli_count_instructions")
+    count = load_script("benchmarks/count_instructions.py", "cli_count_instructions")
     assert count.perf_count("1234567,,instructions:u,812345,100.00,,\n") == "1234567"
     assert count.perf_count("note\n<not supported>,,instructions:u,0,100.00,,\n") == "<not supported>"
     assert count.perf_count("5,,cycles:u,1,100.00,,\n") is None
@@ -340,12 +328,12 @@ def test_count_instructions_reads_perf_output():
     ],
 )
 def test_ab_step_bad_options(argv, name, capsys):
-    ab = load("benchmarks/ab_step.py", "cli_ab_step")
+    ab = load_script("benchmarks/ab_step.py", "cli_ab_step")
     rejects(capsys, ab.main, argv, name)
 
 
 def test_control_authority_out_is_a_file(tmp_path, capsys):
-    authority = load("benchmarks/control_authority.py", "cli_control_authority")
+    authority = load_script("benchmarks/control_authority.py", "cli_control_authority")
     (tmp_path / "file").write_text("x")
     rejects(capsys, authority.main, ["--out", str(tmp_path / "file"), "--no-progress"], "--out", "file")
     rejects(capsys, authority.main, ["--out", str(tmp_path / "file" / "sub"), "--no-progress"], "--out", "file")
@@ -370,7 +358,7 @@ def _entry_points():
         "benchmarks/control_authority.py",
         "benchmarks/count_instructions.py",
     ):
-        yield rel, load(rel, "cli_help_" + Path(rel).stem).main
+        yield rel, load_script(rel, "cli_help_" + Path(rel).stem).main
 
 
 def test_every_option_has_help(monkeypatch):

@@ -11,7 +11,6 @@ them after the README's test command with ``python -m pytest -q -m docs tests/te
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import subprocess
@@ -19,6 +18,7 @@ import sys
 
 import pytest
 from documented import ROOT, documented_commands
+from scripts import load_script
 
 COMMANDS = documented_commands()
 CI_RUN = ROOT / ".ci" / "run"
@@ -56,12 +56,7 @@ def _leaderboard_is_the_readmes() -> None:
 
 def _instruction_counter() -> str | None:
     """Why this machine cannot run ``count_instructions.py`` (no PMU, no perf), or None."""
-    spec = importlib.util.spec_from_file_location(
-        "docs_count_instructions", ROOT / "benchmarks" / "count_instructions.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.cannot_count()
+    return load_script("benchmarks/count_instructions.py", "docs_count_instructions").cannot_count()
 
 
 # Commands that need what a machine may lack: the reason to skip them there, or None.
