@@ -18,7 +18,7 @@ import functools
 import math
 import os
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import NamedTuple, Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -115,13 +115,21 @@ def _synthesis_grid(length: float, dx: float, n_min: float, n_max: float) -> tup
     return n_points, n_fft
 
 
+class _Grid(NamedTuple):
+    """A synthesis's harmonic grid (``_harmonic_grid``); the arrays are read-only."""
+
+    n_points: int  # profile samples
+    n_fft: int  # the irfft's length, a power of two
+    freqs: np.ndarray  # n_i (cycle/m)
+    amps: np.ndarray  # A_i (m)
+    cells: np.ndarray  # the rfft cell of each n_i
+    coef: np.ndarray  # A_i (-1j) / 2, each cell's coefficient before its phase
+
+
 # An entry is 40 B a harmonic: 37 kB for an env's 16384-point road of 0.02 m, 2.4 MB for 20 km.
 @functools.lru_cache(maxsize=16)
-def _harmonic_grid(
-    road_class: str, length: float, dx: float, n_min: float, n_max: float
-) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """What a synthesis computes before drawing phases (validated arguments):
-    ``(n_points, n_fft, n_i, A_i, rfft cells of n_i, A_i (-1j) / 2)``, read-only.
+def _harmonic_grid(road_class: str, length: float, dx: float, n_min: float, n_max: float) -> _Grid:
+    """What a synthesis computes before drawing phases (validated arguments), read-only.
 
     None of it depends on the generator, and an env resets its road with the same class, length
     and ``dx`` every episode: kept, the arange, band mask, power and square root over the grid
@@ -142,12 +150,12 @@ def _harmonic_grid(
     coef = 0.5 * amps * (-1j)
     for a in (freqs, amps, cells, coef):
         a.flags.writeable = False
-    return n_points, n_fft, freqs, amps, cells, coef
+    return _Grid(n_points, n_fft, freqs, amps, cells, coef)
 
 
 def _harmonics(
     road_class: str, length: float, dx: float, rng: np.random.Generator, n_min: float, n_max: float
-) -> tuple[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+) -> tuple[_Grid, np.ndarray]:
     """``_harmonic_grid`` of the arguments (checked first: its cache takes the checked values)
     and the phases drawn from ``rng``."""
     length, dx = _finite_positive(length, "length"), _finite_positive(dx, "dx")
@@ -157,7 +165,7 @@ def _harmonics(
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     grid = _harmonic_grid(road_class, length, dx, n_min, n_max)
-    return grid, rng.uniform(0.0, 2.0 * np.pi, size=grid[2].size)
+    return grid, rng.uniform(0.0, 2.0 * np.pi, size=grid.freqs.size)
 
 
 def iso8608_harmonics(
@@ -171,8 +179,8 @@ def iso8608_harmonics(
     ``G_q(n_i) dn``, so the one-sided PSD is reproduced (dropping it halves the PSD).
     Phases: one ``rng.uniform(0, 2*pi, size=len(n_i))`` call in ascending frequency order.
     """
-    (_, _, freqs, amps, _, _), phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
-    return freqs.copy(), amps.copy(), phases
+    grid, phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
+    return grid.freqs.copy(), grid.amps.copy(), phases
 
 
 def iso8608_profile(
@@ -185,12 +193,12 @@ def iso8608_profile(
     grid of ``N_fft`` points, the sum is evaluated *exactly* by one inverse real FFT:
     ``sin(theta + phi) = Re(-1j e^{i phi} e^{i theta})``.  Requires ``n_max <= 1/(2 dx)``.
     """
-    (n_points, n_fft, _, amps, idx, coef), phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
-    spec = np.zeros(n_fft // 2 + 1, dtype=complex)
-    spec[idx] = coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
-    if idx.size and idx[-1] == n_fft // 2:
-        spec[-1] = amps[-1] * np.sin(phases[-1])
-    return np.fft.irfft(spec, n=n_fft, norm="forward")[:n_points]
+    grid, phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
+    spec = np.zeros(grid.n_fft // 2 + 1, dtype=complex)
+    spec[grid.cells] = grid.coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
+    if grid.cells.size and grid.cells[-1] == grid.n_fft // 2:
+        spec[-1] = grid.amps[-1] * np.sin(phases[-1])
+    return np.fft.irfft(spec, n=grid.n_fft, norm="forward")[: grid.n_points]
 
 
 def temporal_psd(f: ArrayLike, road_class: str, speed: float) -> np.ndarray:
