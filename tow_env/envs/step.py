@@ -33,6 +33,15 @@ constants and rows of 3-D fields: each part compiles once for both, and the firs
 ``reset`` + ``step`` on a fresh install compiles ~6 s less. The small parts decorated
 ``jit_inline`` (the road lookup, the rods, reward, termination) are copied into each caller
 instead (``_jit.jit_inline`` says why).
+
+Unsigned columns (the comments ``COLUMNS``): a loop over the lanes that writes their columns
+``base + t`` of a row of ``out`` indexes it by ``np.uint64``s (``range(np.uint64(nl))``).
+numba checks a signed index for wrapping (a negative one counts from the end): a select on each
+``base + t``, whose sign the compiler cannot know, so that the addresses are not consecutive
+and the loop runs scalar. An unsigned index is not checked, and the loop vectorises. (The rows
+were slices ``out[i, base : base + nl]`` before, which vectorise as well, but numba builds each
+slice with about 230 LLVM instructions of bounds arithmetic: 17 of them were a sixth of
+``control_step``'s code before optimisation, and of its first compile.)
 """
 
 from __future__ import annotations
@@ -646,26 +655,31 @@ def reward(task, summary, action, prev_action, code, failed, lever, out, base, n
             lever[t] += da * da
     n_lever = max(task.n_rod_channels, 1)
     ref_tractor, ref_nose = task.a_ref_tractor**2, task.a_ref_nose**2
-    c0, c1 = out[OUT_INFO, base : base + nl], out[OUT_INFO + 1, base : base + nl]
-    c2, c3 = out[OUT_INFO + 2, base : base + nl], out[OUT_INFO + 3, base : base + nl]
-    c4, c5 = out[OUT_INFO + 4, base : base + nl], out[OUT_INFO + 5, base : base + nl]
-    c6 = out[OUT_INFO + 6, base : base + nl]
-    for t in range(nl):
+    c = np.uint64(base)  # the lanes' columns of ``out``: unsigned (``COLUMNS``)
+    for t in range(np.uint64(nl)):
         ok = failed[t] == 0
-        c0[t] = task.w_tractor * summary[S_TRACTOR_MS, t] / ref_tractor if ok else 0.0
-        c1[t] = task.w_nose * summary[S_NOSE_MS, t] / ref_nose if ok else 0.0
-    for t in range(nl):
+        out[OUT_INFO, c + t] = task.w_tractor * summary[S_TRACTOR_MS, t] / ref_tractor if ok else 0.0
+        out[OUT_INFO + 1, c + t] = task.w_nose * summary[S_NOSE_MS, t] / ref_nose if ok else 0.0
+    for t in range(np.uint64(nl)):
         ok = failed[t] == 0
-        c2[t] = task.w_effort * (lever[t] / n_lever + summary[S_FORCE_MS, t]) if ok else 0.0
-        c3[t] = task.w_contact * summary[S_OPEN, t] if ok else 0.0
-    for t in range(nl):
+        out[OUT_INFO + 2, c + t] = task.w_effort * (lever[t] / n_lever + summary[S_FORCE_MS, t]) if ok else 0.0
+        out[OUT_INFO + 3, c + t] = task.w_contact * summary[S_OPEN, t] if ok else 0.0
+    for t in range(np.uint64(nl)):
         ok = failed[t] == 0
-        c4[t] = task.termination_penalty if code[t] >= 0.0 else 0.0
-        c5[t] = task.w_lift_off * summary[S_LIFT_TRACTOR, t] if ok else 0.0
-        c6[t] = task.w_strut * summary[S_STRUT_MS, t] if ok else 0.0
-    r = out[OUT_REWARD, base : base + nl]
-    for t in range(nl):
-        r[t] = -(c0[t] + c1[t] + c2[t] + c3[t] + c4[t] + c5[t] + c6[t])
+        out[OUT_INFO + 4, c + t] = task.termination_penalty if code[t] >= 0.0 else 0.0
+        out[OUT_INFO + 5, c + t] = task.w_lift_off * summary[S_LIFT_TRACTOR, t] if ok else 0.0
+        out[OUT_INFO + 6, c + t] = task.w_strut * summary[S_STRUT_MS, t] if ok else 0.0
+    for t in range(np.uint64(nl)):
+        i = c + t
+        out[OUT_REWARD, i] = -(
+            out[OUT_INFO, i]
+            + out[OUT_INFO + 1, i]
+            + out[OUT_INFO + 2, i]
+            + out[OUT_INFO + 3, i]
+            + out[OUT_INFO + 4, i]
+            + out[OUT_INFO + 5, i]
+            + out[OUT_INFO + 6, i]
+        )
 
 
 @jit_inline
@@ -847,9 +861,9 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
         w.code[t] = termination(task, env, s, t, failed)
     # reward, termination and info, each entry a loop over the lanes into its row of ``out``
     reward(task, s, w.action, env.prev_action, w.code, env.failed, w.lever, out, base, nl)
-    reason = out[OUT_REASON, base : base + nl]
-    for t in range(nl):
-        reason[t] = w.code[t]
+    c = np.uint64(base)  # unsigned columns (``COLUMNS``)
+    for t in range(np.uint64(nl)):
+        out[OUT_REASON, c + t] = w.code[t]
     info_rows(task, sys, env, s, w, out, base, nl)
     for t in range(nl):
         if env.failed[t] != 0:  # no NaN or inf leaves a failed env
@@ -865,41 +879,34 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
 def info_rows(task, sys, env, s, w, out, base, nl):
     """The step's ``info`` entries of the block's lanes from the summary ``s`` and the episode's
     running sums, into their rows of ``out`` (columns ``base .. base + nl - 1``), a loop over
-    the lanes for each."""
-    i0 = OUT_INFO + N_COSTS
-    a, b = out[i0, base : base + nl], out[i0 + 1, base : base + nl]
-    for t in range(nl):
-        a[t] = s[S_TRACTOR_MS, t]
-        b[t] = s[S_NOSE_MS, t]
-    a, b = out[i0 + 2, base : base + nl], out[i0 + 3, base : base + nl]
-    for t in range(nl):
+    the lanes for each pair."""
+    i0, c = OUT_INFO + N_COSTS, np.uint64(base)  # unsigned columns (``COLUMNS``)
+    for t in range(np.uint64(nl)):
+        out[i0, c + t] = s[S_TRACTOR_MS, t]
+        out[i0 + 1, c + t] = s[S_NOSE_MS, t]
+    for t in range(np.uint64(nl)):
         samples = max(env.n_samples[t], 1)
-        a[t] = np.sqrt(env.sum_sq[0, t] / samples)
-        b[t] = np.sqrt(env.sum_sq[1, t] / samples)
-    a, b = out[i0 + 4, base : base + nl], out[i0 + 5, base : base + nl]
-    for t in range(nl):
-        a[t] = s[S_OPEN, t]
-        b[t] = s[S_U_MAX, t]
-    a, b = out[i0 + 6, base : base + nl], out[i0 + 7, base : base + nl]
-    for t in range(nl):
-        a[t] = s[S_STRUT_MAX, t]
-        b[t] = s[S_ROD_MAX, t]
-    a, b = out[i0 + 8, base : base + nl], out[i0 + 9, base : base + nl]
-    for t in range(nl):
-        a[t] = env.speed[t] * 3.6
-        b[t] = env.n_sub[t] * task.h
+        out[i0 + 2, c + t] = np.sqrt(env.sum_sq[0, t] / samples)
+        out[i0 + 3, c + t] = np.sqrt(env.sum_sq[1, t] / samples)
+    for t in range(np.uint64(nl)):
+        out[i0 + 4, c + t] = s[S_OPEN, t]
+        out[i0 + 5, c + t] = s[S_U_MAX, t]
+    for t in range(np.uint64(nl)):
+        out[i0 + 6, c + t] = s[S_STRUT_MAX, t]
+        out[i0 + 7, c + t] = s[S_ROD_MAX, t]
+    for t in range(np.uint64(nl)):
+        out[i0 + 8, c + t] = env.speed[t] * 3.6
+        out[i0 + 9, c + t] = env.n_sub[t] * task.h
     for t in range(nl):
         if env.has_profile[t] != CONSTANT:
-            a[t] = speed_now(task, env, t) * 3.6
+            out[i0 + 8, base + t] = speed_now(task, env, t) * 3.6
     for k in range(N_ROAD):
-        a, b = out[i0 + I_LIFT_OFF + k, base : base + nl], out[i0 + I_LIFT_OFF_EPISODE + k, base : base + nl]
-        for t in range(nl):
-            a[t] = s[S_LIFT + k, t]
-            b[t] = env.lift_count[k, t] / max(env.n_samples[t], 1)
-    a, b = out[i0 + I_SEAT, base : base + nl], out[i0 + I_SEAT + 1, base : base + nl]
-    for t in range(nl):
-        a[t] = s[S_SEAT_MS, t]
-        b[t] = np.sqrt(env.wk_sum_sq[t] / max(env.n_samples[t], 1))
+        for t in range(np.uint64(nl)):
+            out[i0 + I_LIFT_OFF + k, c + t] = s[S_LIFT + k, t]
+            out[i0 + I_LIFT_OFF_EPISODE + k, c + t] = env.lift_count[k, t] / max(env.n_samples[t], 1)
+    for t in range(np.uint64(nl)):
+        out[i0 + I_SEAT, c + t] = s[S_SEAT_MS, t]
+        out[i0 + I_SEAT + 1, c + t] = np.sqrt(env.wk_sum_sq[t] / max(env.n_samples[t], 1))
     strut_info(sys, env, s[S_STRUT_MIN], w, out, base, np.int64(0), nl)  # ONE_TYPE
 
 
@@ -909,24 +916,21 @@ def strut_info(sys, env, strut_min, w, out, base, lo, hi):
     ``out``, columns ``base + t``): the strut force now, its least value this step
     (``strut_min[t]``), its episode peak and range, the rod forces now, and the tow's
     acceleration and force (``H = long_mass a_x + R``; 0 without longitudinal loads)."""
-    i0 = OUT_INFO + N_COSTS + I_STRUT
-    f = env.force
-    a, b = out[i0, base + lo : base + hi], out[i0 + 1, base + lo : base + hi]
-    for t in range(hi - lo):
-        a[t] = f[NOSE_STRUT, lo + t]
-        b[t] = strut_min[lo + t]
-    a, b = out[i0 + 2, base + lo : base + hi], out[i0 + 3, base + lo : base + hi]
-    for t in range(hi - lo):
-        a[t] = env.strut_hi[lo + t]
-        b[t] = env.strut_hi[lo + t] - env.strut_lo[lo + t]
-    a, b = out[i0 + 4, base + lo : base + hi], out[i0 + 5, base + lo : base + hi]
-    for t in range(hi - lo):
-        a[t] = f[FRONT_ROD, lo + t]
-        b[t] = f[REAR_ROD, lo + t]
-    a, b = out[i0 + 6, base + lo : base + hi], out[i0 + 7, base + lo : base + hi]
-    for t in range(hi - lo):
-        a[t] = w.a_long[lo + t] if sys.long_on else 0.0
-        b[t] = sys.long_mass[lo + t] * w.a_long[lo + t] + w.roll[lo + t] if sys.long_on else 0.0
+    i0, f = OUT_INFO + N_COSTS + I_STRUT, env.force
+    c, ulo = np.uint64(base + lo), np.uint64(lo)  # unsigned columns and lanes (``COLUMNS``)
+    for t in range(np.uint64(hi - lo)):
+        out[i0, c + t] = f[NOSE_STRUT, ulo + t]
+        out[i0 + 1, c + t] = strut_min[ulo + t]
+    for t in range(np.uint64(hi - lo)):
+        out[i0 + 2, c + t] = env.strut_hi[ulo + t]
+        out[i0 + 3, c + t] = env.strut_hi[ulo + t] - env.strut_lo[ulo + t]
+    for t in range(np.uint64(hi - lo)):
+        out[i0 + 4, c + t] = f[FRONT_ROD, ulo + t]
+        out[i0 + 5, c + t] = f[REAR_ROD, ulo + t]
+    for t in range(np.uint64(hi - lo)):
+        u = ulo + t
+        out[i0 + 6, c + t] = w.a_long[u] if sys.long_on else 0.0
+        out[i0 + 7, c + t] = sys.long_mass[u] * w.a_long[u] + w.roll[u] if sys.long_on else 0.0
 
 
 @jit_inline
