@@ -9,7 +9,8 @@ Cold: numba compiles every kernel the first step needs (a new, empty ``NUMBA_CAC
 a fresh install). Warm: a second process with that cache. Each process's wall time includes
 starting Python and importing gymnasium, numpy and tow_env. Targets (issue 8): cold <= 20 s,
 warm <= 2 s. The cold run also records numba's compile events: where its compile time goes,
-function by function.
+function by function, and how much LLVM IR numba generated for each (a compile's time follows
+its code's size, not its arithmetic).
 """
 
 from __future__ import annotations
@@ -35,11 +36,22 @@ VECTOR = (
 
 # Prepended to a cold run's code: numba's compile events, nested as the compiles are (a kernel's
 # callees compile inside its compile), give each compiled function's own time (its compile less
-# that of the callees it compiled), summed over its signatures, written as JSON to argv[1].
+# that of the callees it compiled), summed over its signatures, written as JSON to argv[1] with
+# the size of each function's LLVM IR as numba hands it to LLVM (lines, its largest module; the
+# hook is on numba's code library, an internal, so a numba without it records no sizes).
 RECORD_COMPILES = """
 import atexit, json, sys, time
 from numba.core import event
-_stack, _own = [], {}
+_stack, _own, _ir = [], {}, {}
+try:
+    from numba.core import codegen as _codegen
+    _add_ir = _codegen.CPUCodeLibrary.add_ir_module
+    def _sized(self, module):
+        _ir[self.name] = max(_ir.get(self.name, 0), str(module).count("\\n"))
+        return _add_ir(self, module)
+    _codegen.CPUCodeLibrary.add_ir_module = _sized
+except (ImportError, AttributeError):
+    pass
 class _Compiles(event.Listener):
     def on_start(self, ev):
         d = ev.data
@@ -52,7 +64,7 @@ class _Compiles(event.Listener):
         if _stack:
             _stack[-1][2] += spent
 event.register("numba:compile", _Compiles())
-atexit.register(lambda: json.dump(_own, open(sys.argv[1], "w")))
+atexit.register(lambda: json.dump({"own": _own, "ir": _ir}, open(sys.argv[1], "w")))
 """
 
 
@@ -85,7 +97,8 @@ def main(argv: list[str] | None = None) -> None:
             compiles = os.path.join(cache, "compiles.json")
             cold = run(code, cache, compiles)
             with open(compiles) as f:
-                own = json.load(f)
+                recorded = json.load(f)
+            own, ir = recorded["own"], recorded["ir"]
             warm = statistics.median(run(code, cache) for _ in range(args.repeats))
         print(
             f"{name:16s}: first make + reset + step, cold cache {cold:6.1f} s (target <= 20), warm cache {warm:5.2f} s (target <= 2)"
@@ -96,6 +109,11 @@ def main(argv: list[str] | None = None) -> None:
             "(less its callees'; inlined functions count as their caller's): "
             + ", ".join(f"{k} {v:.1f}" for k, v in top[:8])
         )
+        if ir:
+            print(
+                f"  LLVM IR numba made for them, lines before optimisation: {sum(ir.values()):,} in all; "
+                + ", ".join(f"{k} {v:,}" for k, v in sorted(ir.items(), key=lambda kv: -kv[1])[:8])
+            )
 
 
 if __name__ == "__main__":

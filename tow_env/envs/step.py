@@ -534,7 +534,7 @@ def road_sample(profile, i0, frac):
 @jit_inline
 def wheel_heights(task, env, t, profile, n, out):
     """Road heights (m) under the three road wheels of lane ``t`` after ``n`` physics steps, into ``out[:, t]``."""
-    heights_at(task, profile, front_position(task, env, t, n * task.h), t, out)
+    lane_heights(task, profile, front_position(task, env, t, n * task.h), t, out)
 
 
 @jit_inline
@@ -542,6 +542,20 @@ def heights_at(task, profile, front, t, out):
     """Road heights (m) under the three road wheels with the front axle at ``front``, into ``out[:, t]``."""
     for w in range(N_ROAD):
         out[w, t] = road_height(task, profile, front - task.offsets[w])
+
+
+@jit
+def lane_heights(task, profile, front, t, out):
+    """``heights_at``, called rather than inlined: for a reset's lane (``reset_rows``,
+    ``fill_heights`` of one lane).
+
+    numba copies an inlined function, with what it inlines in turn, once per call site: the three
+    wheels' ``road_height`` were five copies in ``reset_rows`` and ``fill_heights``, about 0.5 s
+    of inlining in the first compile and their code after it. The refill of a block's rows keeps
+    its inlined copy: called there, per lane on the fade-in or past the profile's period, the
+    16-env compiled step took 1.05x its time (``benchmarks/ab_step.py``).
+    """
+    heights_at(task, profile, front, t, out)
 
 
 # ------------------------------------------------------------------------------ observation
@@ -1081,7 +1095,7 @@ def fill_heights(task, env, base, profiles, only, w):
             n = env.n_sub[t] + k - env.hp
             if task.long_on and env.has_profile[t] == TIMELINE:  # one pass over the knots gives both
                 dist, _, a_x = motion(env, t, n * task.h)
-                heights_at(task, profile, task.start + dist, t, env.heights[k])
+                lane_heights(task, profile, task.start + dist, t, env.heights[k])
                 env.tow_acc[k, t] = a_x
             else:
                 wheel_heights(task, env, t, profile, n, env.heights[k])
