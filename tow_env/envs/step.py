@@ -41,7 +41,7 @@ numba checks a signed index for wrapping (a negative one counts from the end): a
 and the loop runs scalar. An unsigned index is not checked, and the loop vectorises. (The rows
 were slices ``out[i, base : base + nl]`` before, which vectorise as well, but numba builds each
 slice with about 230 LLVM instructions of bounds arithmetic: 17 of them were a sixth of
-``control_step``'s code before optimisation, and of its first compile.)
+``control_step``'s code before optimisation, which its first compile's time follows.)
 """
 
 from __future__ import annotations
@@ -551,9 +551,10 @@ def lane_heights(task, profile, front, t, out):
 
     numba copies an inlined function, with what it inlines in turn, once per call site: the three
     wheels' ``road_height`` were five copies in ``reset_rows`` and ``fill_heights``, about 0.5 s
-    of inlining in the first compile and their code after it. The refill of a block's rows keeps
-    its inlined copy: called there, per lane on the fade-in or past the profile's period, the
-    16-env compiled step took 1.05x its time (``benchmarks/ab_step.py``).
+    of inlining in the first compile and their code after it. The refill of a block's rows, the
+    hot path, keeps its inlined copy: with a call there too, per lane on the fade-in or past the
+    profile's period, ``benchmarks/ab_step.py`` gave the 16-env compiled step ratios of
+    0.93-0.98 in five runs, at the edge of those of a tree against a copy of itself (0.96-1.04).
     """
     heights_at(task, profile, front, t, out)
 
