@@ -40,7 +40,7 @@ numba checks a signed index for wrapping (a negative one counts from the end): a
 ``base + t``, whose sign the compiler cannot know, so that the addresses are not consecutive
 and the loop runs scalar. An unsigned index is not checked, and the loop vectorises. (The rows
 were slices ``out[i, base : base + nl]`` before, which vectorise as well, but numba builds each
-slice with about 230 LLVM instructions of bounds arithmetic: 17 of them were a sixth of
+slice with about 230 LLVM instructions of bounds arithmetic: the 31 of them were a sixth of
 ``control_step``'s code before optimisation, which its first compile's time follows.)
 """
 
