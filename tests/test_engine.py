@@ -237,6 +237,67 @@ def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period
     assert min(checked.values()) > 1000, checked
 
 
+def test_the_block_road_lookup_is_road_height_many_periods_along():
+    """The refill's heights must be ``road_height``'s bit for bit on both sides of each multiple of
+    the road's period from 1 to 62 and far beyond it (70 and 10,000 periods: 23 and 3,277 km of
+    the default road), where the remainder of the period is of a large number."""
+    from tow_env.envs import step
+
+    venv = TowSlipOutVectorEnv(num_envs=64, max_episode_steps=None, speed_kmh=(10.0, 40.0))
+    venv.reset(seed=7)
+    core = venv.unwrapped.core
+    task, env = core.tasks[0], core.envs[0]
+    period, limit = task["period"], 64 * task["period"]
+    # lane t's wheels on both sides of t + 1 periods (the main gear behind, the others ahead), the
+    # last two lanes' far beyond
+    multiples = np.array([*range(1, env["lanes"] - 1), 70, 10000], dtype=float)
+    for t in range(env["lanes"]):
+        target = multiples[t] * period + 0.5 * task["offsets"][2]
+        env["n_sub"][t] = int((target - task["start"]) / (env["speed"][t] * task["h"]))
+    step.fill_heights(task, env, 0, core.profile, np.int64(-1), core.work[0])
+    seen = {"before": 0, "after": 0, "beyond": 0}
+    for t in range(env["lanes"]):
+        for k in range(env["heights"].shape[0]):
+            front = step.front_position(task, env, t, (env["n_sub"][t] + k) * task["h"])
+            for wheel in range(3):
+                pos = front - task["offsets"][wheel]
+                assert env["heights"][k, wheel, t] == step.road_height(task, core.profile[t], pos), (t, k, wheel)
+                side = "beyond" if pos >= limit else "before" if pos < multiples[t] * period else "after"
+                seen[side] += 1
+    assert min(seen.values()) >= 2 * env["heights"].shape[0], seen
+
+
+def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
+    """The observation's preview, a loop over the lanes of ``road_height``, must give each point
+    as ``road_height`` gives it alone (scaled and clipped as the observation is), on the fade-in,
+    on both sides of multiples of the period, and far beyond them (70 periods)."""
+    from tow_env.envs import step
+
+    venv = TowSlipOutVectorEnv(num_envs=64, max_episode_steps=None, preview_points=10, preview_distance=5.0)
+    venv.reset(seed=11)
+    core = venv.unwrapped.core
+    task, env = core.tasks[0], core.envs[0]
+    period, n = task["period"], env["lanes"]
+    # the first 16 lanes on the fade-in, the rest around 1 .. 47 periods, the last around 70
+    fronts = np.concatenate([task["start"] + np.linspace(0.0, 12.0, 16), np.arange(1, n - 15) * period - 2.5])
+    fronts[-1] = 70 * period - 2.5
+    env["n_sub"][:n] = np.round((fronts - task["start"]) / (env["speed"][:n] * task["h"]))
+    step.observe(task, core.systems[0], env, 0, core.profile, core.noise, core.obs, core.work[0], np.int64(-1))
+    first, limit = venv.interface.obs_names.index("preview_0"), 64 * period
+    seen = {"fade": 0, "before": 0, "after": 0, "beyond": 0}
+    for t in range(n):
+        front = step.front_position(task, env, t, env["n_sub"][t] * task["h"])
+        for i in range(10):
+            pos = front + task["preview_distance"] * (i + 1) / task["preview_points"]
+            want = min(max(step.road_height(task, core.profile[t], pos) / task["preview_scale"], -10.0), 10.0)
+            assert core.obs[t, first + i] == np.float32(want), (t, i, pos)
+            near = round(pos / period) * period
+            kind = "fade" if pos < task["start"] + task["fade"] else "beyond" if pos >= limit else None
+            kind = kind or ("before" if pos < near else "after")
+            seen[kind] += 1
+    assert min(seen.values()) >= 4, seen
+
+
 def test_sum_links_is_the_link_by_link_sum_bit_for_bit():
     """``dynamics.sum_links`` sums each row's links in registers, four at a time; it must give the
     bits of the loop it replaced (zero every row, then add each link to its row in link order),
