@@ -243,8 +243,8 @@ def test_the_block_road_lookup_is_road_height_many_periods_along():
     the default road), where the remainder of the period is of a large number."""
     from tow_env.envs import step
 
-    venv = TowSlipOutVectorEnv(num_envs=64, max_episode_steps=None, speed_kmh=(10.0, 40.0))
-    venv.reset(seed=7)
+    venv = TowSlipOutVectorEnv(num_envs=64, max_episode_steps=None, speed_kmh=(10.0, 40.0), num_threads=1)
+    venv.reset(seed=7)  # one thread: one block of 64 lanes
     core = venv.unwrapped.core
     task, env = core.tasks[0], core.envs[0]
     period, limit = task["period"], 64 * task["period"]
@@ -273,8 +273,10 @@ def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
     on both sides of multiples of the period, and far beyond them (70 periods)."""
     from tow_env.envs import step
 
-    venv = TowSlipOutVectorEnv(num_envs=64, max_episode_steps=None, preview_points=10, preview_distance=5.0)
-    venv.reset(seed=11)
+    venv = TowSlipOutVectorEnv(
+        num_envs=64, max_episode_steps=None, preview_points=10, preview_distance=5.0, num_threads=1
+    )
+    venv.reset(seed=11)  # one thread: one block of 64 lanes
     core = venv.unwrapped.core
     task, env = core.tasks[0], core.envs[0]
     period, n = task["period"], env["lanes"]
@@ -283,13 +285,13 @@ def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
     fronts[-1] = 70 * period - 2.5
     env["n_sub"][:n] = np.round((fronts - task["start"]) / (env["speed"][:n] * task["h"]))
     step.observe(task, core.systems[0], env, 0, core.profile, core.noise, core.obs, core.work[0], np.int64(-1))
-    first, limit = venv.interface.obs_names.index("preview_0"), 64 * period
+    first, limit, clip = venv.interface.obs_names.index("preview_0"), 64 * period, task["obs_clip"]
     seen = {"fade": 0, "before": 0, "after": 0, "beyond": 0}
     for t in range(n):
         front = step.front_position(task, env, t, env["n_sub"][t] * task["h"])
         for i in range(10):
             pos = front + task["preview_distance"] * (i + 1) / task["preview_points"]
-            want = min(max(step.road_height(task, core.profile[t], pos) / task["preview_scale"], -10.0), 10.0)
+            want = np.clip(step.road_height(task, core.profile[t], pos) / task["preview_scale"], -clip, clip)
             assert core.obs[t, first + i] == np.float32(want), (t, i, pos)
             near = round(pos / period) * period
             kind = "fade" if pos < task["start"] + task["fade"] else "beyond" if pos >= limit else None
