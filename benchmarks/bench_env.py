@@ -11,9 +11,13 @@ count):
 
 * single env ``step()`` throughput of TowSlipOut-v0 and Pendulum-v1, both from
   ``gymnasium.make`` (the same wrappers), random actions drawn beforehand, autoresets included;
+* the single env's ``reset()`` with a new road, against the stepping of one 1000-step episode;
 * the native vector env (``gymnasium.make_vec``) in env-steps/s, observation, reward and
-  ``info`` included, over windows that include the road refills and autoresets;
-* ``reset()`` with a new road, against the stepping of one 1000-step episode;
+  ``info`` included: the median of windows over the first 1000 steps of an episode, road
+  refills included; the window holding the autoreset of every env at step 1000 is an outlier
+  that the median leaves out, and the next line measures that reset;
+* the vector env's ``reset()`` at the largest batch (every env's new road at once, as in the
+  autoreset of equal episodes), against the stepping of a 1000-step episode at the rate above;
 * the physics alone at the largest batch (``physics_bound``): the ETD2RK steps and force
   evaluations an env-step makes, without the rest of the step, a bound on the vector env's rate;
 * where the largest batch's step spends its time (``step_split``): the whole ``step()``, its
@@ -229,6 +233,17 @@ def main(argv: list[str] | None = None) -> None:
         rate = statistics.median(vector_env_window(venv, actions) for _ in range(args.repeats))
         note = f"   ({rate / TARGET_VECTOR:.3f} of the 2 M floor)" if n == 1024 else ""
         print(f"vector env   {n:5d} envs    : {rate:12,.0f} env-steps/s{note}")
+        if n == max(args.num_envs):  # every env's new road at once, as autoresets of equal episodes are
+            t_reset = []
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                venv.reset()
+                t_reset.append(time.perf_counter() - t0)
+            reset_s = statistics.median(t_reset)
+            print(
+                f"vector reset {n:5d} envs    : {reset_s * 1e3:12.1f} ms   = {reset_s * rate / (1000 * n):.4f} "
+                "of a 1000-step episode's stepping at the rate above"
+            )
         task = venv.unwrapped.task
         venv.close()
     n = max(args.num_envs)

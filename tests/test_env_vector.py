@@ -313,21 +313,23 @@ def test_resets_in_a_row_share_their_road_surfaces(monkeypatch):
     is kept, and the next step drops them."""
     from tow_env import road
 
-    made = []
-    synthesise = road.iso8608_profile
-    monkeypatch.setattr(road, "iso8608_profile", lambda *a, **k: made.append(1) or synthesise(*a, **k))
+    made = []  # the rows of each synthesis
+    synthesise = road._synthesis_block
+    monkeypatch.setattr(
+        road, "_synthesis_block", lambda grid, phases: made.append(len(phases)) or synthesise(grid, phases)
+    )
     n, seeds = 6, [7, 8, 9, 7, 8, 9]
     venv = TowSlipOutVectorEnv(num_envs=n, random_events=2)
     venv.reset(seed=0, options={"road_seed": seeds, "speed_kmh": 10.0})
     mask = np.array([False, False, False, True, True, True])
     venv.reset(seed=list(range(n)), options={"road_seed": seeds, "speed_kmh": 40.0, "reset_mask": mask})
-    assert len(made) == 3 and len(venv.core._surfaces) == 3  # three roads, each synthesised once
+    assert sum(made) == 3 and len(venv.core._surfaces) == 3  # three roads, each synthesised once
     for i, (seed, speed) in enumerate(zip(seeds, [10.0] * 3 + [40.0] * 3)):
         fresh = TowSlipOutVectorEnv(num_envs=1, random_events=2)
         fresh.reset(seed=i, options={"road_seed": seed, "speed_kmh": speed})
         assert np.array_equal(venv.road_profile(i), fresh.road_profile(0)), i
     venv.step(np.zeros((n, 4), np.float32))
-    assert venv.core._surfaces == {}
+    assert len(venv.core._surfaces) == 0
     for _ in range(3):  # resets without a step keep at most a batch of surfaces
         venv.reset(seed=0)
         assert len(venv.core._surfaces) <= n

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -298,7 +299,7 @@ def test_episode_profile_surface_memo_gives_the_same_road() -> None:
     another speed places its random events from the same generator state, a new seed or class
     is synthesised afresh, and a caller's edit of a road does not reach the memo."""
     args = dict(dx=0.05, points=4096, start=10.0, random_events=2)
-    memo: dict = {}
+    memo = road.SurfaceMemo(8, 4096)
     for road_class, seed, speed in (("A", 3, 10.0), ("A", 3, 40.0), ("B", 3, 40.0), ("A", 4, 25.0), ("A", 3, 25.0)):
         fresh = road.episode_profile(road_class, 2, seed, speed_kmh=speed, **args)
         memoised = road.episode_profile(road_class, 2, seed, speed_kmh=speed, surfaces=memo, **args)
@@ -308,3 +309,54 @@ def test_episode_profile_surface_memo_gives_the_same_road() -> None:
     ten = road.episode_profile("A", 2, 3, speed_kmh=10.0, **args)
     forty = road.episode_profile("A", 2, 3, speed_kmh=40.0, **args)
     assert not np.array_equal(ten, forty)  # the events moved with the speed: the test sees them
+
+
+def test_episode_profiles_are_each_episode_made_alone_bit_for_bit() -> None:
+    """A batch of roads (three classes, more than one synthesis block of each, on two threads,
+    the same road twice, one road already in the memo, fixed and random events), written into
+    scattered rows of ``out``, is bit for bit each road made on its own: its surface
+    ``iso8608_profile`` of its generator (one irfft of one row) with its events added, the random
+    events drawn from the generator after the phases."""
+    dx, points, start = 0.05, 4096, 10.0
+    bump = road.Bump(30.0, 0.5, 0.02)
+    roads = [("ABD"[k % 3], 1, 100 + k, 10.0 + k / 2, (bump,) if k % 4 == 0 else (), k % 3) for k in range(60)]
+    roads.append(roads[5][:3] + (40.0, (), 2))  # road 5's surface again, at another speed
+    memo = road.SurfaceMemo(64, points)
+    road.episode_profile(*roads[7][:3], dx, points, start, roads[7][3], surfaces=memo)  # road 7: a memo hit
+    out = np.full((2 * len(roads), points), np.nan)
+    rows = np.arange(len(roads)) * 2 + 1
+    got = road.episode_profiles(roads, dx, points, start, surfaces=memo, out=out, rows=rows, threads=2)
+    assert got is out and np.isnan(out[::2]).all()  # only the rows asked for are written
+    for (road_class, split, seed, speed, events, random_events), row in zip(roads, rows):
+        rng = np.random.default_rng([split, seed])
+        alone = road.iso8608_profile(road_class, (points - 1) * dx, dx, rng)
+        placed = list(events)
+        for _ in range(random_events):  # episode_profile's draws, in its order
+            kind = ("bump", "trench", "joint")[int(rng.integers(3))]
+            (l_lo, l_hi), (h_lo, h_hi) = road.RANDOM_EVENT_SIZES[kind]
+            pos = speed / 3.6 * rng.uniform(*road.RANDOM_EVENT_WINDOW)
+            size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
+            placed.append({"bump": road.Bump, "trench": road.Trench, "joint": road.Joint}[kind](pos, size, height))
+        if placed:
+            shifted = [dataclasses.replace(e, position=e.position + start) for e in placed]
+            alone = road.add_events(alone, dx, shifted)
+        assert_array_equal(out[row], alone, err_msg=f"road {seed}")
+    assert len(memo) == 60  # 61 roads, one twice: each surface kept once
+
+
+def test_surface_memo_keeps_at_most_its_capacity_read_only() -> None:
+    """A full memo keeps no more (the roads are still right); its surfaces cannot be written
+    through ``get``; a memo of another length is refused, naming both lengths."""
+    memo = road.SurfaceMemo(2, 512)
+    roads = [("A", 0, seed, 20.0, (), 0) for seed in range(3)]
+    made = road.episode_profiles(roads, 0.05, 512, 0.0, surfaces=memo)
+    assert len(memo) == 2
+    assert_array_equal(made, road.episode_profiles(roads, 0.05, 512, 0.0))
+    heights, _ = memo.get(("A", 0, 1, 0.05, 512))
+    assert_array_equal(heights, made[1])
+    with pytest.raises(ValueError, match="read-only"):
+        heights[0] = 1.0
+    with pytest.raises(ValueError, match="512 points, not 1024"):
+        road.episode_profiles(roads, 0.05, 1024, 0.0, surfaces=memo)
+    with pytest.raises(ValueError, match="capacity"):
+        road.SurfaceMemo(0, 512)

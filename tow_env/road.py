@@ -8,17 +8,19 @@ All bad input raises ``ValueError`` whose message names the offending argument.
 
 The one road pipeline of the package (``simulate`` and the env both build their roads here,
 from the ISO 8608 synthesis through events and measured profiles to an episode's faded road),
-hence its ~430 lines.
+and the batched synthesis of many episodes' roads at once, hence its ~630 lines.
 """
 
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import dataclasses
 import functools
 import math
 import os
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence, Union
+from typing import Iterator, NamedTuple, Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,7 +47,9 @@ __all__ = [
     "add_events",
     "wheel_heights",
     "fade_window",
+    "SurfaceMemo",
     "episode_profile",
+    "episode_profiles",
 ]
 
 N0: float = 0.1  # ISO 8608 reference spatial frequency, cycle/m
@@ -153,19 +157,70 @@ def _harmonic_grid(road_class: str, length: float, dx: float, n_min: float, n_ma
     return _Grid(n_points, n_fft, freqs, amps, cells, coef)
 
 
-def _harmonics(
-    road_class: str, length: float, dx: float, rng: np.random.Generator, n_min: float, n_max: float
-) -> tuple[_Grid, np.ndarray]:
-    """``_harmonic_grid`` of the arguments (checked first: its cache takes the checked values)
-    and the phases drawn from ``rng``."""
+def _checked_grid(road_class: str, length: float, dx: float, n_min: float, n_max: float) -> _Grid:
+    """``_harmonic_grid`` of the arguments, checked first (its cache takes the checked values)."""
     length, dx = _finite_positive(length, "length"), _finite_positive(dx, "dx")
     n_min, n_max = _band(n_min, n_max)
-    road_class = validate_road_class(road_class)
+    return _harmonic_grid(validate_road_class(road_class), length, dx, n_min, n_max)
+
+
+def _phases(grid: _Grid, rng: np.random.Generator) -> np.ndarray:
+    """The phases of ``grid``'s harmonics, drawn from ``rng`` (one call, ascending frequency)."""
     # Only an explicit Generator: no global/legacy random state, so runs are reproducible.
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    grid = _harmonic_grid(road_class, length, dx, n_min, n_max)
-    return grid, rng.uniform(0.0, 2.0 * np.pi, size=grid.freqs.size)
+    return rng.uniform(0.0, 2.0 * np.pi, size=grid.freqs.size)
+
+
+def _harmonics(
+    road_class: str, length: float, dx: float, rng: np.random.Generator, n_min: float, n_max: float
+) -> tuple[_Grid, np.ndarray]:
+    """``_checked_grid`` of the arguments and the phases drawn from ``rng``."""
+    grid = _checked_grid(road_class, length, dx, n_min, n_max)
+    return grid, _phases(grid, rng)
+
+
+# Rows per irfft of a batch synthesis: 16 rows of a 16384-point road are 2 MB of spectrum and 2 MB
+# of heights, which stay in the cache between the spectrum's writes and the transform's reads;
+# a block's call costs about half of its rows' calls one by one.
+_SYNTHESIS_ROWS = 16
+
+
+def _synthesis_block(grid: _Grid, phases: np.ndarray) -> np.ndarray:
+    """The harmonic sums of ``grid`` with each row of ``phases``: (len(phases), n_points) heights.
+
+    One inverse real FFT for the block. numpy's irfft transforms each row of a batch as it
+    transforms a single row, so a row is bit for bit the profile of its phases alone
+    (``tests/test_road.py``). numpy releases the GIL in its loops, so blocks run in threads.
+    """
+    top = grid.n_fft // 2
+    spec = np.zeros((phases.shape[0], top + 1), dtype=complex)
+    spec[:, grid.cells] = grid.coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
+    if grid.cells.size and grid.cells[-1] == top:
+        spec[:, -1] = grid.amps[-1] * np.sin(phases[:, -1])
+    return np.fft.irfft(spec, n=grid.n_fft, norm="forward", axis=-1)[:, : grid.n_points]
+
+
+def _synthesise(grid: _Grid, phases: np.ndarray, threads: int = 1) -> Iterator[np.ndarray]:
+    """The harmonic sums of ``grid`` with each row of ``phases`` (k, n_harmonics), as blocks of up
+    to ``_SYNTHESIS_ROWS`` rows in order (``_synthesis_block``), on up to ``threads`` threads.
+
+    Blocks, not one (k, n_points) array: a 1024-road batch's 134 MB of fresh memory took longer
+    to touch than to compute; at most ``threads + 1`` blocks are made ahead of the caller.
+    """
+    blocks = [phases[a : a + _SYNTHESIS_ROWS] for a in range(0, phases.shape[0], _SYNTHESIS_ROWS)]
+    if threads <= 1 or len(blocks) < 2:
+        for ph in blocks:
+            yield _synthesis_block(grid, ph)
+        return
+    with concurrent.futures.ThreadPoolExecutor(threads) as pool:
+        ahead: collections.deque = collections.deque()
+        for ph in blocks:
+            ahead.append(pool.submit(_synthesis_block, grid, ph))
+            if len(ahead) > threads:
+                yield ahead.popleft().result()
+        while ahead:
+            yield ahead.popleft().result()
 
 
 def iso8608_harmonics(
@@ -194,11 +249,7 @@ def iso8608_profile(
     ``sin(theta + phi) = Re(-1j e^{i phi} e^{i theta})``.  Requires ``n_max <= 1/(2 dx)``.
     """
     grid, phases = _harmonics(road_class, length, dx, rng, n_min, n_max)
-    spec = np.zeros(grid.n_fft // 2 + 1, dtype=complex)
-    spec[grid.cells] = grid.coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
-    if grid.cells.size and grid.cells[-1] == grid.n_fft // 2:
-        spec[-1] = grid.amps[-1] * np.sin(phases[-1])
-    return np.fft.irfft(spec, n=grid.n_fft, norm="forward")[: grid.n_points]
+    return _synthesis_block(grid, phases[None])[0]
 
 
 def temporal_psd(f: ArrayLike, road_class: str, speed: float) -> np.ndarray:
@@ -432,6 +483,51 @@ def fade_window(t: np.ndarray, fade_in: float) -> np.ndarray:
     return np.where(t < fade_in, 0.5 * (1.0 - np.cos(np.pi * np.clip(t / fade_in, 0.0, 1.0))), 1.0)
 
 
+class SurfaceMemo:
+    """The random surfaces :func:`episode_profiles` made, for later episodes on the same road.
+
+    An episode whose class, split, seed, ``dx`` and ``points`` match one here copies its surface
+    instead of synthesising it again (a batch resetting one road at several speeds, as an
+    evaluation does), with the state its generator had after the phases, so that its random
+    events are drawn as they would be: the same road, bit for bit. At most ``capacity`` surfaces of
+    ``points`` samples, in one array allocated at the first and reused after :meth:`clear`: a
+    1024-env reset that kept its surfaces in fresh arrays spent longer in the first writes to
+    their pages than in the synthesis (``benchmarks/bench_env.py``'s vector reset).
+    """
+
+    def __init__(self, capacity: int, points: int) -> None:
+        self.capacity = validate.integer("capacity", capacity, 1)
+        self.points = validate.integer("points", points, 2)
+        self._rows: dict[tuple, tuple[int, dict]] = {}  # key -> (row of _heights, generator state)
+        self._heights: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def clear(self) -> None:
+        """Forget every surface (the array stays, for the next ones)."""
+        self._rows.clear()
+
+    def get(self, key: tuple) -> tuple[np.ndarray, dict] | None:
+        """``(heights, generator state)`` of ``key``'s surface (heights read-only), or None."""
+        entry = self._rows.get(key)
+        if entry is None:
+            return None
+        heights = self._heights[entry[0]]
+        heights.flags.writeable = False
+        return heights, entry[1]
+
+    def put(self, key: tuple, heights: np.ndarray, state: dict) -> None:
+        """Keep a copy of ``heights`` (``points`` samples) as ``key``'s surface; a full memo keeps nothing."""
+        if key in self._rows or len(self._rows) == self.capacity:
+            return
+        if self._heights is None:
+            self._heights = np.empty((self.capacity, self.points))
+        row = len(self._rows)
+        self._heights[row] = heights
+        self._rows[key] = (row, state)
+
+
 def episode_profile(
     road_class: str,
     split: int,
@@ -443,7 +539,7 @@ def episode_profile(
     events: Sequence[Union[Bump, Trench, Joint]] = (),
     random_events: int = 0,
     measured: Sequence[float] | None = None,
-    surfaces: dict | None = None,
+    surfaces: SurfaceMemo | None = None,
 ) -> np.ndarray:
     """One period (``points`` samples at ``dx``) of an env episode's road, events added.
 
@@ -456,31 +552,84 @@ def episode_profile(
     Exactly one period of the harmonic sum (``points`` is a power of two), so the road continues
     seamlessly past its end: an episode of any length never runs out of road.
 
-    ``surfaces``: a dict that keeps each random surface made through it, with the generator's
-    state after its draws, for a later call with the same class, split, seed, ``dx`` and
-    ``points`` (a batch resetting one road at several speeds, as an evaluation does): that call
-    copies the surface instead of synthesising it again, and gives the same road bit for bit.
+    ``surfaces``: a :class:`SurfaceMemo` that keeps each random surface made through it, for a
+    later call on the same road (copied, not synthesised again: the same road bit for bit).
+    :func:`episode_profiles` makes the roads of many episodes at once.
     """
-    rng = np.random.default_rng([split, seed])
-    key = (road_class, split, seed, dx, points)
-    if measured is not None:
-        prof = np.array(measured, dtype=float)
-    elif surfaces is not None and key in surfaces:
-        surface, rng.bit_generator.state = surfaces[key]
-        prof = surface.copy()
-    else:
-        prof = iso8608_profile(road_class, (points - 1) * dx, dx, rng)
-        if surfaces is not None:
-            surfaces[key] = (prof.copy(), rng.bit_generator.state)
-    placed = list(events)
-    v = speed_kmh / 3.6
-    for _ in range(random_events):
-        kind = ("bump", "trench", "joint")[int(rng.integers(3))]
-        (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
-        pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
-        size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
-        placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
-    if placed:
-        shifted = [dataclasses.replace(e, position=e.position + start) for e in placed]
-        prof = add_events(prof, dx, shifted)
-    return prof
+    road = (road_class, split, seed, speed_kmh, events, random_events)
+    return episode_profiles([road], dx, points, start, measured, surfaces)[0]
+
+
+def episode_profiles(
+    roads: Sequence[tuple],
+    dx: float,
+    points: int,
+    start: float,
+    measured: Sequence[float] | None = None,
+    surfaces: SurfaceMemo | None = None,
+    out: np.ndarray | None = None,
+    rows: Sequence[int] | None = None,
+    threads: int = 1,
+) -> np.ndarray:
+    """:func:`episode_profile` of each of ``roads``, one ``(road_class, split, seed, speed_kmh,
+    events, random_events)`` per episode (the other arguments are every episode's), bit for bit:
+    episode j's road is row j of the (len(roads), points) result, or row ``rows[j]`` of ``out``
+    (written and returned). The random surfaces of a class are synthesised together
+    (``_synthesise``, on up to ``threads`` threads); an episode whose surface another made, in
+    this call or in ``surfaces``, copies it.
+    """
+    if out is None:
+        out = np.empty((len(roads), points))
+    rows = range(len(roads)) if rows is None else rows
+    if out.ndim != 2 or out.shape[1] != points or len(rows) != len(roads):
+        raise ValueError(f"out must have {points} columns and rows one per road, got {out.shape} and {len(rows)} rows")
+    if surfaces is not None and surfaces.points != points:
+        raise ValueError(f"surfaces holds roads of {surfaces.points} points, not {points}")
+    surface = None if measured is None else np.array(measured, dtype=float)
+    first: dict[tuple, tuple] = {}  # the surfaces this call makes: key -> (row of out, generator state)
+    pending: dict[str, list] = {}  # road class -> [(key, phases)] of those surfaces
+    grids: dict[str, _Grid] = {}
+    keys, placed_rows = [], []
+    for (road_class, split, seed, speed_kmh, events, random_events), row in zip(roads, rows):
+        rng = np.random.default_rng([split, seed])
+        key = (road_class, split, seed, dx, points)
+        known = first.get(key) or (surfaces.get(key) if surfaces is not None else None)
+        if surface is not None:
+            pass  # a measured road: the generator draws the random events only
+        elif known is not None:
+            rng.bit_generator.state = known[1]
+        else:
+            if road_class not in grids:
+                grids[road_class] = _checked_grid(road_class, (points - 1) * dx, dx, N_MIN, N_MAX)
+            pending.setdefault(road_class, []).append((key, _phases(grids[road_class], rng)))
+            first[key] = (row, rng.bit_generator.state)
+        placed = list(events)
+        v = speed_kmh / 3.6
+        for _ in range(random_events):
+            kind = ("bump", "trench", "joint")[int(rng.integers(3))]
+            (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
+            pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
+            size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
+            placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
+        keys.append(key)
+        placed_rows.append(placed)
+    for road_class, wanted in pending.items():  # the new surfaces, written to their first rows
+        done = 0
+        for block in _synthesise(grids[road_class], np.array([phases for _, phases in wanted]), threads):
+            for (key, _), heights in zip(wanted[done:], block):
+                out[first[key][0]] = heights
+                if surfaces is not None:
+                    surfaces.put(key, heights, first[key][1])
+            done += block.shape[0]
+    for key, row in zip(keys, rows):  # the other rows copy a surface; the events come after
+        if surface is not None:
+            out[row] = surface
+        elif key not in first:
+            out[row] = surfaces.get(key)[0]
+        elif first[key][0] != row:
+            out[row] = out[first[key][0]]
+    for row, placed in zip(rows, placed_rows):
+        if placed:
+            shifted = [dataclasses.replace(e, position=e.position + start) for e in placed]
+            out[row] = add_events(out[row], dx, shifted)
+    return out

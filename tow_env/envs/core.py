@@ -28,6 +28,7 @@ from ..channels import ACTION_SETS, CHANNELS, channel_index
 from ..integrate import discretize
 from ..model import build_model, rest_state
 from ..params import TowingParams
+from ..road import SurfaceMemo
 from . import step as kernels
 from .actuators import Actuators
 from .interface import EPISODE_DTYPES, OBS_CLIP, PREVIEW_SCALE, Interface, episode_info
@@ -154,7 +155,7 @@ class TowingCore:
         self._systems[0] = self._system(task.params)
         self.systems = records(self._systems)
         self._call(kernels.init_blocks, self.tasks, self.systems, self.envs, self.work)
-        self._surfaces: dict = {}  # reset's memo of road surfaces (``road.episode_profile``)
+        self._surfaces = SurfaceMemo(batch, task.road.points)  # reset's memo of road surfaces
         # one block is one thread's work: a parallel launch would only add its start-up
         self._step = kernels.step_serial if self.num_threads <= 1 or self.n_blocks < 2 else kernels.step_parallel
 
@@ -195,12 +196,11 @@ class TowingCore:
         # call or in resets one after another (an evaluation resets a batch speed by speed),
         # synthesise it once; at most a batch of them is kept, and the next step drops them
         surfaces = self._surfaces
-        if len(surfaces) + len(idx) > self.batch:
+        if len(surfaces) + len(idx) > surfaces.capacity:
             surfaces.clear()
+        self.task.road_profiles(episodes, surfaces, self.profile[:, :-1], idx, self.num_threads)
+        self.profile[idx, -1] = self.profile[idx, 0]
         for i, ep in zip(idx, episodes):
-            prof = self.task.road_profile(ep, surfaces)
-            self.profile[i, :-1] = prof
-            self.profile[i, -1] = prof[0]
             block, lane = divmod(int(i), self.block_envs)
             env = self._blocks[block]
             env["speed"][lane] = ep.speed_kmh / 3.6

@@ -11,7 +11,7 @@ same episode everywhere.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -115,19 +115,29 @@ class Task:
             start_speed,
         )
 
-    def road_profile(self, episode: Episode, surfaces: dict | None = None) -> np.ndarray:
-        """One period of the episode's road (m): ``road.episode_profile`` for this task's road
-        (``surfaces``: its memo of the random surfaces made so far)."""
-        return roads.episode_profile(
-            episode.road_class,
-            ROAD_SPLITS[episode.road_split],
-            episode.road_seed,
+    def road_profiles(
+        self,
+        episodes: Sequence[Episode],
+        surfaces: roads.SurfaceMemo | None = None,
+        out: np.ndarray | None = None,
+        rows: Sequence[int] | None = None,
+        threads: int = 1,
+    ) -> np.ndarray:
+        """One period of each episode's road (m): ``road.episode_profiles`` for this task's road
+        (``surfaces``: its memo of the random surfaces made so far; ``out``, ``rows``: where to
+        write them; ``threads``: how many synthesise them)."""
+        each = [
+            (ep.road_class, ROAD_SPLITS[ep.road_split], ep.road_seed, ep.speed_kmh, ep.events, ep.random_events)
+            for ep in episodes
+        ]
+        return roads.episode_profiles(
+            each,
             self.road.road_dx,
             self.road.points,
             self.start_position,
-            episode.speed_kmh,
-            episode.events,
-            episode.random_events,
             measured=self.road.road_profile,
             surfaces=surfaces,
+            out=out,
+            rows=rows,
+            threads=threads,
         )
