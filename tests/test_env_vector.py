@@ -316,7 +316,7 @@ def test_resets_in_a_row_share_their_road_surfaces(monkeypatch):
     made = []  # the rows of each synthesis
     synthesise = road._synthesis_block
     monkeypatch.setattr(
-        road, "_synthesis_block", lambda grid, phases: made.append(len(phases)) or synthesise(grid, phases)
+        road, "_synthesis_block", lambda grid, phases, *out: made.append(len(phases)) or synthesise(grid, phases, *out)
     )
     n, seeds = 6, [7, 8, 9, 7, 8, 9]
     venv = TowSlipOutVectorEnv(num_envs=n, random_events=2)

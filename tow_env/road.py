@@ -186,8 +186,10 @@ def _harmonics(
 _SYNTHESIS_ROWS = 16
 
 
-def _synthesis_block(grid: _Grid, phases: np.ndarray) -> np.ndarray:
-    """The harmonic sums of ``grid`` with each row of ``phases``: (len(phases), n_points) heights.
+def _synthesis_block(grid: _Grid, phases: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The harmonic sums of ``grid`` with each row of ``phases``: (len(phases), n_points) heights,
+    written into ``out`` if given (an array of that shape: the transform writes there directly
+    when ``n_points`` is the transform's length, else its result is copied).
 
     One inverse real FFT for the block. numpy's irfft transforms each row of a batch as it
     transforms a single row, so a row is bit for bit the profile of its phases alone
@@ -198,25 +200,39 @@ def _synthesis_block(grid: _Grid, phases: np.ndarray) -> np.ndarray:
     spec[:, grid.cells] = grid.coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
     if grid.cells.size and grid.cells[-1] == top:
         spec[:, -1] = grid.amps[-1] * np.sin(phases[:, -1])
-    return np.fft.irfft(spec, n=grid.n_fft, norm="forward", axis=-1)[:, : grid.n_points]
+    if out is not None and grid.n_points == grid.n_fft:
+        return np.fft.irfft(spec, n=grid.n_fft, norm="forward", axis=-1, out=out)
+    heights = np.fft.irfft(spec, n=grid.n_fft, norm="forward", axis=-1)[:, : grid.n_points]
+    if out is None:
+        return heights
+    out[...] = heights
+    return out
 
 
-def _synthesise(grid: _Grid, phases: np.ndarray, threads: int = 1) -> Iterator[np.ndarray]:
+def _synthesise(
+    grid: _Grid, phases: np.ndarray, threads: int = 1, out: np.ndarray | None = None
+) -> Iterator[np.ndarray]:
     """The harmonic sums of ``grid`` with each row of ``phases`` (k, n_harmonics), as blocks of up
-    to ``_SYNTHESIS_ROWS`` rows in order (``_synthesis_block``), on up to ``threads`` threads.
+    to ``_SYNTHESIS_ROWS`` rows in order (``_synthesis_block``), on up to ``threads`` threads;
+    written into the rows of ``out`` (k, n_points) if given, and then the blocks are its rows.
 
     Blocks, not one (k, n_points) array: a 1024-road batch's 134 MB of fresh memory took longer
-    to touch than to compute; at most ``threads + 1`` blocks are made ahead of the caller.
+    to touch than to compute (first writes to a page cost ~5 us on the 2-core machine, the
+    synthesis of its 512 heights ~2 us), and so do fresh blocks of a small batch, whose freed
+    memory the allocator hands back to the system: ``out`` is where a caller that resets again
+    and again (an env, through its ``SurfaceMemo``) keeps memory already touched. Without
+    ``out``, at most ``threads + 1`` blocks are made ahead of the caller.
     """
-    blocks = [phases[a : a + _SYNTHESIS_ROWS] for a in range(0, phases.shape[0], _SYNTHESIS_ROWS)]
-    if threads <= 1 or len(blocks) < 2:
-        for ph in blocks:
-            yield _synthesis_block(grid, ph)
+    starts = range(0, phases.shape[0], _SYNTHESIS_ROWS)
+    jobs = [(phases[a : a + _SYNTHESIS_ROWS], None if out is None else out[a : a + _SYNTHESIS_ROWS]) for a in starts]
+    if threads <= 1 or len(jobs) < 2:
+        for ph, target in jobs:
+            yield _synthesis_block(grid, ph, target)
         return
     with concurrent.futures.ThreadPoolExecutor(threads) as pool:
         ahead: collections.deque = collections.deque()
-        for ph in blocks:
-            ahead.append(pool.submit(_synthesis_block, grid, ph))
+        for ph, target in jobs:
+            ahead.append(pool.submit(_synthesis_block, grid, ph, target))
             if len(ahead) > threads:
                 yield ahead.popleft().result()
         while ahead:
@@ -517,14 +533,28 @@ class SurfaceMemo:
         heights.flags.writeable = False
         return heights, entry[1]
 
-    def put(self, key: tuple, heights: np.ndarray, state: dict) -> None:
-        """Keep a copy of ``heights`` (``points`` samples) as ``key``'s surface; a full memo keeps nothing."""
+    def free_rows(self, m: int) -> np.ndarray | None:
+        """A writable (m, points) view of the next ``m`` rows of the store (None if fewer are
+        free): the surfaces written there are kept by the next ``m`` calls of ``put`` without
+        ``heights``, in order."""
+        if len(self._rows) + m > self.capacity:
+            return None
+        if self._heights is None:
+            self._heights = np.empty((self.capacity, self.points))
+        return self._heights[len(self._rows) : len(self._rows) + m]
+
+    def put(self, key: tuple, state: dict, heights: np.ndarray | None = None) -> None:
+        """Keep ``key``'s surface with its generator ``state``: a copy of ``heights``, or (None)
+        the surface already written to the next row of ``free_rows``. A full memo keeps nothing."""
         if key in self._rows or len(self._rows) == self.capacity:
+            if heights is None:
+                raise ValueError(f"put: {key!r} was not written to a free row (it is kept, or the memo is full)")
             return
         if self._heights is None:
             self._heights = np.empty((self.capacity, self.points))
         row = len(self._rows)
-        self._heights[row] = heights
+        if heights is not None:
+            self._heights[row] = heights
         self._rows[key] = (row, state)
 
 
@@ -614,12 +644,13 @@ def episode_profiles(
         keys.append(key)
         placed_rows.append(placed)
     for road_class, wanted in pending.items():  # the new surfaces, written to their first rows
+        kept = None if surfaces is None else surfaces.free_rows(len(wanted))  # synthesised there
         done = 0
-        for block in _synthesise(grids[road_class], np.array([phases for _, phases in wanted]), threads):
+        for block in _synthesise(grids[road_class], np.array([phases for _, phases in wanted]), threads, kept):
             for (key, _), heights in zip(wanted[done:], block):
                 out[first[key][0]] = heights
                 if surfaces is not None:
-                    surfaces.put(key, heights, first[key][1])
+                    surfaces.put(key, first[key][1], None if kept is not None else heights)
             done += block.shape[0]
     for key, row in zip(keys, rows):  # the other rows copy a surface; the events come after
         if surface is not None:
