@@ -514,19 +514,19 @@ class SurfaceMemo:
     def __init__(self, capacity: int, points: int) -> None:
         self.capacity = validate.integer("capacity", capacity, 1)
         self.points = validate.integer("points", points, 2)
-        self._rows: dict[tuple, tuple[int, dict]] = {}  # key -> (row of _heights, generator state)
+        self.entries: dict[tuple, tuple[int, dict]] = {}  # key -> (row of the store, generator state)
         self._heights: np.ndarray | None = None
 
     def __len__(self) -> int:
-        return len(self._rows)
+        return len(self.entries)
 
     def clear(self) -> None:
         """Forget every surface (the array stays, for the next ones)."""
-        self._rows.clear()
+        self.entries.clear()
 
     def get(self, key: tuple) -> tuple[np.ndarray, dict] | None:
         """``(heights, generator state)`` of ``key``'s surface (heights read-only), or None."""
-        entry = self._rows.get(key)
+        entry = self.entries.get(key)
         if entry is None:
             return None
         heights = self._heights[entry[0]]
@@ -537,25 +537,25 @@ class SurfaceMemo:
         """A writable (m, points) view of the next ``m`` rows of the store (None if fewer are
         free): the surfaces written there are kept by the next ``m`` calls of ``put`` without
         ``heights``, in order."""
-        if len(self._rows) + m > self.capacity:
+        if len(self.entries) + m > self.capacity:
             return None
         if self._heights is None:
             self._heights = np.empty((self.capacity, self.points))
-        return self._heights[len(self._rows) : len(self._rows) + m]
+        return self._heights[len(self.entries) : len(self.entries) + m]
 
     def put(self, key: tuple, state: dict, heights: np.ndarray | None = None) -> None:
         """Keep ``key``'s surface with its generator ``state``: a copy of ``heights``, or (None)
         the surface already written to the next row of ``free_rows``. A full memo keeps nothing."""
-        if key in self._rows or len(self._rows) == self.capacity:
+        if key in self.entries or len(self.entries) == self.capacity:
             if heights is None:
                 raise ValueError(f"put: {key!r} was not written to a free row (it is kept, or the memo is full)")
             return
         if self._heights is None:
             self._heights = np.empty((self.capacity, self.points))
-        row = len(self._rows)
+        row = len(self.entries)
         if heights is not None:
             self._heights[row] = heights
-        self._rows[key] = (row, state)
+        self.entries[key] = (row, state)
 
 
 def episode_profile(

@@ -252,7 +252,7 @@ class TowingCore:
         the row of the first non-finite action (-1 if none); then nothing was stepped.
         """
         self._draw_noise(rows, rngs)
-        if self._surfaces:
+        if self._surfaces.entries:  # a dict's truth, not a Python __len__: the single env steps in ~12 us
             self._surfaces.clear()
         if self._step is kernels.step_parallel:
             _jit.set_threads(self.num_threads)
