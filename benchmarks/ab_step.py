@@ -5,20 +5,23 @@ Run from the repository root::
     python benchmarks/ab_step.py --tree ../worktree                   # 16 envs, 25 pairs
     python benchmarks/ab_step.py --tree ../worktree --num-envs 1024 --pairs 15
     python benchmarks/ab_step.py --tree ../worktree --episodes        # step() as in training
+    python benchmarks/ab_step.py --tree ../worktree --episodes --num-envs 1024 --num-threads 2 --steps 1024000
 
 On a shared machine one tree's wall time moves by 1.5-2x within minutes, so two trees timed one
 after the other in separate runs cannot be told apart by less than that. Here each tree runs in
 a process of its own that stays up (kernels compiled, env built, stepped 50 times first); the
 processes take turns timing ``TowingCore.step`` of ``TowSlipOut-v0`` (``--num-envs`` envs, one
-thread, the training config's preview of ``configs/ppo_clamp.yaml``, actions 0.1) for
-``--steps`` env-steps each, the order alternating from pair to pair. The road has no end there:
-after the first timings every wheel is past the road's period, and past 64 of them (21 km) later
-in a long run. With ``--episodes`` they time the vector env's ``step()`` instead, in 1000-step
-episodes with random actions and autoresets, as training steps it (every wheel within the first
-period of its road). A drift of the machine's
-speed moves both runs of a pair alike, so the median of the pairs' ratios (other / this) is the
-measure to quote, with its quartiles; the two trees' median times are printed too. Where the
-machine counts instructions, ``count_instructions.py`` is the finer measure.
+thread unless ``--num-threads`` says more, the training config's preview of
+``configs/ppo_clamp.yaml``, actions 0.1) for ``--steps`` env-steps each, the order alternating
+from pair to pair. The road has no end there: after the first timings every wheel is past the
+road's period, and past 64 of them (21 km) later in a long run. With ``--episodes`` they time
+the vector env's ``step()`` instead, in 1000-step episodes with random actions and autoresets,
+as training steps it (every wheel within the first period of its road): a timing of at least
+1000 steps of every env (``--steps 1024000`` at 1024 envs) holds the autoreset of them all,
+which a shorter one holds in some pairs only. A drift of the machine's speed moves both runs of
+a pair alike, so the median of the pairs' ratios (other / this) is the measure to quote, with
+its quartiles; the two trees' median times are printed too. Where the machine counts
+instructions, ``count_instructions.py`` is the finer measure.
 """
 
 from __future__ import annotations
@@ -36,8 +39,8 @@ WORKER = """
 import sys, time
 import numpy as np
 from tow_env.envs.vector import TowSlipOutVectorEnv
-n, steps, episodes = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] == "1"
-venv = TowSlipOutVectorEnv(num_envs=n, num_threads=1, road_split="train", preview_points=10, preview_distance=5.0)
+n, steps, episodes, threads = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] == "1", int(sys.argv[4])
+venv = TowSlipOutVectorEnv(num_envs=n, num_threads=threads, road_split="train", preview_points=10, preview_distance=5.0)
 venv.reset(seed=0)
 core = venv.core
 core.actions[:] = 0.1
@@ -55,11 +58,11 @@ for _ in sys.stdin:
 """
 
 
-def start(tree: Path, n: int, steps: int, episodes: bool) -> subprocess.Popen:
+def start(tree: Path, n: int, steps: int, episodes: bool, threads: int) -> subprocess.Popen:
     """A worker process stepping ``tree``'s engine, ready to time."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     proc = subprocess.Popen(
-        [sys.executable, "-c", WORKER, str(n), str(steps), "1" if episodes else "0"],
+        [sys.executable, "-c", WORKER, str(n), str(steps), "1" if episodes else "0", str(threads)],
         cwd=tree,
         env=env,
         stdin=subprocess.PIPE,
@@ -92,14 +95,15 @@ def main(argv: list[str] | None = None) -> None:
         help="time the vector env's step() in 1000-step episodes, random actions, autoresets included "
         "(training's road: every wheel within a period of it), not the compiled step on an endless road",
     )
+    ap.add_argument("--num-threads", type=int, default=1, help="threads of the vector env (default 1)")
     args = ap.parse_args(argv)
-    for name in ("num_envs", "pairs", "steps"):
+    for name in ("num_envs", "pairs", "steps", "num_threads"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if not (args.tree / "tow_env" / "envs" / "step.py").is_file():
         ap.error(f"--tree {args.tree} holds no tow_env")
-    this = start(ROOT, args.num_envs, args.steps, args.episodes)
-    other = start(args.tree.resolve(), args.num_envs, args.steps, args.episodes)
+    this = start(ROOT, args.num_envs, args.steps, args.episodes, args.num_threads)
+    other = start(args.tree.resolve(), args.num_envs, args.steps, args.episodes, args.num_threads)
     try:
         timed(this), timed(other)  # a first timing each, not counted
         mine, theirs = [], []
@@ -118,7 +122,7 @@ def main(argv: list[str] | None = None) -> None:
     q = statistics.quantiles(ratios, n=4) if len(ratios) > 1 else ratios * 3
     what = "step() in episodes" if args.episodes else "compiled step"
     print(
-        f"{what}, {args.num_envs} envs, one thread, {args.pairs} pairs: this tree {statistics.median(mine):.0f}, "
+        f"{what}, {args.num_envs} envs, {args.num_threads} thread(s), {args.pairs} pairs: this tree {statistics.median(mine):.0f}, "
         f"{args.tree} {statistics.median(theirs):.0f} ns per env-step (medians); "
         f"other / this {statistics.median(ratios):.3f} (quartiles {q[0]:.3f}-{q[2]:.3f})"
     )

@@ -324,6 +324,7 @@ def test_count_instructions_reads_perf_output():
     [
         (["--tree", ".", "--num-envs", "0"], "--num-envs"),
         (["--tree", ".", "--pairs", "-1"], "--pairs"),
+        (["--tree", ".", "--num-threads", "0"], "--num-threads"),
         (["--tree", "no/such/tree"], "--tree"),
     ],
 )
