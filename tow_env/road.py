@@ -182,7 +182,7 @@ def _harmonics(
 
 # Rows per irfft of a batch synthesis: 16 rows of a 16384-point road are 2 MB of spectrum and 2 MB
 # of heights, which stay in the cache between the spectrum's writes and the transform's reads;
-# a block's call costs about half of its rows' calls one by one.
+# a block's call costs about two thirds of its rows' calls one by one (73 against 103-112 us a row).
 _SYNTHESIS_ROWS = 16
 
 
@@ -508,7 +508,8 @@ class SurfaceMemo:
     events are drawn as they would be: the same road, bit for bit. At most ``capacity`` surfaces of
     ``points`` samples, in one array allocated at the first and reused after :meth:`clear`: a
     1024-env reset that kept its surfaces in fresh arrays spent longer in the first writes to
-    their pages than in the synthesis (``benchmarks/bench_env.py``'s vector reset).
+    their pages than in the synthesis (about 160 against 60-70 us a road, scratch timings;
+    ``benchmarks/bench_env.py`` prints the vector reset's time).
     """
 
     def __init__(self, capacity: int, points: int) -> None:
