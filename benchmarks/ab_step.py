@@ -44,8 +44,12 @@ venv = TowSlipOutVectorEnv(num_envs=n, num_threads=threads, road_split="train", 
 venv.reset(seed=0)
 core = venv.core
 core.actions[:] = 0.1
-actions = np.random.default_rng(0).uniform(-1.0, 1.0, (64, n, venv.single_action_space.shape[0])).astype(np.float32)
-step = (lambda i: venv.step(actions[i % 64])) if episodes else (lambda i: core.step())
+if episodes:  # random actions, drawn before the timings
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (64, n, venv.single_action_space.shape[0]))
+    actions = actions.astype(np.float32)
+    step = lambda i: venv.step(actions[i % 64])
+else:
+    step = lambda i: core.step()
 for i in range(50):
     step(i)
 reps = max(1, steps // n)

@@ -206,64 +206,66 @@ def test_one_lane_and_many_lanes_give_the_same_accelerations():
     assert np.array_equal(acc1[0, :, 0], acc64[0]) and np.array_equal(force1[0, :, 0], force64[0])
 
 
+def _check_refill(core, block: int, seen: dict, kind, every: int = 1) -> None:
+    """Refill ``block`` of ``core`` (``step.fill_heights``) and assert that every height it wrote
+    (every ``every``-th row) is ``road_height``'s, bit for bit; ``kind(pos, lane)`` names each
+    wheel position checked, counted in ``seen``."""
+    from tow_env.envs import step
+
+    task, env, base = core.tasks[0], core.envs[block], block * core.block_envs
+    step.fill_heights(task, env, base, core.profile, np.int64(-1), core.work[0])
+    for t in range(env["lanes"]):
+        profile = core.profile[base + t]
+        for k in range(0, env["heights"].shape[0], every):
+            front = step.front_position(task, env, t, (env["n_sub"][t] + k) * task["h"])
+            for wheel in range(3):
+                pos = front - task["offsets"][wheel]
+                assert env["heights"][k, wheel, t] == step.road_height(task, profile, pos), (block, t, k, wheel)
+                seen[kind(pos, t)] += 1
+
+
 def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period():
     """``step.fill_heights`` looks the block's road up in loops over lanes and leaves the fade-in
     and the period's remainder to ``road_height``: every height it writes must be
     ``road_height``'s own, bit for bit, from the start (every wheel on the fade-in) to well past
     a period of the road (episodes without a time limit at 30-40 km/h: 40 s of towing)."""
-    from tow_env.envs import step
-
     venv = TowSlipOutVectorEnv(num_envs=70, max_episode_steps=None, speed_kmh=(30.0, 40.0))
     venv.reset(seed=5)
     core = venv.unwrapped.core
     task, period = core.tasks[0], core.tasks[0]["period"]
     rng = np.random.default_rng(0)
-    checked = {"fade": 0, "wrap": 0, "plain": 0}
+    seen = {"fade": 0, "wrap": 0, "plain": 0}
+
+    def kind(pos, _):
+        return "wrap" if pos >= period else "fade" if pos < task["start"] + task["fade"] else "plain"
+
     for _ in range(5):
         for b in range(core.n_blocks):
-            env = core.envs[b]
-            step.fill_heights(task, env, b * core.block_envs, core.profile, np.int64(-1), core.work[0])
-            for t in range(env["lanes"]):
-                profile = core.profile[b * core.block_envs + t]
-                for k in range(0, env["heights"].shape[0], 7):
-                    front = step.front_position(task, env, t, (env["n_sub"][t] + k) * task["h"])
-                    for wheel in range(3):
-                        pos = front - task["offsets"][wheel]
-                        assert env["heights"][k, wheel, t] == step.road_height(task, profile, pos)
-                        kind = "wrap" if pos >= period else "fade" if pos < task["start"] + task["fade"] else "plain"
-                        checked[kind] += 1
+            _check_refill(core, b, seen, kind, every=7)
         for _ in range(500):
             venv.step(rng.uniform(-1.0, 1.0, (70, 4)).astype(np.float32))
-    assert min(checked.values()) > 1000, checked
+    assert min(seen.values()) > 1000, seen
 
 
 def test_the_block_road_lookup_is_road_height_many_periods_along():
     """The refill's heights must be ``road_height``'s bit for bit on both sides of each multiple of
     the road's period from 1 to 62 and far beyond it (70 and 10,000 periods: 23 and 3,277 km of
     the default road), where the remainder of the period is of a large number."""
-    from tow_env.envs import step
-
     venv = TowSlipOutVectorEnv(num_envs=64, max_episode_steps=None, speed_kmh=(10.0, 40.0), num_threads=1)
     venv.reset(seed=7)  # one thread: one block of 64 lanes
     core = venv.unwrapped.core
     task, env = core.tasks[0], core.envs[0]
-    period, limit = task["period"], 64 * task["period"]
+    period, far = task["period"], 64 * task["period"]
     # lane t's wheels on both sides of t + 1 periods (the main gear behind, the others ahead), the
     # last two lanes' far beyond
     multiples = np.array([*range(1, env["lanes"] - 1), 70, 10000], dtype=float)
     for t in range(env["lanes"]):
         target = multiples[t] * period + 0.5 * task["offsets"][2]
         env["n_sub"][t] = int((target - task["start"]) / (env["speed"][t] * task["h"]))
-    step.fill_heights(task, env, 0, core.profile, np.int64(-1), core.work[0])
     seen = {"before": 0, "after": 0, "beyond": 0}
-    for t in range(env["lanes"]):
-        for k in range(env["heights"].shape[0]):
-            front = step.front_position(task, env, t, (env["n_sub"][t] + k) * task["h"])
-            for wheel in range(3):
-                pos = front - task["offsets"][wheel]
-                assert env["heights"][k, wheel, t] == step.road_height(task, core.profile[t], pos), (t, k, wheel)
-                side = "beyond" if pos >= limit else "before" if pos < multiples[t] * period else "after"
-                seen[side] += 1
+    _check_refill(
+        core, 0, seen, lambda pos, t: "beyond" if pos >= far else "before" if pos < multiples[t] * period else "after"
+    )
     assert min(seen.values()) >= 2 * env["heights"].shape[0], seen
 
 
@@ -285,7 +287,7 @@ def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
     fronts[-1] = 70 * period - 2.5
     env["n_sub"][:n] = np.round((fronts - task["start"]) / (env["speed"][:n] * task["h"]))
     step.observe(task, core.systems[0], env, 0, core.profile, core.noise, core.obs, core.work[0], np.int64(-1))
-    first, limit, clip = venv.interface.obs_names.index("preview_0"), 64 * period, task["obs_clip"]
+    first, far, clip = venv.interface.obs_names.index("preview_0"), 64 * period, task["obs_clip"]
     seen = {"fade": 0, "before": 0, "after": 0, "beyond": 0}
     for t in range(n):
         front = step.front_position(task, env, t, env["n_sub"][t] * task["h"])
@@ -294,7 +296,7 @@ def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
             want = np.clip(step.road_height(task, core.profile[t], pos) / task["preview_scale"], -clip, clip)
             assert core.obs[t, first + i] == np.float32(want), (t, i, pos)
             near = round(pos / period) * period
-            kind = "fade" if pos < task["start"] + task["fade"] else "beyond" if pos >= limit else None
+            kind = "fade" if pos < task["start"] + task["fade"] else "beyond" if pos >= far else None
             kind = kind or ("before" if pos < near else "after")
             seen[kind] += 1
     assert min(seen.values()) >= 4, seen
