@@ -547,15 +547,13 @@ class SurfaceMemo:
     def put(self, key: tuple, state: dict, heights: np.ndarray | None = None) -> None:
         """Keep ``key``'s surface with its generator ``state``: a copy of ``heights``, or (None)
         the surface already written to the next row of ``free_rows``. A full memo keeps nothing."""
-        if key in self.entries or len(self.entries) == self.capacity:
+        row = len(self.entries)
+        if key in self.entries or row == self.capacity:
             if heights is None:
                 raise ValueError(f"put: {key!r} was not written to a free row (it is kept, or the memo is full)")
             return
-        if self._heights is None:
-            self._heights = np.empty((self.capacity, self.points))
-        row = len(self.entries)
         if heights is not None:
-            self._heights[row] = heights
+            self.free_rows(1)[0] = heights
         self.entries[key] = (row, state)
 
 
