@@ -340,6 +340,32 @@ def test_sum_links_is_the_link_by_link_sum_bit_for_bit():
             assert list(mine) == [j for j in range(sys["n_links"]) if sys[col][j] == i]
 
 
+@pytest.mark.parametrize("n_in", [1, 5, 6, 7, 12, 13, 14])
+def test_add_product_is_the_column_by_column_sum_bit_for_bit(n_in):
+    """``dynamics.add_product`` adds a shared matrix's columns six per pass over the lanes; both
+    of its paths must give the bits of the loop that adds one column per pass, in column order
+    (the per-lane path is that loop), for the engine's widths (6 and 7 DOFs, 12 and 14 states)
+    and widths with no full pass or a remainder, onto rows that are not zero, and onto -0.0 (a
+    pass that started from 0.0 instead of the row would turn -0.0 + -0.0 into +0.0)."""
+    rng = np.random.default_rng(n_in)
+    n_out, nl = 14, 37
+    mat_s = rng.normal(size=(n_in, n_out))
+    mat_s[:, 0], mat_s[:, 1] = -np.abs(mat_s[:, 0]), np.abs(mat_s[:, 1])
+    mat_t = np.ascontiguousarray(np.repeat(mat_s[:, :, None], nl, axis=2))  # the same matrix in every lane
+    vec = rng.normal(size=(n_in, nl))
+    start = rng.normal(size=(n_out, nl))
+    start[:, 0], vec[:, 0] = -0.0, 0.0  # lane 0: -0.0 plus products of -0.0 (row 0) or +0.0 (row 1)
+    ref = start.copy()
+    for m in range(n_in):
+        for i in range(n_out):
+            ref[i] += mat_s[m, i] * vec[m]
+    assert np.signbit(ref[0, 0]) and not np.signbit(ref[1, 0])
+    for shared in (True, False):
+        out = start.copy()
+        dynamics.add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl)
+        assert np.array_equal(out.view(np.int64), ref.view(np.int64)), f"shared={shared}"
+
+
 def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
     """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
     vectorises) against the C library's ``pow`` and ``sin`` (``math``'s, which the kernel called

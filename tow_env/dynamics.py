@@ -449,12 +449,25 @@ def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
     """``out[i, t] += sum_m M[i, m] vec[m, t]`` for every lane, with ``M`` transposed per lane
     (``mat_t[m, i, t]``) or, if ``shared``, once for all (``mat_s[m, i]``).
 
-    Both paths add the same products in the same order, so they give the same bits. The loop
-    over rows is inside the one over ``m``: consecutive passes update different rows of ``out``,
-    so a pass does not wait for the last one's stores to reach its loads (the same sums).
+    Both paths add the same products in the same order, so they give the same bits. A pass over
+    the lanes adds six columns ``m`` (then the remaining ones one by one) in registers, in
+    increasing ``m``: the sums of adding one column per pass, with one load and store of
+    ``out`` per six products instead of one per product. The loop over rows is inside the one
+    over columns: consecutive passes update different rows of ``out``, so a pass does not wait
+    for the last one's stores to reach its loads.
     """
     if shared:
-        for m in range(n_in):
+        m0 = 0
+        while m0 + 6 <= n_in:
+            m1, m2, m3, m4, m5 = m0 + 1, m0 + 2, m0 + 3, m0 + 4, m0 + 5
+            for i in range(n_out):
+                c0, c1, c2 = mat_s[m0, i], mat_s[m1, i], mat_s[m2, i]
+                c3, c4, c5 = mat_s[m3, i], mat_s[m4, i], mat_s[m5, i]
+                for t in range(nl):
+                    s = ((out[i, t] + c0 * vec[m0, t]) + c1 * vec[m1, t]) + c2 * vec[m2, t]
+                    out[i, t] = ((s + c3 * vec[m3, t]) + c4 * vec[m4, t]) + c5 * vec[m5, t]
+            m0 += 6
+        for m in range(m0, n_in):
             for i in range(n_out):
                 c = mat_s[m, i]
                 for t in range(nl):
