@@ -449,12 +449,14 @@ def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
     """``out[i, t] += sum_m M[i, m] vec[m, t]`` for every lane, with ``M`` transposed per lane
     (``mat_t[m, i, t]``) or, if ``shared``, once for all (``mat_s[m, i]``).
 
-    Both paths add the same products in the same order, so they give the same bits. A pass over
-    the lanes adds six columns ``m`` (then the remaining ones one by one) in registers, in
-    increasing ``m``: the sums of adding one column per pass, with one load and store of
-    ``out`` per six products instead of one per product. The loop over rows is inside the one
-    over columns: consecutive passes update different rows of ``out``, so a pass does not wait
-    for the last one's stores to reach its loads.
+    Both paths add the same products in the same order, so they give the same bits. The
+    per-lane path adds one column ``m`` per pass over the lanes. The shared one adds six per pass
+    (then the remaining ones one by one), summed in registers in increasing ``m``: the same
+    sums, with one load and store of ``out`` per six products instead of one per product (the
+    compiled step 1.06-1.13x as fast, ``etd2_step``'s first compile about 2 s longer on a slow
+    machine: README, Speed); chunked too, the per-lane path cost as much compile again. The loop
+    over rows is inside the one over columns: consecutive passes update different rows of
+    ``out``, so a pass does not wait for the last one's stores to reach its loads.
     """
     if shared:
         m0 = 0
