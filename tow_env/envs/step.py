@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from .. import dynamics
-from .._jit import jit, jit_ieee, jit_inline, jit_parallel, prange
+from .._jit import float_bits, jit, jit_ieee, jit_inline, jit_parallel, prange
 from ..dynamics import (
     LANES,
     MAX_STATE,
@@ -515,13 +515,27 @@ def road_height(task, profile, pos):
     return road_sample(profile, i0, frac) * weight
 
 
+TWO52 = 4503599627370496.0
+"""2^52: ``x + TWO52`` holds an integer ``0 <= x < 2^52`` in its mantissa's low bits."""
+TWO52_BITS = 0x4330000000000000
+"""``float_bits(TWO52)``."""
+
+
 @jit_inline
 def road_index(task, pos):
     """The profile sample at or before ``pos`` (m, in [0, period): every position lies on or
-    ahead of the profile's start) and the fraction of the way to the next one, in [0, 1]."""
+    ahead of the profile's start) and the fraction of the way to the next one, in [0, 1].
+
+    The sample is ``int(u)`` clamped to the profile, ``u = pos / dx``, found in floating point
+    (``trunc``, then the clamp) and turned into an integer through the bits of ``f + 2^52``,
+    exact for ``0 <= f < 2^52``: x86 before AVX-512 has no vector conversion of doubles to
+    64-bit integers, so ``int(u)`` kept each lookup loop scalar; this one vectorises. The same
+    sample and fraction as ``int`` gives; the integer clamp keeps any index in the profile.
+    """
     u = pos * task.inv_dx
-    i0 = min(max(int(u), 0), task.n_points - 2)  # the max: an index the compiler knows is >= 0
-    return i0, min(u - i0, 1.0)
+    f = min(max(np.trunc(u), 0.0), task.n_points - 2.0)
+    i0 = min(max(float_bits(f + TWO52) - TWO52_BITS, 0), task.n_points - 2)
+    return i0, min(u - f, 1.0)
 
 
 @jit_inline
@@ -614,12 +628,23 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
             o[col, t] = tow_acceleration_now(task, env, t) / TOW_ACC_SCALE
         col += 1
     if task.preview_points > 0:
+        front, index, frac = w.front, w.lookup_index, w.lookup_frac
+        edge, scale_p = task.start + task.fade, task.preview_scale
         for t in range(nl):
-            w.front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
+            front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
         for i in range(task.preview_points):
+            # as fill_heights: the samples and fractions (vectorised), the loads, then the whole
+            # road_height (its fade's cosine, its period's remainder) for the lanes that need it;
+            # elsewhere road_height is road_sample times 1.0, so every height has its bits
             ahead = task.preview_distance * (i + 1) / task.preview_points
             for t in range(nl):
-                o[col, t] = road_height(task, profiles[base + t], w.front[t] + ahead) / task.preview_scale
+                index[t], frac[t] = road_index(task, front[t] + ahead)
+            for t in range(nl):
+                o[col, t] = road_sample(profiles[base + t], index[t], frac[t]) / scale_p
+            for t in range(nl):
+                pos = front[t] + ahead
+                if (task.fade > 0.0 and pos < edge) or pos >= task.period:
+                    o[col, t] = road_height(task, profiles[base + t], pos) / scale_p
             col += 1
     if task.full_state:
         for i in range(2 * n_dof):
