@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -270,9 +271,10 @@ def test_the_block_road_lookup_is_road_height_many_periods_along():
 
 
 def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
-    """The observation's preview, a loop over the lanes of ``road_height``, must give each point
-    as ``road_height`` gives it alone (scaled and clipped as the observation is), on the fade-in,
-    on both sides of multiples of the period, and far beyond them (70 periods)."""
+    """The observation's preview looks the road up as the refill does (samples, loads, then
+    ``road_height`` for the lanes on the fade-in or past the period); it must give each point as
+    ``road_height`` gives it alone (scaled and clipped as the observation is), on the fade-in, on
+    both sides of multiples of the period, and far beyond them (70 periods)."""
     from tow_env.envs import step
 
     venv = TowSlipOutVectorEnv(
@@ -300,6 +302,46 @@ def test_the_preview_is_road_height_on_the_fade_in_and_many_periods_along():
             kind = kind or ("before" if pos < near else "after")
             seen[kind] += 1
     assert min(seen.values()) >= 4, seen
+
+
+def test_road_index_is_the_clamped_int_of_the_position():
+    """``step.road_index`` finds the sample in floating point (``trunc``, a clamp, the bits of
+    ``f + 2^52``) so that its loops vectorise without AVX-512; it must give the sample and the
+    fraction of ``i = min(max(int(u), 0), n - 2)``, ``u = pos / dx``, bit for bit: on and one ulp
+    either side of every sample of the profile, between them, before its start, at and beyond
+    its end, and at positions whose ``u`` is past 2^52 and 2^63."""
+    from tow_env.envs import step
+
+    venv = TowSlipOutVectorEnv(num_envs=1)
+    venv.reset(seed=0)
+    task = venv.unwrapped.core.tasks[0]
+    inv_dx, n = task["inv_dx"], int(task["n_points"])
+    rng = np.random.default_rng(2)
+    on = np.arange(-3, n + 3) / inv_dx
+    positions = np.concatenate(
+        [
+            on,
+            np.nextafter(on, -np.inf),
+            np.nextafter(on, np.inf),
+            rng.uniform(-1.0, 1.1 * task["period"], 4000),
+            [0.0, -0.0, 2.0**52 / inv_dx, 2.0**53 / inv_dx, 2.0**63 / inv_dx, 1e300, -1e300],
+        ]
+    )
+    road_index = step.road_index
+
+    @numba.njit
+    def lookup(task, positions, index, frac):  # a loop over positions, as the engine's lookups
+        for k in range(positions.size):
+            index[k], frac[k] = road_index(task, positions[k])
+
+    index, frac = np.full(positions.size, -1), np.full(positions.size, np.nan)
+    lookup(task, positions, index, frac)
+    u = positions * inv_dx
+    want_i = np.array([min(max(int(x), 0), n - 2) for x in u.tolist()])
+    want_frac = np.minimum(u - want_i, 1.0)
+    assert np.array_equal(index, want_i)
+    assert np.array_equal(frac.view(np.int64), want_frac.view(np.int64))
+    assert positions.size > 3 * n and len(set(want_i.tolist())) == n - 1  # every sample of the profile
 
 
 def test_sum_links_is_the_link_by_link_sum_bit_for_bit():

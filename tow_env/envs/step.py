@@ -533,7 +533,7 @@ def road_index(task, pos):
     sample and fraction as ``int`` gives; the integer clamp keeps any index in the profile.
     """
     u = pos * task.inv_dx
-    f = min(max(np.trunc(u), 0.0), task.n_points - 2.0)
+    f = min(max(np.trunc(u), 0.0), task.n_points - 2.0) + 0.0  # + 0.0: int's zero has no sign
     i0 = min(max(float_bits(f + TWO52) - TWO52_BITS, 0), task.n_points - 2)
     return i0, min(u - f, 1.0)
 
