@@ -9,8 +9,10 @@ Cold: numba compiles every kernel the first step needs (a new, empty ``NUMBA_CAC
 a fresh install). Warm: a second process with that cache. Each process's wall time includes
 starting Python and importing gymnasium, numpy and tow_env. Targets (issue 8): cold <= 20 s,
 warm <= 2 s. The cold run also records numba's compile events: where its compile time goes,
-function by function, and how much LLVM IR numba generated for each (a compile's time follows
-its code's size, not its arithmetic).
+function by function, how much of it ran under numba's LLVM lock (LLVM building and optimising
+machine code; the rest is numba's own front end: typing, inlining, SSA, lowering to IR), and how
+much LLVM IR numba generated for each (a compile's time follows its code's size, not its
+arithmetic).
 """
 
 from __future__ import annotations
@@ -36,13 +38,26 @@ VECTOR = (
 
 # Prepended to a cold run's code: numba's compile events, nested as the compiles are (a kernel's
 # callees compile inside its compile), give each compiled function's own time (its compile less
-# that of the callees it compiled), summed over its signatures, written as JSON to argv[1] with
-# the size of each function's LLVM IR as numba hands it to LLVM (lines, its largest module; the
-# hook is on numba's code library, an internal, so a numba without it records no sizes).
+# that of the callees it compiled), summed over its signatures, and the part of it spent holding
+# numba's LLVM lock (its "numba:llvm_lock" events), written as JSON to argv[1] with the size of
+# each function's LLVM IR as numba hands it to LLVM (lines, its largest module; the hook is on
+# numba's code library, an internal, so a numba without it records no sizes), and the number and
+# time of typing's lookups in @overload templates (each one hashes and compares numba's compile
+# flags; also an internal hook, recorded where it exists).
 RECORD_COMPILES = """
 import atexit, json, sys, time
 from numba.core import event
-_stack, _own, _ir = [], {}, {}
+_stack, _own, _own_llvm, _ir, _llvm = [], {}, {}, {}, [0.0, 0.0, 0]  # total, since, depth
+class _Llvm(event.Listener):  # the lock is taken around llvmlite's calls into LLVM, and nests
+    def on_start(self, ev):
+        if _llvm[2] == 0:
+            _llvm[1] = time.perf_counter()
+        _llvm[2] += 1
+    def on_end(self, ev):
+        _llvm[2] -= 1
+        if _llvm[2] == 0:
+            _llvm[0] += time.perf_counter() - _llvm[1]
+event.register("numba:llvm_lock", _Llvm())
 try:
     from numba.core import codegen as _codegen
     _add_ir = _codegen.CPUCodeLibrary.add_ir_module
@@ -52,19 +67,39 @@ try:
     _codegen.CPUCodeLibrary.add_ir_module = _sized
 except (ImportError, AttributeError):
     pass
+_lookups = {}
+try:
+    from numba.core.typing import templates as _templates
+    _get_impl = _templates._OverloadFunctionTemplate._get_impl
+    def _timed_get_impl(self, args, kws):
+        t0 = time.perf_counter()
+        try:
+            return _get_impl(self, args, kws)
+        finally:
+            f = self._overload_func
+            n_t = _lookups.setdefault(f.__module__ + "." + f.__qualname__, [0, 0.0])
+            n_t[0] += 1
+            n_t[1] += time.perf_counter() - t0
+    _templates._OverloadFunctionTemplate._get_impl = _timed_get_impl
+except (ImportError, AttributeError):
+    pass
 class _Compiles(event.Listener):
     def on_start(self, ev):
         d = ev.data
         name = d["dispatcher"].py_func.__qualname__ if isinstance(d, dict) and "dispatcher" in d else "?"
-        _stack.append([name, time.perf_counter(), 0.0])
+        _stack.append([name, time.perf_counter(), 0.0, _llvm[0], 0.0])
     def on_end(self, ev):
-        name, t0, inner = _stack.pop()
-        spent = time.perf_counter() - t0
+        name, t0, inner, llvm0, inner_llvm = _stack.pop()
+        spent, spent_llvm = time.perf_counter() - t0, _llvm[0] - llvm0
         _own[name] = _own.get(name, 0.0) + spent - inner
+        _own_llvm[name] = _own_llvm.get(name, 0.0) + spent_llvm - inner_llvm
         if _stack:
             _stack[-1][2] += spent
+            _stack[-1][4] += spent_llvm
 event.register("numba:compile", _Compiles())
-atexit.register(lambda: json.dump({"own": _own, "ir": _ir}, open(sys.argv[1], "w")))
+atexit.register(
+    lambda: json.dump({"own": _own, "llvm": _own_llvm, "ir": _ir, "lookups": _lookups}, open(sys.argv[1], "w"))
+)
 """
 
 
@@ -98,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
             cold = run(code, cache, compiles)
             with open(compiles) as f:
                 recorded = json.load(f)
-            own, ir = recorded["own"], recorded["ir"]
+            own, llvm, ir, lookups = recorded["own"], recorded["llvm"], recorded["ir"], recorded["lookups"]
             warm = statistics.median(run(code, cache) for _ in range(args.repeats))
         print(
             f"{name:16s}: first make + reset + step, cold cache {cold:6.1f} s (target <= 20), warm cache {warm:5.2f} s (target <= 2)"
@@ -109,6 +144,18 @@ def main(argv: list[str] | None = None) -> None:
             "(less its callees'; inlined functions count as their caller's): "
             + ", ".join(f"{k} {v:.1f}" for k, v in top[:8])
         )
+        print(
+            f"  of that, under numba's LLVM lock (LLVM's code generation and optimiser): {sum(llvm.values()):.1f} s; "
+            + ", ".join(f"{k} {llvm[k]:.1f}" for k, _ in top[:8])
+            + "; the rest is numba's front end (typing, inlining, SSA, lowering)"
+        )
+        if lookups:
+            by_time = sorted(lookups.items(), key=lambda kv: -kv[1][1])
+            print(
+                f"  typing's lookups in @overload templates: {sum(n for n, _ in lookups.values()):,} "
+                f"in {sum(t for _, t in lookups.values()):.1f} s; "
+                + ", ".join(f"{k.rsplit('.', 1)[-1]} {n:,} ({t:.1f} s)" for k, (n, t) in by_time[:4])
+            )
         if ir:
             print(
                 f"  LLVM IR numba made for them, lines before optimisation: {sum(ir.values()):,} in all; "
