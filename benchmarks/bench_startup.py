@@ -43,7 +43,8 @@ VECTOR = (
 # each function's LLVM IR as numba hands it to LLVM (lines, its largest module; the hook is on
 # numba's code library, an internal, so a numba without it records no sizes), and the number and
 # time of typing's lookups in @overload templates (each one hashes and compares numba's compile
-# flags; also an internal hook, recorded where it exists).
+# flags; their own time, less the compiles of implementations they trigger; also an internal
+# hook, recorded where it exists).
 RECORD_COMPILES = """
 import atexit, json, sys, time
 from numba.core import event
@@ -67,19 +68,24 @@ try:
     _codegen.CPUCodeLibrary.add_ir_module = _sized
 except (ImportError, AttributeError):
     pass
-_lookups = {}
+_lookups, _inner = {}, []
 try:
     from numba.core.typing import templates as _templates
     _get_impl = _templates._OverloadFunctionTemplate._get_impl
-    def _timed_get_impl(self, args, kws):
+    def _timed_get_impl(self, args, kws):  # own time, less the lookups and compiles inside it
         t0 = time.perf_counter()
+        _inner.append(0.0)
         try:
             return _get_impl(self, args, kws)
         finally:
+            spent = time.perf_counter() - t0
+            inner = _inner.pop()
+            if _inner:
+                _inner[-1] += spent
             f = self._overload_func
             n_t = _lookups.setdefault(f.__module__ + "." + f.__qualname__, [0, 0.0])
             n_t[0] += 1
-            n_t[1] += time.perf_counter() - t0
+            n_t[1] += spent - inner
     _templates._OverloadFunctionTemplate._get_impl = _timed_get_impl
 except (ImportError, AttributeError):
     pass
@@ -88,9 +94,13 @@ class _Compiles(event.Listener):
         d = ev.data
         name = d["dispatcher"].py_func.__qualname__ if isinstance(d, dict) and "dispatcher" in d else "?"
         _stack.append([name, time.perf_counter(), 0.0, _llvm[0], 0.0])
+        _inner.append(0.0)  # a lookup's first call compiles its implementation: not the lookup's time
     def on_end(self, ev):
         name, t0, inner, llvm0, inner_llvm = _stack.pop()
         spent, spent_llvm = time.perf_counter() - t0, _llvm[0] - llvm0
+        _inner.pop()
+        if _inner:
+            _inner[-1] += spent
         _own[name] = _own.get(name, 0.0) + spent - inner
         _own_llvm[name] = _own_llvm.get(name, 0.0) + spent_llvm - inner_llvm
         if _stack:
