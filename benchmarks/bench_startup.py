@@ -12,7 +12,7 @@ warm <= 2 s. The cold run also records numba's compile events: where its compile
 function by function, how much of it ran under numba's LLVM lock (LLVM building and optimising
 machine code; the rest is numba's own front end: typing, inlining, SSA, lowering to IR), and how
 much LLVM IR numba generated for each (a compile's time follows its code's size, not its
-arithmetic).
+arithmetic), and the count and own time of typing's lookups in ``@overload`` templates.
 """
 
 from __future__ import annotations
