@@ -582,3 +582,49 @@ def test_first_compile_warns_nothing(tmp_path):
     run = _python(COLD_START, {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}, cwd=tmp_path)
     assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-3000:]
     assert "Warning" not in run.stderr, run.stderr[-3000:]
+
+
+def _fork_rollout() -> dict[str, np.ndarray]:
+    """A 2-thread vector env's observations (its parallel kernel) and a batch's ETD2RK states
+    (``integrate_blocks``'), each with several blocks."""
+    env = TowSlipOutVectorEnv(num_envs=256, max_episode_steps=None, num_threads=2)
+    obs = [env.reset(seed=11)[0]]
+    for k in range(6):
+        obs.append(env.step(np.full((256, 4), 0.05 * k - 0.1, dtype=np.float32))[0])
+    from tow_env.integrate import integrate_fast
+    from tow_env.model import build_model
+
+    model = build_model(tow_env.TowingParams(), np.full((130, 2), 63.0), np.full((130, 2), 5000.0), "both-ends")
+    road = np.cumsum(np.random.default_rng(2).normal(0, 1e-4, (130, 300, 3)), axis=1)
+    return {"obs": np.array(obs), "x": integrate_fast(model, road, 0.004).x}
+
+
+def _fork_child(queue) -> None:
+    queue.put((tow_env._jit.parallel_allowed(), _fork_rollout()))
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux") or tow_env._jit.default_threads() < 2 or tow_env._jit.DISABLE_JIT,
+    reason="fork, two threads and the compiled kernels",
+)
+def test_a_child_forked_after_the_parallel_kernels_ran_gets_the_same_results():
+    """numba terminates a forked child at its first parallel launch once OpenMP's threads ran in
+    the parent; the child steps and integrates on one thread instead (``_jit.parallel_allowed``)."""
+    import multiprocessing
+
+    parent = _fork_rollout()  # the parallel kernels have run here: OpenMP's threads started
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_fork_child, args=(queue,))
+    child.start()
+    try:
+        allowed, result = queue.get(timeout=120)  # a terminated child never answers
+    finally:
+        child.join(timeout=60)
+        if child.is_alive():
+            child.kill()
+    assert child.exitcode == 0
+    assert allowed is (numba.threading_layer() != "omp")
+    assert tow_env._jit.parallel_allowed()  # the parent is not a forked child
+    for key in parent:
+        assert np.array_equal(result[key], parent[key]), key

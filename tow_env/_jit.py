@@ -172,6 +172,42 @@ def default_threads() -> int:
     return 1 if numba is None else int(numba.config.NUMBA_NUM_THREADS)
 
 
+def _omp_started() -> bool:
+    """Whether numba's threading layer has started, and is GNU OpenMP's (numba internals, read
+    defensively: where they cannot be read, the answer is the safe one, True)."""
+    try:
+        from numba.np.ufunc import parallel
+
+        if not parallel._is_initialized:
+            return False
+        return numba.threading_layer() == "omp"
+    except Exception:  # pragma: no cover - depends on numba's internals
+        return True
+
+
+_PARALLEL_FORBIDDEN = False
+
+
+def _after_fork_in_child() -> None:
+    global _PARALLEL_FORBIDDEN
+    _PARALLEL_FORBIDDEN = _PARALLEL_FORBIDDEN or _omp_started()
+
+
+if not DISABLE_JIT and hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def parallel_allowed() -> bool:
+    """Whether this process may launch numba's parallel kernels (``prange``): not in a child
+    forked from a process whose OpenMP threads had started, where numba terminates the child at
+    its first launch ("fork() called from a process already using GNU OpenMP, this is unsafe";
+    numba calls that layer unsafe to fork). There the callers run the same blocks on one thread
+    (``envs/core``, ``integrate.integrate_fast``): the same bits, slower. A child forked before
+    any parallel kernel ran starts threads of its own. Not seen: a process that imported tow_env
+    only after it was forked from one that ran OpenMP."""
+    return not _PARALLEL_FORBIDDEN
+
+
 def set_threads(n: int) -> None:
     """Threads of the next parallel kernel launched from this Python thread (numba's thread-local setting)."""
     if not DISABLE_JIT:

@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 import scipy.linalg
 
-from . import dynamics
+from . import _jit, dynamics
 from ._jit import records
 from .blocks import from_lanes, lane_states, n_blocks, system_blocks, to_lanes
 from .linear import linear_matrices
@@ -148,27 +148,14 @@ def integrate_fast(
         records(np.zeros(nb, dynamics.work_dtype())),
     )
     road_l, fa_l, ax_l = to_lanes(road, nb), to_lanes(fa, nb), to_lanes(ax, nb)
+    args = (road_l, float(dt), fa_l, ax_l, window, bool(record), xs, accs, forces, sum_sq, n_open, bad, work)
     for k0 in range(0, n_t, PROGRESS_SAMPLES):
         k1 = min(k0 + PROGRESS_SAMPLES, n_t)
-        dynamics.integrate_blocks(
-            systems,
-            states_r,
-            road_l,
-            float(dt),
-            fa_l,
-            ax_l,
-            window,
-            bool(record),
-            xs,
-            accs,
-            forces,
-            sum_sq,
-            n_open,
-            bad,
-            work,
-            k0,
-            k1,
-        )
+        if _jit.parallel_allowed():
+            dynamics.integrate_blocks(systems, states_r, *args, k0, k1)
+        else:  # a forked child of a process that ran OpenMP (_jit.parallel_allowed): the blocks in turn
+            for b in range(nb):
+                dynamics.integrate_block(systems, states_r, b, *args, k0, k1)
         if progress is not None:
             progress(k1)
     bad = from_lanes(bad, batch)

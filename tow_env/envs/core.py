@@ -254,11 +254,15 @@ class TowingCore:
         self._draw_noise(rows, rngs)
         if self._surfaces.entries:  # a dict's truth, not a Python __len__: the single env steps in ~12 us
             self._surfaces.clear()
-        if self._step is kernels.step_parallel:
-            _jit.set_threads(self.num_threads)
+        step = self._step
+        if step is kernels.step_parallel:
+            if _jit.parallel_allowed():
+                _jit.set_threads(self.num_threads)
+            else:  # a forked child of a process that ran OpenMP: the same blocks on one thread
+                step = kernels.step_serial
         out = np.empty_like(self.out)  # every entry is written: each env's column, by its block's step
         bad = self._call(
-            self._step,
+            step,
             self.tasks,
             self.systems,
             self.envs,
