@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -173,11 +174,11 @@ def default_threads() -> int:
 
 
 def _omp_started() -> bool:
-    """Whether numba's threading layer has started, and is GNU OpenMP's (numba internals, read
-    defensively: where they cannot be read, the answer is the safe one, True)."""
+    """Whether numba's threading layer has started, and is GNU OpenMP's (a numba internal, read
+    defensively: where it cannot be read, the answer is the safe one, True). Run in a forked
+    child before anything else there, so it imports nothing (numba imported the module)."""
     try:
-        from numba.np.ufunc import parallel
-
+        parallel = sys.modules["numba.np.ufunc.parallel"]
         if not parallel._is_initialized:
             return False
         return numba.threading_layer() == "omp"

@@ -86,6 +86,10 @@ class TowSlipOutVectorEnv(VectorEnv):
     :param num_threads: threads of the compiled step (None: numba's default, ``NUMBA_NUM_THREADS``,
         one per CPU). Results do not depend on it. Under ``SubprocVecEnv``, Ray workers or
         pytest-xdist, give each process's vector env its share (single envs use one thread).
+        In a child forked (multiprocessing's ``"fork"``) from a process whose numba OpenMP
+        threads had started (a vector env stepped on several threads there, or a batch was
+        integrated), it steps on one thread, with the same results: numba terminates such a
+        child at its first parallel launch (``tow_env._jit.parallel_allowed``).
 
     :param autoreset_mode: gymnasium's ``AutoresetMode`` (or its value), as ``SyncVectorEnv``
         implements it. ``NEXT_STEP`` (the default, gymnasium's): the step after an env's episode
