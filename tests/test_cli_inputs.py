@@ -309,6 +309,25 @@ def test_count_instructions_bad_options(argv, name, capsys):
     rejects(capsys, count.main, argv, name)
 
 
+@pytest.mark.parametrize(
+    "argv, name",
+    [(["--num-envs", "0"], "--num-envs"), (["--seconds", "0.1"], "--seconds"), (["--hot", "-1"], "--hot")],
+)
+def test_profile_step_bad_options(argv, name, capsys):
+    profile = load_script("benchmarks/profile_step.py", "cli_profile_step")
+    rejects(capsys, profile.main, argv, name)
+
+
+def test_profile_step_names_numbas_functions():
+    """The mangled names numba gives compiled functions, as the profile prints them."""
+    profile = load_script("benchmarks/profile_step.py", "cli_profile_step")
+    name = "_ZN7tow_env4envs4step12control_stepB3v58B54c8tJTIeFIjxB2IKSgI4CrvSCKg1MMbCQQPKkLTj8gMFYBFGuCQA_3dE6RecordILi2090EE"
+    assert profile.short_name(name) == "step.control_step"
+    assert profile.short_name("_ZN7tow_env8dynamics13accelerationsB3v40B40c8") == "dynamics.accelerations"
+    assert profile.short_name("cfunc._ZN7tow_env4envs4step11step_serialB3v56") == "cfunc.step.step_serial"
+    assert profile.short_name("NRT_incref") == "NRT_incref"
+
+
 def test_count_instructions_reads_perf_output():
     """The instructions field of ``perf stat -x ,``: a count, what perf says where there is no PMU,
     or None (another event, no output); both the count and the machine check read it so."""
@@ -358,6 +377,7 @@ def _entry_points():
         "benchmarks/bench_integrator.py",
         "benchmarks/control_authority.py",
         "benchmarks/count_instructions.py",
+        "benchmarks/profile_step.py",
     ):
         yield rel, load_script(rel, "cli_help_" + Path(rel).stem).main
 

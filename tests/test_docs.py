@@ -59,8 +59,13 @@ def _instruction_counter() -> str | None:
     return load_script("benchmarks/count_instructions.py", "docs_count_instructions").cannot_count()
 
 
+def _profiler() -> str | None:
+    """Why this machine cannot run ``profile_step.py`` (no perf or objdump), or None."""
+    return load_script("benchmarks/profile_step.py", "docs_profile_step").cannot_profile()
+
+
 # Commands that need what a machine may lack: the reason to skip them there, or None.
-NEEDS = {"python benchmarks/count_instructions.py": _instruction_counter}
+NEEDS = {"python benchmarks/count_instructions.py": _instruction_counter, "python benchmarks/profile_step.py": _profiler}
 
 # What a command must leave behind beyond its exit status 0.
 CHECKS = {"python -m rl_zoo3.train": _zoo_evaluated, "python evaluate.py --suite": _leaderboard_is_the_readmes}

@@ -107,20 +107,22 @@ def test_every_row_of_the_vector_env_is_the_single_env_bit_for_bit(kwargs):
                 assert np.array_equal(vec[key][:, i], ref[key]), f"env {i}, {threads} thread(s): {key} differs"
 
 
-def test_a_non_finite_state_ends_only_its_own_env():
-    """Env 2's state forced to NaN: it terminates with numerical_failure and keeps its last finite
-    observation, and every other env follows the run without the fault bit for bit."""
+@pytest.mark.parametrize("fault", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_state_ends_only_its_own_env(fault):
+    """Env 2's state forced to NaN (or an infinity): it terminates with numerical_failure and keeps
+    its last finite observation, and every other env follows the run without the fault bit for
+    bit (``dynamics.accept_step`` finds a failed lane by arithmetic, ``x * 0.0``)."""
     n, steps = 5, 12
     actions = np.random.default_rng(1).uniform(-1.0, 1.0, size=(steps, n, 4)).astype(np.float32)
 
-    def run(fault: bool):
+    def run(faulty: bool):
         env = TowSlipOutVectorEnv(num_envs=n, max_episode_steps=None)
         env.reset(seed=3)
         rows = []
         for k, a in enumerate(actions):
-            if fault and k == 6:
+            if faulty and k == 6:
                 x = env.core.x
-                x[2] = np.nan
+                x[2] = fault
                 env.core.x = x
             before = env.core.obs.copy()
             obs, reward, terminated, _, info = env.step(a)

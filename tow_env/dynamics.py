@@ -514,24 +514,38 @@ def etd2_step(sys, st, r1, r_rate, f_active, a_long, w):
 @jit_inline
 def accept_step(sys, st, w):
     """Take ``w.x_new`` as each lane's state if it is finite; else keep the lane's last finite
-    state and flag it in ``st.failed`` (the env then terminates with ``numerical_failure``)."""
+    state and flag it in ``st.failed`` (the env then terminates with ``numerical_failure``).
+
+    Without a conditional store where every lane is finite, the rule: x86 has no fast vector
+    store of some lanes (``vmaskmovpd`` is microcoded on AMD's cores, slow even with no lane
+    stored), and a store under an ``if`` per lane compiled to one for every row of the state and
+    of the finiteness check: a third of ``control_step``'s own time, sampled by ``perf`` at
+    1024 envs (the README's Speed section). So the check is arithmetic (``x * 0.0`` is NaN for a
+    NaN or an infinite ``x``, else a zero), the lanes that failed are counted, and a block with
+    none copies the new state whole; only a block with a failed lane stores lane by lane.
+    """
     n, nl = 2 * sys.n_dof, lanes_in_use(st)
-    finite = w.zero  # 1.0 where the lane's new state is finite
+    bad = w.zero  # 0.0 where the lane's new state is finite, NaN where it is not
     for t in range(nl):
-        finite[t] = 1.0
+        bad[t] = 0.0
     for i in range(n):
         for t in range(nl):
-            if not np.isfinite(w.x_new[i, t]):
-                finite[t] = 0.0
-    # a store where the lane's state is finite: masked stores, vectorised (a select between the
-    # new and the old value compiled to a scalar loop that loads from one of two addresses)
-    for i in range(n):
-        for t in range(nl):
-            if finite[t] != 0.0:
+            bad[t] += w.x_new[i, t] * 0.0
+    n_failed = 0
+    for t in range(nl):
+        n_failed += 0 if bad[t] == 0.0 else 1
+    if n_failed == 0:
+        for i in range(n):
+            for t in range(nl):
                 st.x[i, t] = w.x_new[i, t]
-    for t in range(nl):
-        if finite[t] == 0.0:
-            st.failed[t] = 1
+    else:
+        for i in range(n):
+            for t in range(nl):
+                if bad[t] == 0.0:
+                    st.x[i, t] = w.x_new[i, t]
+        for t in range(nl):
+            if bad[t] != 0.0:
+                st.failed[t] = 1
 
 
 @jit_inline

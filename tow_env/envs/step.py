@@ -794,9 +794,8 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
                 w.moved[t] = 0.0
             for k in range(task.n_rod_channels):
                 i = task.rod_channels[k]
-                for t in range(nl):
-                    if env.act[i, t] != w.setpoint[i, t]:
-                        w.moved[t] = 1.0  # the actuator can move this step: update the rods after it
+                for t in range(nl):  # the actuator can move this step: update the rods after it
+                    w.moved[t] += 1.0 if env.act[i, t] != w.setpoint[i, t] else 0.0  # no store under an if (accept_step)
         actuator_step(env.act, w.setpoint, task.act_gain, task.act_max_step, task.act_low, task.act_high, n_act, nl)
         if task.active_index >= 0:
             for t in range(nl):
