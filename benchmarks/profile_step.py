@@ -169,7 +169,20 @@ def main(argv: list[str] | None = None) -> None:
                 raise SystemExit("the worker did not start (see its error above)")
             data = os.path.join(folder, "perf.data")
             subprocess.run(
-                ["perf", "record", "-q", "-e", "cpu-clock:u", "-p", str(worker.pid), "-o", data, "--", "sleep", str(args.seconds)],
+                [
+                    "perf",
+                    "record",
+                    "-q",
+                    "-e",
+                    "cpu-clock:u",
+                    "-p",
+                    str(worker.pid),
+                    "-o",
+                    data,
+                    "--",
+                    "sleep",
+                    str(args.seconds),
+                ],
                 check=True,
                 capture_output=True,
             )

@@ -65,7 +65,10 @@ def _profiler() -> str | None:
 
 
 # Commands that need what a machine may lack: the reason to skip them there, or None.
-NEEDS = {"python benchmarks/count_instructions.py": _instruction_counter, "python benchmarks/profile_step.py": _profiler}
+NEEDS = {
+    "python benchmarks/count_instructions.py": _instruction_counter,
+    "python benchmarks/profile_step.py": _profiler,
+}
 
 # What a command must leave behind beyond its exit status 0.
 CHECKS = {"python -m rl_zoo3.train": _zoo_evaluated, "python evaluate.py --suite": _leaderboard_is_the_readmes}

@@ -794,8 +794,10 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
                 w.moved[t] = 0.0
             for k in range(task.n_rod_channels):
                 i = task.rod_channels[k]
-                for t in range(nl):  # the actuator can move this step: update the rods after it
-                    w.moved[t] += 1.0 if env.act[i, t] != w.setpoint[i, t] else 0.0  # no store under an if (accept_step)
+                # the actuator can move this step: update the rods after it (a sum: no store under an
+                # if, ``dynamics.accept_step`` says why)
+                for t in range(nl):
+                    w.moved[t] += 1.0 if env.act[i, t] != w.setpoint[i, t] else 0.0
         actuator_step(env.act, w.setpoint, task.act_gain, task.act_max_step, task.act_low, task.act_high, n_act, nl)
         if task.active_index >= 0:
             for t in range(nl):
