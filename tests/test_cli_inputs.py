@@ -318,6 +318,12 @@ def test_profile_step_bad_options(argv, name, capsys):
     rejects(capsys, profile.main, argv, name)
 
 
+@pytest.mark.parametrize("argv, name", [(["--num-envs", "0"], "--num-envs"), (["--num-threads", "0"], "--num-threads")])
+def test_bench_episode_bad_options(argv, name, capsys):
+    episode = load_script("benchmarks/bench_episode.py", "cli_bench_episode")
+    rejects(capsys, episode.main, argv, name)
+
+
 def test_profile_step_names_numbas_functions():
     """The mangled names numba gives compiled functions, as the profile prints them."""
     profile = load_script("benchmarks/profile_step.py", "cli_profile_step")
@@ -374,6 +380,7 @@ def _entry_points():
         "agents/validate.py",
         "benchmarks/ab_step.py",
         "benchmarks/bench_env.py",
+        "benchmarks/bench_episode.py",
         "benchmarks/bench_integrator.py",
         "benchmarks/control_authority.py",
         "benchmarks/count_instructions.py",

@@ -230,17 +230,22 @@ def _check_refill(core, block: int, seen: dict, kind, every: int = 1) -> None:
 def test_the_block_road_lookup_is_road_height_on_the_fade_in_and_past_the_period():
     """``step.fill_heights`` looks the block's road up in loops over lanes and leaves the fade-in
     and the period's remainder to ``road_height``: every height it writes must be
-    ``road_height``'s own, bit for bit, from the start (every wheel on the fade-in) to well past
-    a period of the road (episodes without a time limit at 30-40 km/h: 40 s of towing)."""
+    ``road_height``'s own, bit for bit, from the start (the main gear behind the road's start,
+    every wheel on the fade-in) to well past a period of the road (episodes without a time limit
+    at 30-40 km/h: 40 s of towing)."""
     venv = TowSlipOutVectorEnv(num_envs=70, max_episode_steps=None, speed_kmh=(30.0, 40.0))
     venv.reset(seed=5)
     core = venv.unwrapped.core
     task, period = core.tasks[0], core.tasks[0]["period"]
     rng = np.random.default_rng(0)
-    seen = {"fade": 0, "wrap": 0, "plain": 0}
+    seen = {"behind": 0, "fade": 0, "wrap": 0, "plain": 0}
 
-    def kind(pos, _):
-        return "wrap" if pos >= period else "fade" if pos < task["start"] + task["fade"] else "plain"
+    def kind(pos, _):  # behind the road's start the fade's weight is 0.0, a product in fill_heights
+        if pos >= period:
+            return "wrap"
+        if pos - task["start"] <= 0.0:
+            return "behind"
+        return "fade" if pos < task["start"] + task["fade"] else "plain"
 
     for _ in range(5):
         for b in range(core.n_blocks):

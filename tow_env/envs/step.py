@@ -1109,10 +1109,11 @@ def fill_heights(task, env, base, profiles, only, w):
     The block's rows are filled physics step by physics step, each in loops over the lanes: the
     front axles' distances (vectorised at constant speed, then each lane whose speed changes),
     for each wheel the profile samples and fractions (``road_index``, vectorised) and the
-    interpolation (``road_sample``: a load per lane from its own profile), and last, for the
-    lanes with a wheel on the fade-in or past the profile's period, the whole ``road_height``
-    (the fade's cosine and the period's remainder). Every height has the bits of
-    ``road_height`` (``tests/test_engine.py``).
+    interpolation (``road_sample``: a load per lane from its own profile), times the fade's
+    weight where it is 0.0 (a wheel behind the road's start), and last, for each wheel on the
+    fade-in past the start or past the profile's period, the whole ``road_height`` (the fade's
+    cosine and the period's remainder). Every height has the bits of ``road_height``
+    (``tests/test_engine.py``).
     """
     cap = env.heights.shape[0]
     if only >= 0:  # one lane: its rows from the block's current one on
@@ -1155,9 +1156,15 @@ def fill_heights(task, env, base, profiles, only, w):
                 index[t], frac[t] = road_index(task, front[t] - offset)
             for t in range(nl):
                 out[t] = road_sample(profiles[base + t], index[t], frac[t])
+            if task.fade > 0.0:  # behind the road's start the fade's weight is 0.0 (a product, no store under an if)
+                for t in range(nl):
+                    out[t] = out[t] * (0.0 if front[t] - offset - task.start <= 0.0 else 1.0)
         for t in range(nl):  # the lookups road_sample alone does not give
             if (task.fade > 0.0 and front[t] - far < edge) or front[t] - near >= task.period:
-                heights_at(task, profiles[base + t], front[t], t, heights)
+                for wheel in range(N_ROAD):  # the wheels on the fade-in or past the period
+                    pos = front[t] - task.offsets[wheel]
+                    if (task.fade > 0.0 and pos < edge and pos - task.start > 0.0) or pos >= task.period:
+                        heights[wheel, t] = road_height(task, profiles[base + t], pos)
 
 
 @jit
