@@ -238,12 +238,9 @@ def main(argv: list[str] | None = None) -> None:
                     print(f"\n{name}: {count} samples, {masked} on masked loads and stores or just after them")
                     for first, last, hits in hot_stretches(code, offsets[name], args.hot):
                         print(f"  {100.0 * hits / count:5.1f} % of it at +{code[first][0]:#x}..+{code[last][0]:#x}:")
-                        per = collections.Counter()
-                        for o, c in offsets[name].items():
-                            per[o] += c
                         for o, text in code[first : last + 1]:
-                            if per[o] >= max(2, hits // 40):
-                                print(f"      {per[o]:5d}  +{o:#06x}  {text[:70]}")
+                            if offsets[name][o] >= max(2, hits // 40):
+                                print(f"      {offsets[name][o]:5d}  +{o:#06x}  {text[:70]}")
         finally:
             if worker.poll() is None:
                 worker.kill()

@@ -516,13 +516,14 @@ def accept_step(sys, st, w):
     """Take ``w.x_new`` as each lane's state if it is finite; else keep the lane's last finite
     state and flag it in ``st.failed`` (the env then terminates with ``numerical_failure``).
 
-    Without a conditional store where every lane is finite, the rule: x86 has no fast vector
-    store of some lanes (``vmaskmovpd`` is microcoded on AMD's cores, slow even with no lane
-    stored), and a store under an ``if`` per lane compiled to one for every row of the state and
-    of the finiteness check: a third of ``control_step``'s own time, sampled by ``perf`` at
-    1024 envs (the README's Speed section). So the check is arithmetic (``x * 0.0`` is NaN for a
-    NaN or an infinite ``x``, else a zero), the lanes that failed are counted, and a block with
-    none copies the new state whole; only a block with a failed lane stores lane by lane.
+    No store under an ``if`` where every lane is finite (the rule): x86 has no fast vector store
+    of some lanes (``vmaskmovpd`` is microcoded on AMD's cores, slow even when it stores no
+    lane), and a store under an ``if`` per lane compiled to one for every row of the state and of
+    the finiteness check: a third of ``control_step``'s own samples at 1024 envs
+    (``benchmarks/profile_step.py``, the README's Speed section). So the check is arithmetic
+    (``x * 0.0`` is NaN for a NaN or an infinite ``x``, else a zero), the lanes that failed are
+    counted, and a block with none copies its new state whole; only a block with a failed lane
+    stores lane by lane.
     """
     n, nl = 2 * sys.n_dof, lanes_in_use(st)
     bad = w.zero  # 0.0 where the lane's new state is finite, NaN where it is not
