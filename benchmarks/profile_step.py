@@ -219,17 +219,14 @@ def main(argv: list[str] | None = None) -> None:
             for name, count in by_function.most_common(14):
                 print(f"  {100.0 * count / max(total, 1):6.2f} %  {name}")
             if args.hot:
-                for name, count in by_function.most_common():
-                    if name.startswith("[") or count < 0.02 * total:
-                        continue
-                    start = functions_start(starts, name)
-                    worker.stdin.write(f"{start} {start + max(offsets[name]) + 64}\n")
+                start_of = {name: address for address, name in starts}  # the names are unique
+                hot = [(n, c) for n, c in by_function.most_common() if not n.startswith("[") and c >= 0.02 * total]
+                for name, _ in hot:
+                    worker.stdin.write(f"{start_of[name]} {start_of[name] + max(offsets[name]) + 64}\n")
                 worker.stdin.close()
                 worker.wait(timeout=60)
-                for name, count in by_function.most_common():
-                    if name.startswith("[") or count < 0.02 * total:
-                        continue
-                    code = disassemble(Path(folder) / f"code_{functions_start(starts, name)}.bin")
+                for name, count in hot:
+                    code = disassemble(Path(folder) / f"code_{start_of[name]}.bin")
                     masked = sum(
                         offsets[name][o] + (offsets[name][code[k + 1][0]] if k + 1 < len(code) else 0)
                         for k, (o, text) in enumerate(code)
@@ -245,11 +242,6 @@ def main(argv: list[str] | None = None) -> None:
             if worker.poll() is None:
                 worker.kill()
                 worker.wait()
-
-
-def functions_start(starts: list[tuple[int, str]], name: str) -> int:
-    """The address of the first function named ``name``."""
-    return next(a for a, n in starts if n == name)
 
 
 if __name__ == "__main__":
