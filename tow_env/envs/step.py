@@ -300,6 +300,7 @@ TOW_ACC_SCALE = 2.0  # m/s^2: the tow acceleration's observation is a_x / TOW_AC
 
 
 # the per-step summary in STEP_WORK.summary: what reward, termination and info read
+# (S_DISENGAGED counts the physics steps with every clamp contact open; termination reads > 0)
 S_TRACTOR_MS, S_NOSE_MS, S_FORCE_MS, S_OPEN, S_DISENGAGED, S_U_MAX, S_STRUT_MAX, S_ROD_MAX = range(8)
 S_LIFT = 8  # S_LIFT + i: share of the physics steps road tyre ROAD_TYRES[i] was off the road
 S_LIFT_TRACTOR = S_LIFT + N_ROAD  # share with either tractor tyre off the road (the lift-off cost's)
@@ -839,12 +840,12 @@ def control_step(task, sys, env, base, profiles, actions, noise, obs, out, w):
             for t in range(nl):
                 plat, front, rear = f[PLATFORM, t] <= 0.0, f[FRONT_ROD, t] <= 0.0, f[REAR_ROD, t] <= 0.0
                 s[S_OPEN, t] += 1.0 if (plat or front or rear) else 0.0
-                s[S_DISENGAGED, t] = 1.0 if (plat and front and rear) else s[S_DISENGAGED, t]
+                s[S_DISENGAGED, t] += 1.0 if (plat and front and rear) else 0.0  # a count: no masked store
         else:
             for t in range(nl):
                 plat = f[PLATFORM, t] <= 0.0
                 s[S_OPEN, t] += 1.0 if plat else 0.0
-                s[S_DISENGAGED, t] = 1.0 if plat else s[S_DISENGAGED, t]
+                s[S_DISENGAGED, t] += 1.0 if plat else 0.0
         for t in range(nl):
             u[t] = 0.0
         for m in range(n_dof):
@@ -1109,10 +1110,11 @@ def fill_heights(task, env, base, profiles, only, w):
     The block's rows are filled physics step by physics step, each in loops over the lanes: the
     front axles' distances (vectorised at constant speed, then each lane whose speed changes),
     for each wheel the profile samples and fractions (``road_index``, vectorised) and the
-    interpolation (``road_sample``: a load per lane from its own profile), times the fade's
-    weight where it is 0.0 (a wheel behind the road's start), and last, for each wheel on the
-    fade-in past the start or past the profile's period, the whole ``road_height`` (the fade's
-    cosine and the period's remainder). Every height has the bits of ``road_height``
+    interpolation (``road_sample``: a load per lane from its own profile); last, in each lane
+    with a wheel short of the fade's end or past the profile's period, lane by lane: a wheel
+    behind the road's start gets its sample times the fade's weight there, 0.0; one on the
+    fade-in past the start, or past the period, the whole ``road_height`` (the fade's cosine, the
+    period's remainder). No work for the lanes past the fade-in. Every height has the bits of ``road_height``
     (``tests/test_engine.py``).
     """
     cap = env.heights.shape[0]
@@ -1156,13 +1158,12 @@ def fill_heights(task, env, base, profiles, only, w):
                 index[t], frac[t] = road_index(task, front[t] - offset)
             for t in range(nl):
                 out[t] = road_sample(profiles[base + t], index[t], frac[t])
-            if task.fade > 0.0:  # behind the road's start the fade's weight is 0.0 (a product, no store under an if)
-                for t in range(nl):
-                    out[t] = out[t] * (0.0 if front[t] - offset - task.start <= 0.0 else 1.0)
-        for t in range(nl):  # the lookups road_sample alone does not give
+        for t in range(nl):  # the heights road_sample alone does not give
             if (task.fade > 0.0 and front[t] - far < edge) or front[t] - near >= task.period:
-                for wheel in range(N_ROAD):  # the wheels on the fade-in or past the period
+                for wheel in range(N_ROAD):  # the wheels behind the start, on the fade-in or past the period
                     pos = front[t] - task.offsets[wheel]
+                    if task.fade > 0.0 and pos - task.start <= 0.0:  # the fade's weight 0.0, as road_height's
+                        heights[wheel, t] = heights[wheel, t] * 0.0
                     if (task.fade > 0.0 and pos < edge and pos - task.start > 0.0) or pos >= task.period:
                         heights[wheel, t] = road_height(task, profiles[base + t], pos)
 
