@@ -26,6 +26,7 @@ import tow_env
 from tow_env import dynamics
 from tow_env.envs import TowSlipOutEnv, TowSlipOutVectorEnv
 from tow_env.envs.interface import termination_name
+from tow_env.road import fade_window
 
 ROOT = Path(__file__).resolve().parents[1]
 RANDOMISED = dict(aircraft_mass=(50000.0, 70000.0), aircraft_cg=(14.0, 15.5), tyre_stiffness_scale=(0.8, 1.2))
@@ -416,7 +417,7 @@ def test_add_product_is_the_column_by_column_sum_bit_for_bit(n_in):
 
 
 def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
-    """``dynamics.rod_power`` and ``rod_sine`` (arithmetic, so that the rods' loop over lanes
+    """``dynamics.rod_power`` and ``sine`` (arithmetic, so that the rods' loop over lanes
     vectorises) against the C library's ``pow`` and ``sin`` (``math``'s, which the kernel called
     before): on the rods' inputs (preload over the nose tyre's C, exponent 1/n; angles in (0, 90)
     degrees) and far beyond them, within 2 and 3 ulp, most values exact; ``rod_power`` is 0 at 0
@@ -430,7 +431,7 @@ def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
         for i in range(x.size):
             power[i] = dynamics.rod_power(x[i], p)
         for i in range(angles.size):
-            sine[i] = dynamics.rod_sine(angles[i])
+            sine[i] = dynamics.sine(angles[i] * dynamics.DEG)
         return power, sine
 
     rng = np.random.default_rng(0)
@@ -445,6 +446,35 @@ def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
         assert zero_one.tolist() == [0.0, 1.0]
     ref = np.array([math.sin(a * (math.pi / 180.0)) for a in angles])
     assert (np.abs(sine - ref) / np.spacing(ref)).max() <= 3.0 and (sine == ref).mean() > 0.7
+
+
+def test_the_fade_weight_is_the_raised_cosine():
+    """``step.fade_weight`` (``sin(pi u / 2)^2`` by ``dynamics.sine``'s series, so that the refill's
+    and the preview's loops over lanes vectorise) is the raised cosine ``(1 - cos(pi u)) / 2`` of
+    ``road.fade_window`` to within 4 ulp of 1 everywhere on the fade (2.5 here; against the ramp
+    to 40 digits, this form 2.5 ulp and the cosine form 1 ulp: a scratch check with mpmath),
+    exactly 0.0 at and behind the road's start and 1.0 from the fade's end on, and never
+    decreases along the road."""
+    import numba
+
+    from tow_env.envs import step
+
+    @numba.njit
+    def weights(d, fade):
+        out = np.empty(d.size)
+        for i in range(d.size):
+            out[i] = step.fade_weight(d[i], fade, 1.0 / fade)
+        return out
+
+    for fade in (10.0, 3.7, 0.02):
+        d = np.concatenate([np.linspace(-1.0, 0.0, 101), np.sort(np.random.default_rng(1).uniform(0.0, fade, 20_000))])
+        d = np.concatenate([d, np.linspace(fade, 2.0 * fade, 101), [fade * (1.0 - 1e-15), 1e9]])
+        w = weights(d, fade)
+        ref = fade_window(d, fade)
+        assert np.abs(w - ref).max() <= 4.0 * np.spacing(1.0), fade
+        assert np.all(w[d <= 0.0] == 0.0) and not np.signbit(w[d <= 0.0]).any()
+        assert np.all(w[d >= fade] == 1.0)
+        assert np.all(np.diff(w) >= 0.0), fade
 
 
 # --------------------------------------------------------------------------- compilation

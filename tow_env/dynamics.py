@@ -46,7 +46,7 @@ LAW_BILATERAL, LAW_ONE_SIDED, LAW_POWER = 0, 1, 2
 """Contact laws: linear spring-damper (struts; every element of the tangent model), the same
 clipped at zero (tyres on the road), and the nose tyre's power law, clipped at zero."""
 TINY = float(np.finfo(np.float64).tiny)  # smallest normal float (power_law_tangent's zero load)
-# The rods' power and sine as arithmetic (``rod_power``, ``rod_sine``): Horner coefficients,
+# The rods' power and the sine as arithmetic (``rod_power``, ``sine``): Horner coefficients,
 # highest order first, and fdlibm's split of ln 2 (its high part has 11 trailing zero bits, so
 # k * LN2_HI is exact for every exponent k of a float64).
 SIN_TAYLOR = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(11, -1, -1))  # sin x / x in x^2, to x^22
@@ -261,11 +261,12 @@ def rod_power(x, p):
 
 
 @jit_inline
-def rod_sine(angle_deg):
-    """``sin`` of a rod angle in (0, 90) degrees (``actuators`` and ``params`` hold the angles
-    there), as its Taylor series to x^23 (the next term is below 1e-20 at 90 degrees): for the
-    reason of ``rod_power``. Within 3 ulp of the C library's ``sin`` of the angle in radians."""
-    x = angle_deg * DEG
+def sine(x):
+    """``sin x`` for ``|x| <= pi / 2`` as its Taylor series to x^23 (the next term is below 1e-20
+    there): for the reason of ``rod_power``, a loop over lanes that calls it vectorises. Within 3
+    ulp of the C library's ``sin`` (``tests/test_engine.py``). For the rods' angles (in (0, 90)
+    degrees: ``actuators`` and ``params`` hold them there) and the road's fade
+    (``envs/step.fade_weight``)."""
     x2 = x * x
     q = 0.0
     for coef in SIN_TAYLOR:
@@ -282,7 +283,7 @@ def set_rod(sys, st, e, t, preload, sine, delta0, keep):
     A rod's cylinder is locked between adjustments, so a preload is set by moving it: its static
     compression becomes the one at which the tyre law gives the preload with the wheel at the
     reference position (``model.set_clamp`` explains the convention): ``power_law_tangent``'s
-    ``delta0``, ``k`` and ``c``, its power and the sine from ``rod_power`` and ``rod_sine``
+    ``delta0``, ``k`` and ``c``, its power and the sine from ``rod_power`` and ``sine``
     (``envs/step.move_rods``).
     """
     k = sys.tyre_n * preload / max(delta0, TINY)

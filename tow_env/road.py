@@ -491,8 +491,9 @@ def fade_window(t: np.ndarray, fade_in: float) -> np.ndarray:
     """Raised-cosine ramp from 0 to 1 over ``fade_in`` (1 everywhere if ``fade_in`` = 0).
 
     ``simulate`` fades the wheel inputs over time (s); the env fades the surface over distance
-    (m) from the front axle's start (its compiled lookup, ``envs/step.py``, evaluates the same
-    ramp), so its preview sees what the wheels will feel.
+    (m) from the front axle's start (its compiled lookup evaluates the same ramp as
+    ``sin(pi u / 2)^2`` by a series, within 4 ulp of 1 of this one: ``envs/step.fade_weight``),
+    so its preview sees what the wheels will feel.
     """
     if fade_in <= 0.0:
         return np.ones_like(t)

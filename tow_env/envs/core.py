@@ -52,6 +52,7 @@ def task_record(task: Task, interface: Interface) -> np.ndarray:
         h=task.physics_dt,
         start=task.start_position,
         fade=task.road.fade_distance,
+        inv_fade=1.0 / task.road.fade_distance if task.road.fade_distance > 0.0 else 0.0,
         road_dx=task.road.road_dx,
         inv_dx=1.0 / task.road.road_dx,
         period=task.road.period,

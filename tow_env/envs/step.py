@@ -54,6 +54,7 @@ import numpy as np
 from .. import dynamics
 from .._jit import float_bits, jit, jit_ieee, jit_inline, jit_parallel, prange
 from ..dynamics import (
+    DEG,
     LANES,
     MAX_STATE,
     N_ROAD,
@@ -64,8 +65,8 @@ from ..dynamics import (
     lanes_in_use,
     load_tables,
     rod_power,
-    rod_sine,
     set_rod,
+    sine,
 )
 
 MAX_ACT = 8  # actuator channels an action set may have
@@ -232,6 +233,7 @@ TASK = np.dtype(
         ("h", np.float64),  # physics step (s)
         ("start", np.float64),  # front axle's start along the road (m): every wheel on the profile
         ("fade", np.float64),  # fade-in distance of the surface (m)
+        ("inv_fade", np.float64),  # 1 / fade (0 without a fade)
         ("road_dx", np.float64),
         ("inv_dx", np.float64),  # 1 / road_dx
         ("period", np.float64),  # road period (m): the profile repeats
@@ -492,12 +494,19 @@ def speed_now(task, env, t):
     return vs + (env.speed[t] - vs) * (up - down)
 
 
+HALF_PI = 0.5 * np.pi
+
+
 @jit_inline
-def fade_weight(d, fade):
-    """Raised-cosine ramp from 0 to 1 over ``fade`` metres of distance ``d`` (``road.fade_window``)."""
-    if d >= fade:
-        return 1.0
-    return 0.5 * (1.0 - np.cos(np.pi * min(max(d / fade, 0.0), 1.0)))
+def fade_weight(d, fade, inv_fade):
+    """Raised-cosine ramp from 0 to 1 over ``fade`` metres (``inv_fade = 1 / fade``) of distance
+    ``d`` (``road.fade_window``'s ramp): ``(1 - cos(pi u)) / 2 = sin(pi u / 2)^2``, ``u = d / fade``
+    clamped to [0, 1], with ``dynamics.sine``'s series, so that a loop over lanes vectorises
+    (libm's ``cos`` is a call per lane: ``fill_heights`` took the fade-in lane by lane); exactly
+    0.0 at ``d <= 0``, 1.0 at ``d >= fade``, within 4 ulp of 1 of the cosine form between
+    (``tests/test_engine.py``; a weight times a height of centimetres: 1e-17 m)."""
+    s = sine(HALF_PI * min(max(d * inv_fade, 0.0), 1.0))
+    return 1.0 if d >= fade else min(s * s, 1.0)
 
 
 @jit_inline
@@ -507,9 +516,7 @@ def road_height(task, profile, pos):
     Linear between profile samples. The surface, not the wheel input, is faded, so the preview
     sees what the wheels will feel; every episode starts at rest on a flat road.
     """
-    weight = 1.0
-    if task.fade > 0.0 and pos < task.start + task.fade:
-        weight = fade_weight(pos - task.start, task.fade)
+    weight = fade_weight(pos - task.start, task.fade, task.inv_fade) if task.fade > 0.0 else 1.0
     if pos >= task.period:
         pos = pos % task.period
     i0, frac = road_index(task, pos)
@@ -630,21 +637,29 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
         col += 1
     if task.preview_points > 0:
         front, index, frac = w.front, w.lookup_index, w.lookup_frac
-        edge, scale_p = task.start + task.fade, task.preview_scale
+        scale_p = task.preview_scale
         for t in range(nl):
             front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
+        last = front[0]  # the lane farthest behind (fill_heights' test of the fade)
+        for t in range(nl):
+            last = min(last, front[t])
         for i in range(task.preview_points):
-            # as fill_heights: the samples and fractions (vectorised), the loads, then the whole
-            # road_height (its fade's cosine, its period's remainder) for the lanes that need it;
-            # elsewhere road_height is road_sample times 1.0, so every height has its bits
+            # as fill_heights: the samples and fractions, the loads and the fade's weight while a
+            # point is short of the fade's end (vectorised), then the whole road_height (its
+            # period's remainder) for the lanes past the period: every height has its bits
             ahead = task.preview_distance * (i + 1) / task.preview_points
             for t in range(nl):
                 index[t], frac[t] = road_index(task, front[t] + ahead)
-            for t in range(nl):
-                o[col, t] = road_sample(profiles[base + t], index[t], frac[t]) / scale_p
+            if task.fade > 0.0 and (last + ahead) - task.start < task.fade:
+                for t in range(nl):
+                    weight = fade_weight(front[t] + ahead - task.start, task.fade, task.inv_fade)
+                    o[col, t] = road_sample(profiles[base + t], index[t], frac[t]) * weight / scale_p
+            else:
+                for t in range(nl):
+                    o[col, t] = road_sample(profiles[base + t], index[t], frac[t]) / scale_p
             for t in range(nl):
                 pos = front[t] + ahead
-                if (task.fade > 0.0 and pos < edge) or pos >= task.period:
+                if pos >= task.period:
                     o[col, t] = road_height(task, profiles[base + t], pos) / scale_p
             col += 1
     if task.full_state:
@@ -983,13 +998,13 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
 
     Rod by rod, in loops over the lanes that each touch two or three arrays and neither branch
     nor call, which the compiler vectorises (a loop over more arrays needs more run-time overlap
-    checks than it will emit): the preloads, the sines (``dynamics.rod_sine``), the static
+    checks than it will emit): the preloads, the sines (``dynamics.sine``), the static
     compressions (``dynamics.rod_power``), then the tables, every lane computed and the unmoved
     ones kept by a select. Inlined into ``control_step`` (compiled on its own, the same loops did
     not vectorise) and ``rods_of_lane``.
     """
     inv_n = 1.0 / sys.tyre_n
-    preload, sine, delta0 = w.rod[0], w.rod[1], w.rod[2]
+    preload, sin_angle, delta0 = w.rod[0], w.rod[1], w.rod[2]
     for r in range(2):
         e = 3 + r
         chp, cha = task.rod_preload_channel[r], task.rod_angle_channel[r]
@@ -997,11 +1012,11 @@ def move_rods(task, sys, env, w, lo, hi, moved_only):
         for t in range(lo, hi):
             preload[t] = env.act[chp, t] if chp >= 0 else nominal_preload
         for t in range(lo, hi):
-            sine[t] = rod_sine(env.act[cha, t] if cha >= 0 else nominal_angle)
+            sin_angle[t] = sine((env.act[cha, t] if cha >= 0 else nominal_angle) * DEG)
         for t in range(lo, hi):
             delta0[t] = rod_power(preload[t] / sys.tyre_c[t], inv_n)
         for t in range(lo, hi):
-            set_rod(sys, env, e, t, preload[t], sine[t], delta0[t], moved_only and w.moved[t] == 0.0)
+            set_rod(sys, env, e, t, preload[t], sin_angle[t], delta0[t], moved_only and w.moved[t] == 0.0)
 
 
 @jit_ieee
@@ -1110,12 +1125,10 @@ def fill_heights(task, env, base, profiles, only, w):
     The block's rows are filled physics step by physics step, each in loops over the lanes: the
     front axles' distances (vectorised at constant speed, then each lane whose speed changes),
     for each wheel the profile samples and fractions (``road_index``, vectorised) and the
-    interpolation (``road_sample``: a load per lane from its own profile); last, in each lane
-    with a wheel short of the fade's end or past the profile's period, lane by lane: a wheel
-    behind the road's start gets its sample times the fade's weight there, 0.0; one on the
-    fade-in past the start, or past the period, the whole ``road_height`` (the fade's cosine, the
-    period's remainder). No work for the lanes past the fade-in. Every height has the bits of ``road_height``
-    (``tests/test_engine.py``).
+    interpolation (``road_sample``: a load per lane from its own profile), times the fade's
+    weight (``fade_weight``, vectorised) while a wheel of the block is short of the fade's end;
+    last, lane by lane, for each wheel past the profile's period, the whole ``road_height`` (the
+    period's remainder). Every height has the bits of ``road_height`` (``tests/test_engine.py``).
     """
     cap = env.heights.shape[0]
     if only >= 0:  # one lane: its rows from the block's current one on
@@ -1134,7 +1147,7 @@ def fill_heights(task, env, base, profiles, only, w):
     env.hp = 0
     nl = lanes_in_use(env)
     front, index, frac = w.front, w.lookup_index, w.lookup_frac
-    edge, near, far = task.start + task.fade, task.offsets[0], task.offsets[0]
+    near, far = task.offsets[0], task.offsets[0]
     for wheel in range(1, N_ROAD):  # the wheels nearest and farthest behind the front axle
         near, far = min(near, task.offsets[wheel]), max(far, task.offsets[wheel])
     for k in range(cap):
@@ -1151,6 +1164,12 @@ def fill_heights(task, env, base, profiles, only, w):
                     tow_acc[t] = a_x
                 else:
                     front[t] = front_position(task, env, t, time)
+        fading = False  # a wheel of the block short of the fade's end: each wheel's weight, vectorised
+        if task.fade > 0.0:
+            last = front[0]  # the lane farthest behind: its main gear's weight is the least (rounding is monotonic)
+            for t in range(nl):
+                last = min(last, front[t])
+            fading = (last - far) - task.start < task.fade
         heights = env.heights[k]
         for wheel in range(N_ROAD):
             offset, out = task.offsets[wheel], heights[wheel]
@@ -1158,13 +1177,14 @@ def fill_heights(task, env, base, profiles, only, w):
                 index[t], frac[t] = road_index(task, front[t] - offset)
             for t in range(nl):
                 out[t] = road_sample(profiles[base + t], index[t], frac[t])
-        for t in range(nl):  # the heights road_sample alone does not give
-            if (task.fade > 0.0 and front[t] - far < edge) or front[t] - near >= task.period:
-                for wheel in range(N_ROAD):  # the wheels behind the start, on the fade-in or past the period
+            if fading:  # road_height's weight (1.0 past the fade, 0.0 behind the road's start)
+                for t in range(nl):
+                    out[t] = out[t] * fade_weight(front[t] - offset - task.start, task.fade, task.inv_fade)
+        for t in range(nl):  # past the profile's period: the remainder, lane by lane
+            if front[t] - near >= task.period:
+                for wheel in range(N_ROAD):
                     pos = front[t] - task.offsets[wheel]
-                    if task.fade > 0.0 and pos - task.start <= 0.0:  # the fade's weight 0.0, as road_height's
-                        heights[wheel, t] = heights[wheel, t] * 0.0
-                    if (task.fade > 0.0 and pos < edge and pos - task.start > 0.0) or pos >= task.period:
+                    if pos >= task.period:
                         heights[wheel, t] = road_height(task, profiles[base + t], pos)
 
 
