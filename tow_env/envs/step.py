@@ -637,7 +637,12 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
         col += 1
     if task.preview_points > 0:
         front, index, frac = w.front, w.lookup_index, w.lookup_frac
-        scale_p = task.preview_scale
+        scale_p, start, fade, inv_fade = (
+            task.preview_scale,
+            task.start,
+            task.fade,
+            task.inv_fade,
+        )  # locals: fill_heights
         for t in range(nl):
             front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
         last = front[0]  # the lane farthest behind (fill_heights' test of the fade)
@@ -650,9 +655,9 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
             ahead = task.preview_distance * (i + 1) / task.preview_points
             for t in range(nl):
                 index[t], frac[t] = road_index(task, front[t] + ahead)
-            if task.fade > 0.0 and (last + ahead) - task.start < task.fade:
+            if fade > 0.0 and (last + ahead) - start < fade:
                 for t in range(nl):
-                    weight = fade_weight(front[t] + ahead - task.start, task.fade, task.inv_fade)
+                    weight = fade_weight(front[t] + ahead - start, fade, inv_fade)
                     o[col, t] = road_sample(profiles[base + t], index[t], frac[t]) * weight / scale_p
             else:
                 for t in range(nl):
@@ -1126,7 +1131,7 @@ def fill_heights(task, env, base, profiles, only, w):
     front axles' distances (vectorised at constant speed, then each lane whose speed changes),
     for each wheel the profile samples and fractions (``road_index``, vectorised) and the
     interpolation (``road_sample``: a load per lane from its own profile), times the fade's
-    weight (``fade_weight``, vectorised) while a wheel of the block is short of the fade's end;
+    weight (``fade_weight``, vectorised) while the wheel is short of the fade's end in a lane;
     last, lane by lane, for each wheel past the profile's period, the whole ``road_height`` (the
     period's remainder). Every height has the bits of ``road_height`` (``tests/test_engine.py``).
     """
@@ -1147,9 +1152,12 @@ def fill_heights(task, env, base, profiles, only, w):
     env.hp = 0
     nl = lanes_in_use(env)
     front, index, frac = w.front, w.lookup_index, w.lookup_frac
-    near, far = task.offsets[0], task.offsets[0]
-    for wheel in range(1, N_ROAD):  # the wheels nearest and farthest behind the front axle
-        near, far = min(near, task.offsets[wheel]), max(far, task.offsets[wheel])
+    near = task.offsets[0]
+    for wheel in range(1, N_ROAD):  # the wheel nearest behind the front axle
+        near = min(near, task.offsets[wheel])
+    # the fade's numbers as locals: read from the task record inside a loop that stores to another
+    # record's array, they are reloaded each lane (the store might change them) and the loop stays scalar
+    start, fade, inv_fade = task.start, task.fade, task.inv_fade
     for k in range(cap):
         tow_acc = env.tow_acc[k]
         for t in range(nl):
@@ -1164,12 +1172,9 @@ def fill_heights(task, env, base, profiles, only, w):
                     tow_acc[t] = a_x
                 else:
                     front[t] = front_position(task, env, t, time)
-        fading = False  # a wheel of the block short of the fade's end: each wheel's weight, vectorised
-        if task.fade > 0.0:
-            last = front[0]  # the lane farthest behind: its main gear's weight is the least (rounding is monotonic)
-            for t in range(nl):
-                last = min(last, front[t])
-            fading = (last - far) - task.start < task.fade
+        last, first = front[0], front[0]  # the lanes farthest behind and ahead (a wheel's weight
+        for t in range(nl):  # grows along the road, and rounding is monotonic)
+            last, first = min(last, front[t]), max(first, front[t])
         heights = env.heights[k]
         for wheel in range(N_ROAD):
             offset, out = task.offsets[wheel], heights[wheel]
@@ -1177,9 +1182,13 @@ def fill_heights(task, env, base, profiles, only, w):
                 index[t], frac[t] = road_index(task, front[t] - offset)
             for t in range(nl):
                 out[t] = road_sample(profiles[base + t], index[t], frac[t])
-            if fading:  # road_height's weight (1.0 past the fade, 0.0 behind the road's start)
-                for t in range(nl):
-                    out[t] = out[t] * fade_weight(front[t] - offset - task.start, task.fade, task.inv_fade)
+            if fade > 0.0 and (last - offset) - start < fade:  # road_height's weight, short of the fade's end
+                if (first - offset) - start <= 0.0:  # in every lane behind the road's start: 0.0
+                    for t in range(nl):
+                        out[t] = out[t] * 0.0
+                else:  # 0.0 behind the start, 1.0 past the fade
+                    for t in range(nl):
+                        out[t] = out[t] * fade_weight(front[t] - offset - start, fade, inv_fade)
         for t in range(nl):  # past the profile's period: the remainder, lane by lane
             if front[t] - near >= task.period:
                 for wheel in range(N_ROAD):
