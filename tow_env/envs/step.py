@@ -637,12 +637,8 @@ def observe(task, sys, env, base, profiles, noise, obs, w, only):
         col += 1
     if task.preview_points > 0:
         front, index, frac = w.front, w.lookup_index, w.lookup_frac
-        scale_p, start, fade, inv_fade = (
-            task.preview_scale,
-            task.start,
-            task.fade,
-            task.inv_fade,
-        )  # locals: fill_heights
+        scale_p = task.preview_scale
+        start, fade, inv_fade = task.start, task.fade, task.inv_fade  # locals, as fill_heights says why
         for t in range(nl):
             front[t] = front_position(task, env, t, env.n_sub[t] * task.h)
         last = front[0]  # the lane farthest behind (fill_heights' test of the fade)
