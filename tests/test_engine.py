@@ -467,8 +467,9 @@ def test_the_fade_weight_is_the_raised_cosine():
         return out
 
     for fade in (10.0, 3.7, 0.02):
-        d = np.concatenate([np.linspace(-1.0, 0.0, 101), np.sort(np.random.default_rng(1).uniform(0.0, fade, 20_000))])
-        d = np.concatenate([d, np.linspace(fade, 2.0 * fade, 101), [fade * (1.0 - 1e-15), 1e9]])
+        inside = np.random.default_rng(1).uniform(0.0, fade, 20_000)
+        d = np.sort(np.concatenate([np.linspace(-1.0, 0.0, 101), inside, np.linspace(fade, 2.0 * fade, 101)]))
+        d = np.concatenate([d[d < fade], [fade * (1.0 - 1e-15), np.nextafter(fade, 0.0)], d[d >= fade], [1e9]])
         w = weights(d, fade)
         ref = fade_window(d, fade)
         assert np.abs(w - ref).max() <= 4.0 * np.spacing(1.0), fade
