@@ -451,8 +451,7 @@ def test_the_rods_power_and_sine_are_libms_to_a_few_ulp():
 def test_the_fade_weight_is_the_raised_cosine():
     """``step.fade_weight`` (``sin(pi u / 2)^2`` by ``dynamics.sine``'s series, so that the refill's
     and the preview's loops over lanes vectorise) is the raised cosine ``(1 - cos(pi u)) / 2`` of
-    ``road.fade_window`` to within 4 ulp of 1 everywhere on the fade (2.5 here; against the ramp
-    to 40 digits, this form 2.5 ulp and the cosine form 1 ulp: a scratch check with mpmath),
+    ``road.fade_window`` to within 4 ulp of 1 everywhere on the fade (2.5 on these points),
     exactly 0.0 at and behind the road's start and 1.0 from the fade's end on, and never
     decreases along the road."""
     import numba
