@@ -9,7 +9,7 @@ Steps ``TowSlipOut-v0``'s native vector env (random actions, drawn beforehand) f
 through the 1000 steps of its episodes, timing every ``step()``. Every 25th step or
 so refills the road heights under the wheels for the next ``HEIGHT_ROWS`` physics steps
 (``envs/step.fill_heights``); at an episode's start the road fades in (its first ``fade`` metres,
-where the wheels read the whole ``road_height``, lane by lane, until the main gear is past it), so
+where the heights take the fade's weight, ``envs/step.fade_weight``, until the main gear is past it), so
 the medians are printed separately for the steps with a refill and without one, by stretch of the
 episode. The first step after the env is made (memory touched for the first time) is left out.
 """

@@ -351,11 +351,26 @@ def test_count_instructions_reads_perf_output():
         (["--tree", ".", "--pairs", "-1"], "--pairs"),
         (["--tree", ".", "--num-threads", "0"], "--num-threads"),
         (["--tree", "no/such/tree"], "--tree"),
+        (["--tree", ".", "--resets", "-2"], "--resets"),
+        (["--tree", ".", "--resets", "3", "--episodes"], "--resets"),
     ],
 )
 def test_ab_step_bad_options(argv, name, capsys):
     ab = load_script("benchmarks/ab_step.py", "cli_ab_step")
     rejects(capsys, ab.main, argv, name)
+
+
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["--num-envs", "0"], "--num-envs"),
+        (["--repeats", "0"], "--repeats"),
+        (["--num-threads", "-1"], "--num-threads"),
+    ],
+)
+def test_bench_reset_bad_options(argv, name, capsys):
+    bench = load_script("benchmarks/bench_reset.py", "cli_bench_reset")
+    rejects(capsys, bench.main, argv, name)
 
 
 def test_control_authority_out_is_a_file(tmp_path, capsys):
@@ -382,6 +397,7 @@ def _entry_points():
         "benchmarks/bench_env.py",
         "benchmarks/bench_episode.py",
         "benchmarks/bench_integrator.py",
+        "benchmarks/bench_reset.py",
         "benchmarks/control_authority.py",
         "benchmarks/count_instructions.py",
         "benchmarks/profile_step.py",

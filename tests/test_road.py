@@ -344,6 +344,30 @@ def test_episode_profiles_are_each_episode_made_alone_bit_for_bit() -> None:
     assert len(memo) == 60  # 61 roads, one twice: each surface kept once
 
 
+def test_a_failing_synthesis_block_is_raised_and_its_threads_end(monkeypatch) -> None:
+    """A block that raises on a synthesis thread raises in the caller (the first such error),
+    after every thread has ended: the batch neither hangs nor leaves threads behind."""
+    import threading
+
+    synthesise, calls = road._synthesis_block, []
+
+    def failing(grid, phases, *out):
+        calls.append(len(phases))
+        if len(calls) == 2:
+            raise MemoryError("block 2")
+        return synthesise(grid, phases, *out)
+
+    monkeypatch.setattr(road, "_synthesis_block", failing)
+    roads = [("A", 0, seed, 20.0, (), 0) for seed in range(5 * road._SYNTHESIS_ROWS)]
+    before = threading.active_count()
+    for threads in (1, 2, 3):
+        calls.clear()
+        with pytest.raises(MemoryError, match="block 2"):
+            road.episode_profiles(roads, 0.05, 512, 0.0, surfaces=road.SurfaceMemo(100, 512), threads=threads)
+        assert threading.active_count() == before
+        assert len(calls) == (2 if threads == 1 else 5)  # one thread stops at the error; threads take every block
+
+
 def test_surface_memo_keeps_at_most_its_capacity_read_only() -> None:
     """A full memo keeps no more (the roads are still right); its surfaces cannot be written
     through ``get``; a memo of another length is refused, naming both lengths."""

@@ -13,14 +13,14 @@ and the batched synthesis of many episodes' roads at once, hence its ~630 lines.
 
 from __future__ import annotations
 
-import collections
-import concurrent.futures
 import dataclasses
 import functools
 import math
 import os
+import queue
+import threading
 from dataclasses import dataclass
-from typing import Iterator, NamedTuple, Sequence, Union
+from typing import NamedTuple, Sequence, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -209,34 +209,94 @@ def _synthesis_block(grid: _Grid, phases: np.ndarray, out: np.ndarray | None = N
     return out
 
 
-def _synthesise(
-    grid: _Grid, phases: np.ndarray, threads: int = 1, out: np.ndarray | None = None
-) -> Iterator[np.ndarray]:
-    """The harmonic sums of ``grid`` with each row of ``phases`` (k, n_harmonics), as blocks of up
-    to ``_SYNTHESIS_ROWS`` rows in order (``_synthesis_block``), on up to ``threads`` threads;
-    written into the rows of ``out`` (k, n_points) if given, and then the blocks are its rows.
+class _Synthesis:
+    """The random surfaces of a batch, synthesised in blocks of ``_SYNTHESIS_ROWS`` rows while the
+    caller draws the next roads' phases: a block is queued as soon as its rows are drawn, for
+    ``threads - 1`` threads started here; leaving the ``with``, the caller's thread takes the
+    blocks still queued too, waits for the others and raises what a block raised. One thread:
+    each block at once, in the caller's thread.
 
-    Blocks, not one (k, n_points) array: a 1024-road batch's 134 MB of fresh memory took longer
-    to touch than to compute (first writes to a page cost ~5 us on the 2-core machine, the
-    synthesis of its 512 heights ~2 us), and so do fresh blocks of a small batch, whose freed
-    memory the allocator hands back to the system: ``out`` is where a caller that resets again
-    and again (an env, through its ``SurfaceMemo``) keeps memory already touched. Without
-    ``out``, at most ``threads + 1`` blocks are made ahead of the caller.
+    ``threads - 1``, not ``threads``: while the caller's Python (each road's generator, phases and
+    random events) holds the GIL, one more thread would only contend for it and the cores (a
+    pool of two beside the caller's loop slowed the loop 2-3x on the 2-core machine).
+
+    Each block is ``_synthesis_block`` of its phases, written to the next rows of a
+    :class:`SurfaceMemo` if one has room (the memo keeps them), else to a fresh block, and then
+    copied into its rows of the caller's ``out`` by the same thread (numpy releases the GIL in
+    the copy as in the transform). A memo's rows, not fresh blocks: a 1024-road batch's 134 MB
+    of fresh memory took longer to touch than to compute (first writes to a page cost ~5 us on
+    the 2-core machine, the synthesis of its 512 heights ~2 us), and so do fresh blocks of a
+    small batch, whose freed memory the allocator hands back to the system.
     """
-    starts = range(0, phases.shape[0], _SYNTHESIS_ROWS)
-    jobs = [(phases[a : a + _SYNTHESIS_ROWS], None if out is None else out[a : a + _SYNTHESIS_ROWS]) for a in starts]
-    if threads <= 1 or len(jobs) < 2:
-        for ph, target in jobs:
-            yield _synthesis_block(grid, ph, target)
-        return
-    with concurrent.futures.ThreadPoolExecutor(threads) as pool:
-        ahead: collections.deque = collections.deque()
-        for ph, target in jobs:
-            ahead.append(pool.submit(_synthesis_block, grid, ph, target))
-            if len(ahead) > threads:
-                yield ahead.popleft().result()
-        while ahead:
-            yield ahead.popleft().result()
+
+    def __init__(self, out: np.ndarray, surfaces: SurfaceMemo | None, threads: int) -> None:
+        self.out, self.surfaces = out, surfaces
+        self.queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.errors: list[BaseException] = []
+        self.unkept: list[tuple[tuple, dict, int]] = []  # a full memo's surfaces, put after the blocks
+        # the blocks being drawn, one per grid (by identity: a grid's arrays do not hash)
+        self.waiting: dict[int, tuple[_Grid, list[tuple[tuple, dict, int, np.ndarray]]]] = {}
+        self.workers = [threading.Thread(target=self._work, daemon=True) for _ in range(threads - 1)]
+        for worker in self.workers:
+            worker.start()
+
+    def __enter__(self) -> "_Synthesis":
+        return self
+
+    def add(self, grid: _Grid, key: tuple, state: dict, row: int, phases: np.ndarray) -> None:
+        """The surface of ``phases`` on ``grid``, for row ``row`` of ``out`` (``key`` and the
+        generator's ``state`` after the phases, for the memo); synthesised with its block."""
+        _, block = self.waiting.setdefault(id(grid), (grid, []))
+        block.append((key, state, row, phases))
+        if len(block) == _SYNTHESIS_ROWS:
+            self._submit(*self.waiting.pop(id(grid)))
+
+    def _submit(self, grid: _Grid, block: list) -> None:
+        kept = None if self.surfaces is None else self.surfaces.free_rows(len(block))
+        for key, state, row, _ in block:
+            if kept is not None:
+                self.surfaces.put(key, state)  # its surface: the next row of free_rows, written below
+            elif self.surfaces is not None:
+                self.unkept.append((key, state, row))
+        job = (grid, np.array([phases for *_, phases in block]), kept, [row for _, _, row, _ in block])
+        if self.workers:
+            self.queue.put(job)
+        else:
+            self._run(*job)
+
+    def _run(self, grid: _Grid, phases: np.ndarray, kept: np.ndarray | None, rows: list[int]) -> None:
+        heights = _synthesis_block(grid, phases, kept)
+        if rows == list(range(rows[0], rows[0] + len(rows))):
+            self.out[rows[0] : rows[-1] + 1] = heights  # one copy (and one GIL hand-over), not a row's each
+        else:
+            for row, h in zip(rows, heights):
+                self.out[row] = h
+
+    def _work(self) -> None:
+        """A worker: the queued blocks until a None; an error is kept for the caller, and the
+        blocks after it are still taken (so that the caller's wait ends)."""
+        while (job := self.queue.get()) is not None:
+            try:
+                self._run(*job)
+            except BaseException as exc:  # noqa: BLE001  (raised again by the caller, in __exit__)
+                self.errors.append(exc)
+
+    def __exit__(self, kind, *_) -> None:
+        if kind is None:
+            for grid, block in self.waiting.values():
+                self._submit(grid, block)
+        helping = kind is None and bool(self.workers)  # the caller's thread takes blocks too
+        for _ in range(len(self.workers) + helping):
+            self.queue.put(None)  # one for each thread: each takes blocks until its first None
+        if helping:
+            self._work()
+        for worker in self.workers:
+            worker.join()
+        if kind is None and self.errors:
+            raise self.errors[0]
+        if kind is None:
+            for key, state, row in self.unkept:  # a full memo keeps what room it has left
+                self.surfaces.put(key, state, self.out[row])
 
 
 def iso8608_harmonics(
@@ -604,9 +664,9 @@ def episode_profiles(
     """:func:`episode_profile` of each of ``roads``, one ``(road_class, split, seed, speed_kmh,
     events, random_events)`` per episode (the other arguments are every episode's), bit for bit:
     episode j's road is row j of the (len(roads), points) result, or row ``rows[j]`` of ``out``
-    (written and returned). The random surfaces of a class are synthesised together
-    (``_synthesise``, on up to ``threads`` threads); an episode whose surface another made, in
-    this call or in ``surfaces``, copies it.
+    (written and returned). The random surfaces are synthesised in blocks, on up to ``threads``
+    threads while the next roads are drawn (``_Synthesis``); an episode whose surface another
+    made, in this call or in ``surfaces``, copies it.
     """
     if out is None:
         out = np.empty((len(roads), points))
@@ -617,41 +677,33 @@ def episode_profiles(
         raise ValueError(f"surfaces holds roads of {surfaces.points} points, not {points}")
     surface = None if measured is None else np.array(measured, dtype=float)
     first: dict[tuple, tuple] = {}  # the surfaces this call makes: key -> (row of out, generator state)
-    pending: dict[str, list] = {}  # road class -> [(key, phases)] of those surfaces
     grids: dict[str, _Grid] = {}
     keys, placed_rows = [], []
-    for (road_class, split, seed, speed_kmh, events, random_events), row in zip(roads, rows):
-        rng = np.random.default_rng([split, seed])
-        key = (road_class, split, seed, dx, points)
-        known = first.get(key) or (surfaces.get(key) if surfaces is not None else None)
-        if surface is not None:
-            pass  # a measured road: the generator draws the random events only
-        elif known is not None:
-            rng.bit_generator.state = known[1]
-        else:
-            if road_class not in grids:
-                grids[road_class] = _checked_grid(road_class, (points - 1) * dx, dx, N_MIN, N_MAX)
-            pending.setdefault(road_class, []).append((key, _phases(grids[road_class], rng)))
-            first[key] = (row, rng.bit_generator.state)
-        placed = list(events)
-        v = speed_kmh / 3.6
-        for _ in range(random_events):
-            kind = ("bump", "trench", "joint")[int(rng.integers(3))]
-            (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
-            pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
-            size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
-            placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
-        keys.append(key)
-        placed_rows.append(placed)
-    for road_class, wanted in pending.items():  # the new surfaces, written to their first rows
-        kept = None if surfaces is None else surfaces.free_rows(len(wanted))  # synthesised there
-        done = 0
-        for block in _synthesise(grids[road_class], np.array([phases for _, phases in wanted]), threads, kept):
-            for (key, _), heights in zip(wanted[done:], block):
-                out[first[key][0]] = heights
-                if surfaces is not None:
-                    surfaces.put(key, first[key][1], None if kept is not None else heights)
-            done += block.shape[0]
+    with _Synthesis(out, surfaces, threads) as synthesis:
+        for (road_class, split, seed, speed_kmh, events, random_events), row in zip(roads, rows):
+            rng = np.random.default_rng([split, seed])
+            key = (road_class, split, seed, dx, points)
+            known = first.get(key) or (surfaces.get(key) if surfaces is not None else None)
+            if surface is not None:
+                pass  # a measured road: the generator draws the random events only
+            elif known is not None:
+                rng.bit_generator.state = known[1]
+            else:
+                if road_class not in grids:
+                    grids[road_class] = _checked_grid(road_class, (points - 1) * dx, dx, N_MIN, N_MAX)
+                phases = _phases(grids[road_class], rng)
+                first[key] = (row, rng.bit_generator.state)
+                synthesis.add(grids[road_class], key, first[key][1], row, phases)
+            placed = list(events)
+            v = speed_kmh / 3.6
+            for _ in range(random_events):
+                kind = ("bump", "trench", "joint")[int(rng.integers(3))]
+                (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
+                pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
+                size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
+                placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
+            keys.append(key)
+            placed_rows.append(placed)
     for key, row in zip(keys, rows):  # the other rows copy a surface; the events come after
         if surface is not None:
             out[row] = surface
