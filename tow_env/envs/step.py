@@ -1221,6 +1221,14 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
     """
     task, w = tasks[0], work[0]
     lanes = envs[0].x.shape[1]
+    # A block whose every lane in use starts again (a reset of the whole batch, the autoreset of
+    # equal episodes) has its heights filled once, vectorised, as a refill fills them; a lane of a
+    # block whose other lanes go on fills its own rows. The same bits either way (both are
+    # road_height's, tests/test_engine.py); a lane's own rows take the whole scalar road_height
+    # per wheel and row, and every wheel of a new episode is on the road's fade-in.
+    starting = np.zeros(envs.shape[0], np.int64)
+    for r in range(rows.shape[0]):
+        starting[rows[r] // task.block_envs] += 1
     for r in range(rows.shape[0]):
         row = rows[r]
         env = envs[row // task.block_envs]
@@ -1244,7 +1252,16 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
             env.wk[i, t] = 0.0
         env.wk_sum_sq[t] = 0.0
         env.failed[t] = 0
-        fill_heights(task, env, row - t, profiles, t, w)
+        if starting[row // task.block_envs] < lanes_in_use(env):
+            fill_heights(task, env, row - t, profiles, t, w)
+    for b in range(envs.shape[0]):
+        if starting[b] > 0 and starting[b] == lanes_in_use(envs[b]):
+            fill_heights(task, envs[b], b * task.block_envs, profiles, np.int64(-1), w)  # ONE_TYPE
+    for r in range(rows.shape[0]):
+        row = rows[r]
+        env = envs[row // task.block_envs]
+        t = row % task.block_envs
+        sys = systems[env.sys]
         r_now, r_next = w.road[0], w.road[1]
         for k in range(N_ROAD):
             for u in range(lanes):
