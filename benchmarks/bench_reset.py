@@ -8,14 +8,15 @@ Run from the repository root::
 Resets ``TowSlipOut-v0``'s native vector env with a new road for every env at once (as the
 autoreset of equal episodes does; ``bench_env.py``'s "vector reset" line), then times the parts
 of such a reset one by one, on the same envs: drawing the episodes from the envs' generators
-(``Task.sample_episode``); the roads (``Task.road_profiles``: each road's generator
+(``Task.sample_episode``); the engine's reset (``TowingCore.reset``: the roads, each env's
+settings, the compiled start); the roads (``Task.road_profiles``: each road's generator
 ``default_rng([split, seed])``, its phases, its random events, the synthesis of the surfaces on
 the env's threads, written into the env's profiles); within them, the generators and phases
 alone (the main thread's part) and the synthesis alone (``road._Synthesis``) of phases drawn
-beforehand, written into the profiles, on the env's threads and on one; the compiled start of the episodes
-(``envs/step.reset_rows``: equilibrium, tables, heights under the wheels, first observation).
-What the parts leave of the whole is the Python between them (the engine's per-env settings,
-the infos). Medians of ``--repeats`` timings each, in ms and in us per env; the machine is
+beforehand, written into the profiles, on the env's threads and on one; the compiled start of
+the episodes (``envs/step.reset_rows``: equilibrium, tables, heights under the wheels, first
+observation). What the parts leave of the whole is the Python between them (the vector env's
+checks and infos). Medians of ``--repeats`` timings each, in ms and in us per env; the machine is
 shared, so the shares are what to read, and ``ab_step.py --resets`` compares two trees.
 Not a test: numbers depend on the machine.
 """
@@ -88,16 +89,23 @@ def main(argv: list[str] | None = None) -> None:
             for row, (key, ph) in enumerate(zip(keys, phases)):
                 blocks.add(grid, key, {}, row, ph)
 
+    def engine() -> None:
+        memo.clear()
+        core.reset(idx, episodes, venv._rngs)
+
     args_reset = (core.tasks, core.systems, core.envs, core.profile, idx, core.noise, core.obs, core.out, core.work)
     parts = [
         ("reset() of the vector env, new roads", lambda: venv.reset()),
         ("  episodes drawn (sample_episode)", lambda: [task.sample_episode(rng) for rng in venv._rngs]),
-        ("  roads (road_profiles)", lambda: roads_of(episodes)),
-        ("    generators and phases alone", generators_and_phases),
-        (f"    synthesis alone, {threads} thread(s)", lambda: synthesis(threads)),
-        ("    synthesis alone, 1 thread", lambda: synthesis(1)),
-        ("  compiled start (reset_rows)", lambda: core._call(kernels.reset_rows, *args_reset)),
+        ("  the engine's reset (TowingCore.reset)", engine),
+        ("    roads (road_profiles)", lambda: roads_of(episodes)),
+        ("      generators and phases alone", generators_and_phases),
+        (f"      synthesis alone, {threads} thread(s)", lambda: synthesis(threads)),
+        ("      synthesis alone, 1 thread", lambda: synthesis(1)),
+        ("    compiled start (reset_rows)", lambda: core._call(kernels.reset_rows, *args_reset)),
     ]
+    if threads == 1:
+        del parts[-2]
     print(
         f"TowSlipOut-v0 vector env, {n} envs, {threads} thread(s), {task.road.points}-point roads, {grid.freqs.size} harmonics"
     )
