@@ -344,6 +344,22 @@ def test_episode_profiles_are_each_episode_made_alone_bit_for_bit() -> None:
     assert len(memo) == 60  # 61 roads, one twice: each surface kept once
 
 
+def test_the_spectrum_is_numpys_complex_exponential_bit_for_bit() -> None:
+    """``_spectrum_cells`` (compiled ``sin`` and ``cos``) writes exactly what numpy's
+    ``(0.5 A (-1j)) * np.exp(1j phi)`` gives (libm's ``cexp``), zeros' signs included, on 200,000
+    random phases and on 0, pi/2, pi, 3 pi/2 and the last double below 2 pi: the roads are those
+    of that expression, bit for bit."""
+    grid = road._checked_grid("C", 16383 * 0.02, 0.02, road.N_MIN, road.N_MAX)
+    phases = np.random.default_rng(8).uniform(0.0, 2.0 * np.pi, (217, grid.freqs.size))
+    phases[0, :5] = [0.0, np.pi / 2, np.pi, 1.5 * np.pi, np.nextafter(2.0 * np.pi, 0.0)]
+    top = grid.n_fft // 2
+    spec = np.zeros((len(phases), top + 1), dtype=complex)
+    road._spectrum_cells(grid.half, grid.cells, phases, spec)
+    expected = np.zeros_like(spec)
+    expected[:, grid.cells] = (0.5 * grid.amps * (-1j)) * np.exp(1j * phases)
+    assert spec.tobytes() == expected.tobytes()
+
+
 def test_a_failing_synthesis_block_is_raised_and_its_threads_end(monkeypatch) -> None:
     """A block that raises on a synthesis thread raises in the caller (the first such error),
     after every thread has ended: the batch neither hangs nor leaves threads behind."""

@@ -1,7 +1,7 @@
 """numba for the one compiled copy of the physics: the decorator, ``prange``, records, thread counts.
 
 Every compiled function of the package is decorated with ``jit`` (``numba.njit(cache=True)``)
-or a variant of it (``jit_ieee``, ``jit_inline``, ``jit_parallel``): compiled once per machine
+or a variant of it (``jit_ieee``, ``jit_inline``, ``jit_nogil``, ``jit_parallel``): compiled once per machine
 and cached on disk, in the package's ``__pycache__`` folders, or in numba's user cache when those
 are read-only (numba's own fallback).
 ``NUMBA_DISABLE_JIT=1`` runs the very same source as plain Python (slow, but one copy: a test
@@ -36,7 +36,9 @@ except ImportError as exc:  # pragma: no cover - depends on the platform
 DISABLE_JIT = numba is None or bool(numba.config.DISABLE_JIT)
 PACKAGE = Path(__file__).resolve().parent
 COMPILED_SOURCES = ("_jit.py", "dynamics.py", "envs/step.py")
-"""Files that hold compiled functions (relative to the package); their hash keys the caches."""
+"""Files that hold compiled functions compiled into one another (relative to the package); their
+hash keys the caches. ``road.py``'s one kernel calls nothing of another file: numba's own check
+of its source file keeps its cache right."""
 
 
 def _drop_stale_caches() -> None:
@@ -118,6 +120,12 @@ def jit_inline(fn: Callable[..., Any]) -> Callable[..., Any]:
     the first compile several seconds longer for no measurable gain.
     """
     return fn if numba is None else numba.njit(cache=True, inline="always")(fn)
+
+
+def jit_nogil(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``numba.njit(cache=True, nogil=True)``: for a kernel that Python threads run side by side
+    (``road._spectrum_cells`` in the road synthesis's threads), so it releases the GIL."""
+    return fn if numba is None else numba.njit(cache=True, nogil=True)(fn)
 
 
 def jit_parallel(fn: Callable[..., Any]) -> Callable[..., Any]:

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import validate
+from ._jit import jit_nogil
 
 __all__ = [
     "N0",
@@ -127,7 +128,7 @@ class _Grid(NamedTuple):
     freqs: np.ndarray  # n_i (cycle/m)
     amps: np.ndarray  # A_i (m)
     cells: np.ndarray  # the rfft cell of each n_i
-    coef: np.ndarray  # A_i (-1j) / 2, each cell's coefficient before its phase
+    half: np.ndarray  # A_i / 2: a cell's coefficient is A_i (-1j) e^{i phi} / 2 (``_spectrum_cells``)
 
 
 # An entry is 40 B a harmonic: 37 kB for an env's 16384-point road of 0.02 m, 2.4 MB for 20 km.
@@ -151,10 +152,10 @@ def _harmonic_grid(road_class: str, length: float, dx: float, n_min: float, n_ma
     cells = np.rint(freqs * n_fft * dx).astype(np.int64)
     # irfft(norm="forward"): x_k = X_0 + 2 Re sum X_i e^{2 pi i ik/N} + Re(X_{N/2}) (-1)^k, so an
     # interior cell needs X_i = A (-1j) e^{i phi} / 2, the Nyquist cell A sin(phi) (counted once).
-    coef = 0.5 * amps * (-1j)
-    for a in (freqs, amps, cells, coef):
+    half = 0.5 * amps
+    for a in (freqs, amps, cells, half):
         a.flags.writeable = False
-    return _Grid(n_points, n_fft, freqs, amps, cells, coef)
+    return _Grid(n_points, n_fft, freqs, amps, cells, half)
 
 
 def _checked_grid(road_class: str, length: float, dx: float, n_min: float, n_max: float) -> _Grid:
@@ -180,6 +181,24 @@ def _harmonics(
     return grid, _phases(grid, rng)
 
 
+@jit_nogil
+def _spectrum_cells(half, cells, phases, spec):
+    """``spec[r, cells[i]] = half[i] (-1j) e^{i phases[r, i]}`` for every row ``r`` (``_Grid``).
+
+    Compiled, and bit for bit what numpy gives for ``(0.5 * amps * (-1j)) * np.exp(1j * phases)``,
+    without its temporaries and its complex exp's special cases (the vector reset's time: README
+    Speed, ``benchmarks/ab_step.py --resets``): numpy's complex exp is libm's ``cexp``, which for a purely imaginary argument returns ``(cos phi, sin phi)``
+    from the ``sincos`` that libm's ``cos`` and ``sin`` are (``tests/test_road.py`` compares them
+    on random phases), and the product of ``(0, -A/2)`` with ``(c, s)`` is ``(A/2 s, -(A/2 c))``
+    exactly: each of its other terms is a product by zero. It releases the GIL, so that the
+    synthesis's threads run it side by side.
+    """
+    for r in range(phases.shape[0]):
+        for i in range(cells.shape[0]):
+            phi = phases[r, i]
+            spec[r, cells[i]] = complex(half[i] * math.sin(phi), -(half[i] * math.cos(phi)))
+
+
 # Rows per irfft of a batch synthesis: 16 rows of a 16384-point road are 2 MB of spectrum and 2 MB
 # of heights, which stay in the cache between the spectrum's writes and the transform's reads;
 # a block's call costs about two thirds of its rows' calls one by one (73 against 103-112 us a row).
@@ -197,7 +216,7 @@ def _synthesis_block(grid: _Grid, phases: np.ndarray, out: np.ndarray | None = N
     """
     top = grid.n_fft // 2
     spec = np.zeros((phases.shape[0], top + 1), dtype=complex)
-    spec[:, grid.cells] = grid.coef * np.exp(1j * phases)  # the cells' coefficients: _harmonic_grid
+    _spectrum_cells(grid.half, grid.cells, phases, spec)  # the cells' coefficients: _harmonic_grid
     if grid.cells.size and grid.cells[-1] == top:
         spec[:, -1] = grid.amps[-1] * np.sin(phases[:, -1])
     if out is not None and grid.n_points == grid.n_fft:
