@@ -9,10 +9,12 @@ Resets ``TowSlipOut-v0``'s native vector env with a new road for every env at on
 autoreset of equal episodes does; ``bench_env.py``'s "vector reset" line), then times the parts
 of such a reset one by one, on the same envs: drawing the episodes from the envs' generators
 (``Task.sample_episode``); the engine's reset (``TowingCore.reset``: the roads, each env's
-settings, the compiled start); the roads (``Task.road_profiles``: each road's generator
-``default_rng([split, seed])``, its phases, its random events, the synthesis of the surfaces on
-the env's threads, written into the env's profiles); within them, the generators and phases
-alone (the main thread's part) and the synthesis alone (``road._Synthesis``) of phases drawn
+settings, the compiled start); the roads (``Task.road_profiles``: each road's phases from the
+generator ``default_rng([split, seed])``, its random events, the synthesis of the surfaces on
+the env's threads, written into the env's profiles); within them, the phases alone (the main
+thread's part: ``road._seeded_phases``, numpy's SeedSequence and PCG64 compiled, a block's roads
+a call) and, for comparison, the same phases drawn by numpy, one ``default_rng`` a road (as the
+roads were drawn before), and the synthesis alone (``road._Synthesis``) of phases drawn
 beforehand, written into the profiles, on the env's threads and on one; the compiled start of
 the episodes (``envs/step.reset_rows``: equilibrium, tables, heights under the wheels, first
 observation). What the parts leave of the whole is the Python between them (the vector env's
@@ -77,7 +79,11 @@ def main(argv: list[str] | None = None) -> None:
                                task.road.road_dx, roads.N_MIN, roads.N_MAX)  # fmt: skip
     phases = np.array([roads._phases(grid, np.random.default_rng(list(k))) for k in keys])
 
-    def generators_and_phases() -> None:
+    def phases_compiled() -> None:
+        for a in range(0, n, roads._SYNTHESIS_ROWS):  # a block's at once, as road_profiles draws them
+            roads._seeded_phases(grid, keys[a : a + roads._SYNTHESIS_ROWS])
+
+    def phases_by_numpy() -> None:
         for split, seed in keys:
             rng = np.random.default_rng([split, seed])
             roads._phases(grid, rng)
@@ -99,7 +105,8 @@ def main(argv: list[str] | None = None) -> None:
         ("  episodes drawn (sample_episode)", lambda: [task.sample_episode(rng) for rng in venv._rngs]),
         ("  the engine's reset (TowingCore.reset)", engine),
         ("    roads (road_profiles)", lambda: roads_of(episodes)),
-        ("      generators and phases alone", generators_and_phases),
+        ("      phases alone (_seeded_phases, compiled)", phases_compiled),
+        ("      the same by numpy, a default_rng a road", phases_by_numpy),
         (f"      synthesis alone, {threads} thread(s)", lambda: synthesis(threads)),
         ("      synthesis alone, 1 thread", lambda: synthesis(1)),
         ("    compiled start (reset_rows)", lambda: core._call(kernels.reset_rows, *args_reset)),
@@ -114,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
     for name, fn in parts:
         t = median_time(fn, args.repeats)
         whole = whole or t
-        print(f"{name:44s}: {t * 1e3:9.2f} ms  {t / n * 1e6:8.1f} us per env  {t / whole:6.3f} of reset()")
+        print(f"{name:46s}: {t * 1e3:9.2f} ms  {t / n * 1e6:8.1f} us per env  {t / whole:6.3f} of reset()")
     venv.close()
 
 

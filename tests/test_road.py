@@ -360,6 +360,27 @@ def test_the_spectrum_is_numpys_complex_exponential_bit_for_bit() -> None:
     assert spec.tobytes() == expected.tobytes()
 
 
+def test_seeded_phases_are_numpys_default_rng_bit_for_bit() -> None:
+    """``_seeded_phases`` (numpy's SeedSequence and PCG64, compiled) gives, for each ``(split,
+    seed)``, the phases ``default_rng([split, seed])`` draws and the generator's state after them:
+    2,000 random seeds of the env's range and the edges of SeedSequence's word split (0, 2**32
+    - 1, 2**32, 2**63 - 1, 2**64 + 3, a 201-bit seed: one to seven 32-bit words). A negative or
+    fractional seed is refused, naming it, as numpy refuses it; a boolean too (the env's checks
+    of ``road_seed`` refuse it first)."""
+    grid = road._checked_grid("B", 4095 * 0.05, 0.05, road.N_MIN, road.N_MAX)
+    draw = np.random.default_rng(11)
+    seeds = [(0, 0), (1, 2**32 - 1), (2, 2**32), (0, 2**63 - 1), (1, 2**64 + 3), (2, 2**200 + 7), (7, 5)]
+    seeds += [(int(draw.integers(3)), int(draw.integers(2**63))) for _ in range(2000)]
+    phases, states = road._seeded_phases(grid, seeds)
+    for (split, seed), got, state in zip(seeds, phases, states):
+        rng = np.random.default_rng([split, seed])
+        assert_array_equal(got, road._phases(grid, rng), err_msg=f"{(split, seed)}")
+        assert road._pcg64_state(state) == rng.bit_generator.state, (split, seed)
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match=f"integers >= 0, got {bad!r}"):
+            road._seeded_phases(grid, [(0, bad)])
+
+
 def test_a_failing_synthesis_block_is_raised_and_its_threads_end(monkeypatch) -> None:
     """A block that raises on a synthesis thread raises in the caller (the first such error),
     after every thread has ended: the batch neither hangs nor leaves threads behind."""

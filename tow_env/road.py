@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import validate
-from ._jit import jit_nogil
+from ._jit import jit_inline, jit_nogil
 
 __all__ = [
     "N0",
@@ -197,6 +197,135 @@ def _spectrum_cells(half, cells, phases, spec):
         for i in range(cells.shape[0]):
             phi = phases[r, i]
             spec[r, cells[i]] = complex(half[i] * math.sin(phi), -(half[i] * math.cos(phi)))
+
+
+# numpy's SeedSequence and PCG64 (NEP 19 keeps their streams fixed), for the phases of many
+# roads in one compiled call: ``default_rng([split, seed])`` costs ~15 us a road in Python, as
+# much as a quarter of a 1024-env reset, and holds the GIL the synthesis's threads need.
+_SS_INIT_A, _SS_MULT_A = np.uint64(0x43B0D7E5), np.uint64(0x931E8875)  # SeedSequence's hashmix ...
+_SS_INIT_B, _SS_MULT_B = np.uint64(0x8B51F9DD), np.uint64(0x58F38DED)  # ... generate_state ...
+_SS_MIX_L, _SS_MIX_R = np.uint64(0xCA01F9DD), np.uint64(0x4973F715)  # ... and mix constants
+_PCG_MULT_HI, _PCG_MULT_LO = np.uint64(0x2360ED051FC65DA4), np.uint64(0x4385DF649FCCF645)
+_M32, _U0, _U1 = np.uint64(0xFFFFFFFF), np.uint64(0), np.uint64(1)
+_U11, _U16, _U32, _U58, _U63 = np.uint64(11), np.uint64(16), np.uint64(32), np.uint64(58), np.uint64(63)
+_TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53: numpy's next_double
+
+
+def _entropy_words(*values: int) -> list[int]:
+    """The 32-bit words numpy's SeedSequence makes of a sequence of ints >= 0 (each int's words,
+    least significant first; 0 is one word); ValueError for another value, as numpy's."""
+    words = []
+    for v in values:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ValueError(f"a road's split and seed must be integers >= 0, got {v!r}")
+        v = int(v)
+        words.append(v & 0xFFFFFFFF)
+        v >>= 32
+        while v:
+            words.append(v & 0xFFFFFFFF)
+            v >>= 32
+    return words
+
+
+@jit_inline
+def _hashmix(value, hash_const):
+    """SeedSequence's hashmix of ``value`` (32-bit words in uint64): ``(value, new hash_const)``."""
+    value ^= hash_const
+    hash_const = (hash_const * _SS_MULT_A) & _M32
+    value = (value * hash_const) & _M32
+    return value ^ (value >> _U16), hash_const
+
+
+@jit_inline
+def _mix(x, y):
+    """SeedSequence's mix of two 32-bit words."""
+    r = (_SS_MIX_L * x - _SS_MIX_R * y) & _M32
+    return r ^ (r >> _U16)
+
+
+@jit_inline
+def _pcg_step(hi, lo, inc_hi, inc_lo):
+    """PCG64's 128-bit LCG step ``state * MULT + inc`` (mod 2**128) on 64-bit halves."""
+    a0, a1 = lo & _M32, lo >> _U32
+    b0, b1 = _PCG_MULT_LO & _M32, _PCG_MULT_LO >> _U32
+    p00, p01, p10, p11 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
+    mid = (p00 >> _U32) + (p01 & _M32) + (p10 & _M32)
+    high = p11 + (p01 >> _U32) + (p10 >> _U32) + (mid >> _U32)  # the high half of lo * MULT_LO
+    low = lo * _PCG_MULT_LO
+    high = high + hi * _PCG_MULT_LO + lo * _PCG_MULT_HI
+    out_lo = low + inc_lo
+    return high + inc_hi + (_U1 if out_lo < low else _U0), out_lo
+
+
+@jit_nogil
+def _uniform_rows(entropy, n_words, high, out, states):
+    """Row ``j`` of ``out``: ``np.random.default_rng(words).uniform(0.0, high, out.shape[1])``,
+    ``words`` the first ``n_words[j]`` of ``entropy[j]`` (``_entropy_words``, in uint64); the
+    generator's PCG64 state after it into ``states[j]``: state's high and low halves, inc's.
+
+    SeedSequence (``numpy/random/bit_generator.pyx``): the entropy hashed into a pool of four
+    words, ``generate_state(4, uint64)``; PCG64 (``numpy/random/src/pcg64``) seeded with its
+    first two words as the state and the last two as the stream, XSL-RR output, and
+    ``next_double`` its top 53 bits times 2**-53; ``uniform`` ``low + (high - low) * that``.
+    ``tests/test_road.py`` checks every number against numpy's generator.
+    """
+    pool = np.empty(4, np.uint64)
+    seed = np.empty(8, np.uint64)
+    for j in range(out.shape[0]):
+        hc = _SS_INIT_A
+        for i in range(4):
+            pool[i], hc = _hashmix(entropy[j, i] if i < n_words[j] else _U0, hc)
+        for i_src in range(4):
+            for i_dst in range(4):
+                if i_src != i_dst:
+                    v, hc = _hashmix(pool[i_src], hc)
+                    pool[i_dst] = _mix(pool[i_dst], v)
+        for i_src in range(4, n_words[j]):
+            for i_dst in range(4):
+                v, hc = _hashmix(entropy[j, i_src], hc)
+                pool[i_dst] = _mix(pool[i_dst], v)
+        hb = _SS_INIT_B
+        for i in range(8):
+            v = pool[i % 4] ^ hb
+            hb = (hb * _SS_MULT_B) & _M32
+            v = (v * hb) & _M32
+            seed[i] = v ^ (v >> _U16)
+        s_hi, s_lo = seed[0] | (seed[1] << _U32), seed[2] | (seed[3] << _U32)
+        q_hi, q_lo = seed[4] | (seed[5] << _U32), seed[6] | (seed[7] << _U32)
+        inc_hi, inc_lo = (q_hi << _U1) | (q_lo >> _U63), (q_lo << _U1) | _U1
+        hi, lo = _pcg_step(_U0, _U0, inc_hi, inc_lo)
+        lo = lo + s_lo
+        hi = hi + s_hi + (_U1 if lo < s_lo else _U0)
+        hi, lo = _pcg_step(hi, lo, inc_hi, inc_lo)
+        for k in range(out.shape[1]):
+            hi, lo = _pcg_step(hi, lo, inc_hi, inc_lo)
+            x, rot = hi ^ lo, hi >> _U58
+            x = (x >> rot) | (x << ((np.uint64(64) - rot) & _U63))
+            out[j, k] = 0.0 + high * (np.float64(x >> _U11) * _TO_UNIT)
+        states[j, 0], states[j, 1], states[j, 2], states[j, 3] = hi, lo, inc_hi, inc_lo
+
+
+def _pcg64_state(state: np.ndarray) -> dict:
+    """``bit_generator.state`` of a PCG64 at ``state`` (a row of ``_uniform_rows``' states; a
+    surface's memo keeps that row, and a road with random events makes the dict of it)."""
+    hi, lo, inc_hi, inc_lo = (int(v) for v in state)
+    inner = {"state": (hi << 64) | lo, "inc": (inc_hi << 64) | inc_lo}
+    return {"bit_generator": "PCG64", "state": inner, "has_uint32": 0, "uinteger": 0}
+
+
+def _seeded_phases(grid: _Grid, seeds: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """The phases ``_phases(grid, np.random.default_rng([split, seed]))`` of each ``(split,
+    seed)``, one row each, and each generator's state after them (``_pcg64_state`` of a row
+    gives the dict): ``_uniform_rows`` in one call."""
+    words = [_entropy_words(split, seed) for split, seed in seeds]
+    entropy = np.zeros((len(words), max(map(len, words), default=1)), dtype=np.uint64)
+    for j, w in enumerate(words):
+        entropy[j, : len(w)] = w
+    phases = np.empty((len(words), grid.freqs.size))
+    states = np.empty((len(words), 4), dtype=np.uint64)
+    with np.errstate(over="ignore"):  # uint64 arithmetic wraps on purpose (NUMBA_DISABLE_JIT: numpy's scalars)
+        _uniform_rows(entropy, np.array([len(w) for w in words], dtype=np.int64), 2.0 * np.pi, phases, states)
+    return phases, states
 
 
 # Rows per irfft of a batch synthesis: 16 rows of a 16384-point road are 2 MB of spectrum and 2 MB
@@ -696,31 +825,40 @@ def episode_profiles(
         raise ValueError(f"surfaces holds roads of {surfaces.points} points, not {points}")
     surface = None if measured is None else np.array(measured, dtype=float)
     first: dict[tuple, tuple] = {}  # the surfaces this call makes: key -> (row of out, generator state)
-    grids: dict[str, _Grid] = {}
+    made: dict[str, list] = {}  # road class -> [(key, row, split, seed)] of those surfaces, in order
+    for (road_class, split, seed, *_), row in zip(roads, rows):
+        key = (road_class, split, seed, dx, points)
+        if surface is None and key not in first and (surfaces is None or surfaces.get(key) is None):
+            first[key] = (row, None)
+            made.setdefault(road_class, []).append((key, row, split, seed))
+    generator = None  # one Generator for the random events, set to each road's state in turn
     keys, placed_rows = [], []
     with _Synthesis(out, surfaces, threads) as synthesis:
-        for (road_class, split, seed, speed_kmh, events, random_events), row in zip(roads, rows):
-            rng = np.random.default_rng([split, seed])
+        for road_class, new in made.items():  # a block's phases at once, then its synthesis
+            grid = _checked_grid(road_class, (points - 1) * dx, dx, N_MIN, N_MAX)
+            for a in range(0, len(new), _SYNTHESIS_ROWS):
+                block = new[a : a + _SYNTHESIS_ROWS]
+                phases, states = _seeded_phases(grid, [(split, seed) for *_, split, seed in block])
+                for (key, row, _, _), ph, state in zip(block, phases, states):
+                    first[key] = (row, state)
+                    synthesis.add(grid, key, state, row, ph)
+        for road_class, split, seed, speed_kmh, events, random_events in roads:
             key = (road_class, split, seed, dx, points)
-            known = first.get(key) or (surfaces.get(key) if surfaces is not None else None)
-            if surface is not None:
-                pass  # a measured road: the generator draws the random events only
-            elif known is not None:
-                rng.bit_generator.state = known[1]
-            else:
-                if road_class not in grids:
-                    grids[road_class] = _checked_grid(road_class, (points - 1) * dx, dx, N_MIN, N_MAX)
-                phases = _phases(grids[road_class], rng)
-                first[key] = (row, rng.bit_generator.state)
-                synthesis.add(grids[road_class], key, first[key][1], row, phases)
             placed = list(events)
-            v = speed_kmh / 3.6
-            for _ in range(random_events):
-                kind = ("bump", "trench", "joint")[int(rng.integers(3))]
-                (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
-                pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
-                size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
-                placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
+            if random_events:  # drawn from the road's generator after its phases
+                if surface is not None:  # a measured road: the generator draws the random events only
+                    rng = np.random.default_rng([split, seed])
+                else:
+                    generator = generator or np.random.Generator(np.random.PCG64(0))
+                    generator.bit_generator.state = _pcg64_state((first.get(key) or surfaces.get(key))[1])
+                    rng = generator
+                v = speed_kmh / 3.6
+                for _ in range(random_events):
+                    kind = ("bump", "trench", "joint")[int(rng.integers(3))]
+                    (l_lo, l_hi), (h_lo, h_hi) = RANDOM_EVENT_SIZES[kind]
+                    pos = v * rng.uniform(*RANDOM_EVENT_WINDOW)
+                    size, height = rng.uniform(l_lo, l_hi), rng.uniform(h_lo, h_hi)
+                    placed.append({"bump": Bump, "trench": Trench, "joint": Joint}[kind](pos, size, height))
             keys.append(key)
             placed_rows.append(placed)
     for key, row in zip(keys, rows):  # the other rows copy a surface; the events come after
