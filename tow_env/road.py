@@ -724,7 +724,8 @@ class SurfaceMemo:
     def __init__(self, capacity: int, points: int) -> None:
         self.capacity = validate.integer("capacity", capacity, 1)
         self.points = validate.integer("points", points, 2)
-        self.entries: dict[tuple, tuple[int, dict]] = {}  # key -> (row of the store, generator state)
+        # key -> (row of the store, the generator's PCG64 state: a row of _seeded_phases' states)
+        self.entries: dict[tuple, tuple[int, np.ndarray]] = {}
         self._heights: np.ndarray | None = None
 
     def __len__(self) -> int:
