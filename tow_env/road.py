@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import validate
-from ._jit import jit_inline, jit_nogil
+from ._jit import jit, jit_nogil
 
 __all__ = [
     "N0",
@@ -227,7 +227,7 @@ def _entropy_words(*values: int) -> list[int]:
     return words
 
 
-@jit_inline
+@jit
 def _hashmix(value, hash_const):
     """SeedSequence's hashmix of ``value`` (32-bit words in uint64): ``(value, new hash_const)``."""
     value ^= hash_const
@@ -236,14 +236,14 @@ def _hashmix(value, hash_const):
     return value ^ (value >> _U16), hash_const
 
 
-@jit_inline
+@jit
 def _mix(x, y):
     """SeedSequence's mix of two 32-bit words."""
     r = (_SS_MIX_L * x - _SS_MIX_R * y) & _M32
     return r ^ (r >> _U16)
 
 
-@jit_inline
+@jit
 def _pcg_step(hi, lo, inc_hi, inc_lo):
     """PCG64's 128-bit LCG step ``state * MULT + inc`` (mod 2**128) on 64-bit halves."""
     a0, a1 = lo & _M32, lo >> _U32
@@ -258,32 +258,33 @@ def _pcg_step(hi, lo, inc_hi, inc_lo):
 
 
 @jit_nogil
-def _uniform_rows(entropy, n_words, high, out, states):
+def _uniform_rows(entropy, n_words, high, out, states, pool):
     """Row ``j`` of ``out``: ``np.random.default_rng(words).uniform(0.0, high, out.shape[1])``,
     ``words`` the first ``n_words[j]`` of ``entropy[j]`` (``_entropy_words``, in uint64); the
     generator's PCG64 state after it into ``states[j]``: state's high and low halves, inc's.
+    ``pool``: 12 uint64 of scratch (an array made here would cost the first compile a quarter
+    of a second more).
 
     SeedSequence (``numpy/random/bit_generator.pyx``): the entropy hashed into a pool of four
     words, ``generate_state(4, uint64)``; PCG64 (``numpy/random/src/pcg64``) seeded with its
     first two words as the state and the last two as the stream, XSL-RR output, and
     ``next_double`` its top 53 bits times 2**-53; ``uniform`` ``low + (high - low) * that``.
-    ``tests/test_road.py`` checks every number against numpy's generator.
+    The helpers are called, not inlined: numba would copy each at every call site, and the
+    first compile's time goes with the code's size. ``tests/test_road.py`` checks every number
+    against numpy's generator.
     """
-    pool = np.empty(4, np.uint64)
-    seed = np.empty(8, np.uint64)
+    seed = pool[4:]
     for j in range(out.shape[0]):
         hc = _SS_INIT_A
         for i in range(4):
             pool[i], hc = _hashmix(entropy[j, i] if i < n_words[j] else _U0, hc)
-        for i_src in range(4):
+        # every pool word into every other, then each word of entropy beyond the pool's four
+        # into every pool word (mix_entropy's two loops in one)
+        for i_src in range(max(4, n_words[j])):
             for i_dst in range(4):
                 if i_src != i_dst:
-                    v, hc = _hashmix(pool[i_src], hc)
+                    v, hc = _hashmix(pool[i_src] if i_src < 4 else entropy[j, i_src], hc)
                     pool[i_dst] = _mix(pool[i_dst], v)
-        for i_src in range(4, n_words[j]):
-            for i_dst in range(4):
-                v, hc = _hashmix(entropy[j, i_src], hc)
-                pool[i_dst] = _mix(pool[i_dst], v)
         hb = _SS_INIT_B
         for i in range(8):
             v = pool[i % 4] ^ hb
@@ -293,9 +294,9 @@ def _uniform_rows(entropy, n_words, high, out, states):
         s_hi, s_lo = seed[0] | (seed[1] << _U32), seed[2] | (seed[3] << _U32)
         q_hi, q_lo = seed[4] | (seed[5] << _U32), seed[6] | (seed[7] << _U32)
         inc_hi, inc_lo = (q_hi << _U1) | (q_lo >> _U63), (q_lo << _U1) | _U1
-        hi, lo = _pcg_step(_U0, _U0, inc_hi, inc_lo)
-        lo = lo + s_lo
-        hi = hi + s_hi + (_U1 if lo < s_lo else _U0)
+        # seeding: from state 0 one step (0 * MULT + inc = inc), plus the seed, one more step
+        lo = inc_lo + s_lo
+        hi = inc_hi + s_hi + (_U1 if lo < s_lo else _U0)
         hi, lo = _pcg_step(hi, lo, inc_hi, inc_lo)
         for k in range(out.shape[1]):
             hi, lo = _pcg_step(hi, lo, inc_hi, inc_lo)
@@ -324,7 +325,8 @@ def _seeded_phases(grid: _Grid, seeds: Sequence[tuple[int, int]]) -> tuple[np.nd
     phases = np.empty((len(words), grid.freqs.size))
     states = np.empty((len(words), 4), dtype=np.uint64)
     with np.errstate(over="ignore"):  # uint64 arithmetic wraps on purpose (NUMBA_DISABLE_JIT: numpy's scalars)
-        _uniform_rows(entropy, np.array([len(w) for w in words], dtype=np.int64), 2.0 * np.pi, phases, states)
+        n_words = np.array([len(w) for w in words], dtype=np.int64)
+        _uniform_rows(entropy, n_words, 2.0 * np.pi, phases, states, np.empty(12, dtype=np.uint64))
     return phases, states
 
 
