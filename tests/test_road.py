@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.signal import welch
 
-from tow_env import road
+from tow_env import pcg64, road
 from tow_env.road import (
     N0,
     N_MAX,
@@ -361,7 +361,7 @@ def test_the_spectrum_is_numpys_complex_exponential_bit_for_bit() -> None:
 
 
 def test_seeded_phases_are_numpys_default_rng_bit_for_bit() -> None:
-    """``_seeded_phases`` (numpy's SeedSequence and PCG64, compiled) gives, for each ``(split,
+    """``_seeded_phases`` (``tow_env.pcg64``: numpy's SeedSequence and PCG64, compiled) gives, for each ``(split,
     seed)``, the phases ``default_rng([split, seed])`` draws and the generator's state after them:
     2,000 random seeds of the env's range and the edges of SeedSequence's word split (0, 2**32
     - 1, 2**32, 2**63 - 1, 2**64 + 3, a 201-bit seed: one to seven 32-bit words). A negative or
@@ -375,7 +375,7 @@ def test_seeded_phases_are_numpys_default_rng_bit_for_bit() -> None:
     for (split, seed), got, state in zip(seeds, phases, states):
         rng = np.random.default_rng([split, seed])
         assert_array_equal(got, road._phases(grid, rng), err_msg=f"{(split, seed)}")
-        assert road._pcg64_state(state) == rng.bit_generator.state, (split, seed)
+        assert pcg64.pcg64_state(state) == rng.bit_generator.state, (split, seed)
     for bad in (-1, 2.5, True):
         with pytest.raises(ValueError, match=f"integers >= 0, got {bad!r}"):
             road._seeded_phases(grid, [(0, bad)])

@@ -37,8 +37,8 @@ DISABLE_JIT = numba is None or bool(numba.config.DISABLE_JIT)
 PACKAGE = Path(__file__).resolve().parent
 COMPILED_SOURCES = ("_jit.py", "dynamics.py", "envs/step.py")
 """Files that hold compiled functions compiled into one another (relative to the package); their
-hash keys the caches. ``road.py``'s one kernel calls nothing of another file: numba's own check
-of its source file keeps its cache right."""
+hash keys the caches. ``road.py``'s and ``pcg64.py``'s kernels call nothing of another file:
+numba's own check of each source file keeps their caches right."""
 
 
 def _drop_stale_caches() -> None:
@@ -124,7 +124,7 @@ def jit_inline(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 def jit_nogil(fn: Callable[..., Any]) -> Callable[..., Any]:
     """``numba.njit(cache=True, nogil=True)``: for a kernel that Python threads run side by side
-    (``road._spectrum_cells`` in the road synthesis's threads), so it releases the GIL."""
+    (``road._spectrum_cells``, ``pcg64.uniform_rows``), so it releases the GIL."""
     return fn if numba is None else numba.njit(cache=True, nogil=True)(fn)
 
 
