@@ -238,14 +238,14 @@ def _synthesis_block(grid: _Grid, phases: np.ndarray, out: np.ndarray | None = N
 
 class _Synthesis:
     """The random surfaces of a batch, synthesised in blocks of ``_SYNTHESIS_ROWS`` rows while the
-    caller draws the next roads' phases: a block is queued as soon as its rows are drawn, for
-    ``threads - 1`` threads started here; leaving the ``with``, the caller's thread takes the
-    blocks still queued too, waits for the others and raises what a block raised. One thread:
-    each block at once, in the caller's thread.
+    caller draws the next blocks' phases and the roads' random events: a block is queued as soon
+    as its rows are drawn, for ``threads - 1`` threads started here; leaving the ``with``, the
+    caller's thread takes the blocks still queued too, waits for the others and raises what a
+    block raised. One thread: each block at once, in the caller's thread.
 
-    ``threads - 1``, not ``threads``: while the caller's Python (each road's generator, phases and
-    random events) holds the GIL, one more thread would only contend for it and the cores (a
-    pool of two beside the caller's loop slowed the loop 2-3x on the 2-core machine).
+    ``threads - 1``, not ``threads``: the caller's thread is the last worker, and one more thread
+    would contend with the caller's Python for the cores and the GIL (a variant with ``threads``
+    workers was slower: README Speed, ``benchmarks/ab_step.py --resets``).
 
     Each block is ``_synthesis_block`` of its phases, written to the next rows of a
     :class:`SurfaceMemo` if one has room (the memo keeps them), else to a fresh block, and then
@@ -260,9 +260,9 @@ class _Synthesis:
         self.out, self.surfaces = out, surfaces
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.errors: list[BaseException] = []
-        self.unkept: list[tuple[tuple, dict, int]] = []  # a full memo's surfaces, put after the blocks
+        self.unkept: list[tuple[tuple, np.ndarray, int]] = []  # a full memo's surfaces, put after the blocks
         # the blocks being drawn, one per grid (by identity: a grid's arrays do not hash)
-        self.waiting: dict[int, tuple[_Grid, list[tuple[tuple, dict, int, np.ndarray]]]] = {}
+        self.waiting: dict[int, tuple[_Grid, list[tuple[tuple, np.ndarray, int, np.ndarray]]]] = {}
         self.workers = [threading.Thread(target=self._work, daemon=True) for _ in range(threads - 1)]
         for worker in self.workers:
             worker.start()
@@ -270,9 +270,9 @@ class _Synthesis:
     def __enter__(self) -> "_Synthesis":
         return self
 
-    def add(self, grid: _Grid, key: tuple, state: dict, row: int, phases: np.ndarray) -> None:
+    def add(self, grid: _Grid, key: tuple, state: np.ndarray, row: int, phases: np.ndarray) -> None:
         """The surface of ``phases`` on ``grid``, for row ``row`` of ``out`` (``key`` and the
-        generator's ``state`` after the phases, for the memo); synthesised with its block."""
+        generator's PCG64 ``state`` after the phases, for the memo); synthesised with its block."""
         _, block = self.waiting.setdefault(id(grid), (grid, []))
         block.append((key, state, row, phases))
         if len(block) == _SYNTHESIS_ROWS:
