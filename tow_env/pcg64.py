@@ -1,7 +1,8 @@
 """numpy's SeedSequence and PCG64, compiled: the uniform draws of many seeded generators in one call.
 
-``np.random.default_rng([split, seed])`` costs ~15 us in Python, and a 1024-env reset makes one
-per road (a quarter of its time, holding the GIL the road synthesis's threads need).
+Drawing a road's phases through its own ``np.random.default_rng([split, seed])`` costs ~29 us in
+Python, and a 1024-env reset draws 1024 roads: a quarter of its time, holding the GIL that the
+road synthesis's threads need (``benchmarks/bench_reset.py`` prints both ways).
 ``uniform_rows`` draws what each of those generators would, bit for bit: NEP 19 keeps the
 streams of SeedSequence and PCG64 fixed, and ``tests/test_road.py`` checks every number and
 every generator state against numpy's. The road synthesis (``road.episode_profiles``) is its one
@@ -79,8 +80,8 @@ def uniform_rows(entropy, n_words, high, out, states, pool):
     """Row ``j`` of ``out``: ``np.random.default_rng(words).uniform(0.0, high, out.shape[1])``,
     ``words`` the first ``n_words[j]`` of ``entropy[j]`` (``entropy_words``, in uint64); the
     generator's PCG64 state after it into ``states[j]``: state's high and low halves, inc's.
-    ``pool``: 12 uint64 of scratch (an array made here would cost the first compile a quarter
-    of a second more).
+    ``pool``: 12 uint64 of scratch, passed in (an array made here would add numpy's allocation
+    to this function's first compile).
 
     SeedSequence (``numpy/random/bit_generator.pyx``): the entropy hashed into a pool of four
     words, ``generate_state(4, uint64)``; PCG64 (``numpy/random/src/pcg64``) seeded with its
