@@ -91,9 +91,11 @@ def main(argv: list[str] | None = None) -> None:
 
     def synthesis(k: int) -> None:
         memo.clear()
+        states = np.zeros((roads._SYNTHESIS_ROWS, 4), dtype=np.uint64)
         with roads._Synthesis(profiles, memo, k) as blocks:
-            for row, (key, ph) in enumerate(zip(keys, phases)):
-                blocks.add(grid, key, {}, row, ph)
+            for a in range(0, n, roads._SYNTHESIS_ROWS):  # road_profiles' blocks
+                rows = list(range(a, min(a + roads._SYNTHESIS_ROWS, n)))
+                blocks.add(grid, keys[a : rows[-1] + 1], states, rows, phases[a : rows[-1] + 1])
 
     def engine() -> None:
         memo.clear()
@@ -109,7 +111,7 @@ def main(argv: list[str] | None = None) -> None:
         ("      the same by numpy, a default_rng a road", phases_by_numpy),
         (f"      synthesis alone, {threads} thread(s)", lambda: synthesis(threads)),
         ("      synthesis alone, 1 thread", lambda: synthesis(1)),
-        ("    compiled start (reset_rows)", lambda: core._call(kernels.reset_rows, *args_reset)),
+        ("    compiled start (reset_rows)", lambda: core._call(kernels.reset_rows, *args_reset, core._starting)),
     ]
     if threads == 1:
         del parts[-2]

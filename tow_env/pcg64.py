@@ -46,10 +46,11 @@ def entropy_words(*values: int) -> list[int]:
 
 
 @jit
-def _hashmix(value, hash_const):
-    """SeedSequence's hashmix of ``value`` (32-bit words in uint64): ``(value, new hash_const)``."""
+def _hashmix(value, hash_const, mult):
+    """SeedSequence's hashmix of ``value`` (32-bit words in uint64): ``(value, new hash_const)``;
+    ``mult`` is ``_SS_MULT_A`` for the pool's hashes, ``_SS_MULT_B`` for ``generate_state``'s."""
     value ^= hash_const
-    hash_const = (hash_const * _SS_MULT_A) & _M32
+    hash_const = (hash_const * mult) & _M32
     value = (value * hash_const) & _M32
     return value ^ (value >> _U16), hash_const
 
@@ -95,20 +96,17 @@ def uniform_rows(entropy, n_words, high, out, states, pool):
     for j in range(out.shape[0]):
         hc = _SS_INIT_A
         for i in range(4):
-            pool[i], hc = _hashmix(entropy[j, i] if i < n_words[j] else _U0, hc)
+            pool[i], hc = _hashmix(entropy[j, i] if i < n_words[j] else _U0, hc, _SS_MULT_A)
         # every pool word into every other, then each word of entropy beyond the pool's four
         # into every pool word (mix_entropy's two loops in one)
         for i_src in range(max(4, n_words[j])):
             for i_dst in range(4):
                 if i_src != i_dst:
-                    v, hc = _hashmix(pool[i_src] if i_src < 4 else entropy[j, i_src], hc)
+                    v, hc = _hashmix(pool[i_src] if i_src < 4 else entropy[j, i_src], hc, _SS_MULT_A)
                     pool[i_dst] = _mix(pool[i_dst], v)
         hb = _SS_INIT_B
         for i in range(8):
-            v = pool[i % 4] ^ hb
-            hb = (hb * _SS_MULT_B) & _M32
-            v = (v * hb) & _M32
-            seed[i] = v ^ (v >> _U16)
+            seed[i], hb = _hashmix(pool[i % 4], hb, _SS_MULT_B)
         s_hi, s_lo = seed[0] | (seed[1] << _U32), seed[2] | (seed[3] << _U32)
         q_hi, q_lo = seed[4] | (seed[5] << _U32), seed[6] | (seed[7] << _U32)
         inc_hi, inc_lo = (q_hi << _U1) | (q_lo >> _U63), (q_lo << _U1) | _U1

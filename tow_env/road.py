@@ -261,8 +261,6 @@ class _Synthesis:
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.errors: list[BaseException] = []
         self.unkept: list[tuple[tuple, np.ndarray, int]] = []  # a full memo's surfaces, put after the blocks
-        # the blocks being drawn, one per grid (by identity: a grid's arrays do not hash)
-        self.waiting: dict[int, tuple[_Grid, list[tuple[tuple, np.ndarray, int, np.ndarray]]]] = {}
         self.workers = [threading.Thread(target=self._work, daemon=True) for _ in range(threads - 1)]
         for worker in self.workers:
             worker.start()
@@ -270,22 +268,18 @@ class _Synthesis:
     def __enter__(self) -> "_Synthesis":
         return self
 
-    def add(self, grid: _Grid, key: tuple, state: np.ndarray, row: int, phases: np.ndarray) -> None:
-        """The surface of ``phases`` on ``grid``, for row ``row`` of ``out`` (``key`` and the
-        generator's PCG64 ``state`` after the phases, for the memo); synthesised with its block."""
-        _, block = self.waiting.setdefault(id(grid), (grid, []))
-        block.append((key, state, row, phases))
-        if len(block) == _SYNTHESIS_ROWS:
-            self._submit(*self.waiting.pop(id(grid)))
-
-    def _submit(self, grid: _Grid, block: list) -> None:
-        kept = None if self.surfaces is None else self.surfaces.free_rows(len(block))
-        for key, state, row, _ in block:
+    def add(self, grid: _Grid, keys: list[tuple], states: np.ndarray, rows: list[int], phases: np.ndarray) -> None:
+        """A block: the surfaces of ``phases`` (one row each, at most ``_SYNTHESIS_ROWS``, as
+        ``_seeded_phases`` returns them) on ``grid``, for rows ``rows`` of ``out`` (``keys`` and the
+        generators' PCG64 ``states`` after the phases, for the memo); queued, or (one thread)
+        synthesised at once."""
+        kept = None if self.surfaces is None else self.surfaces.free_rows(len(keys))
+        for key, state, row in zip(keys, states, rows):
             if kept is not None:
                 self.surfaces.put(key, state)  # its surface: the next row of free_rows, written below
             elif self.surfaces is not None:
                 self.unkept.append((key, state, row))
-        job = (grid, np.array([phases for *_, phases in block]), kept, [row for _, _, row, _ in block])
+        job = (grid, phases, kept, rows)
         if self.workers:
             self.queue.put(job)
         else:
@@ -309,9 +303,6 @@ class _Synthesis:
                 self.errors.append(exc)
 
     def __exit__(self, kind, *_) -> None:
-        if kind is None:
-            for grid, block in self.waiting.values():
-                self._submit(grid, block)
         helping = kind is None and bool(self.workers)  # the caller's thread takes blocks too
         for _ in range(len(self.workers) + helping):
             self.queue.put(None)  # one for each thread: each takes blocks until its first None
@@ -704,13 +695,14 @@ def episode_profiles(
     if surfaces is not None and surfaces.points != points:
         raise ValueError(f"surfaces holds roads of {surfaces.points} points, not {points}")
     surface = None if measured is None else np.array(measured, dtype=float)
-    first: dict[tuple, tuple] = {}  # the surfaces this call makes: key -> (row of out, generator state)
-    made: dict[str, list] = {}  # road class -> [(key, row, split, seed)] of those surfaces, in order
+    made: dict[str, list] = {}  # road class -> [(key, row, split, seed)] of the surfaces to make, in order
+    new_keys: set[tuple] = set()
     for (road_class, split, seed, *_), row in zip(roads, rows):
         key = (road_class, split, seed, dx, points)
-        if surface is None and key not in first and (surfaces is None or surfaces.get(key) is None):
-            first[key] = (row, None)
+        if surface is None and key not in new_keys and (surfaces is None or surfaces.get(key) is None):
+            new_keys.add(key)
             made.setdefault(road_class, []).append((key, row, split, seed))
+    first: dict[tuple, tuple] = {}  # the surfaces this call makes: key -> (row of out, generator state)
     generator = None  # one Generator for the random events, set to each road's state in turn
     keys, placed_rows = [], []
     with _Synthesis(out, surfaces, threads) as synthesis:
@@ -719,9 +711,10 @@ def episode_profiles(
             for a in range(0, len(new), _SYNTHESIS_ROWS):
                 block = new[a : a + _SYNTHESIS_ROWS]
                 phases, states = _seeded_phases(grid, [(split, seed) for *_, split, seed in block])
-                for (key, row, _, _), ph, state in zip(block, phases, states):
+                keys_b, rows_b = [key for key, *_ in block], [row for _, row, *_ in block]
+                for key, row, state in zip(keys_b, rows_b, states):
                     first[key] = (row, state)
-                    synthesis.add(grid, key, state, row, ph)
+                synthesis.add(grid, keys_b, states, rows_b, phases)
         for road_class, split, seed, speed_kmh, events, random_events in roads:
             key = (road_class, split, seed, dx, points)
             placed = list(events)

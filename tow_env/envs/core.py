@@ -138,6 +138,7 @@ class TowingCore:
         )
         self._blocks["lanes"] = np.minimum(self.block_envs, batch - self.block_envs * np.arange(self.n_blocks))
         self.envs = records(self._blocks)
+        self._starting = np.zeros(self.n_blocks, dtype=np.int64)  # reset_rows' scratch
         self.work = records(np.zeros(max(self.num_threads, 1), dtype=kernels.step_work_dtype(lanes)))
         self.profile = np.zeros((batch, task.road.points + 1))  # one period + its first point again
         self.obs = np.zeros((batch, len(interface.obs_names)), dtype=np.float32)
@@ -188,7 +189,8 @@ class TowingCore:
     def reset(
         self, idx: Sequence[int] | np.ndarray, episodes: list[Episode], rngs: Sequence[np.random.Generator] = ()
     ) -> None:
-        """Start new episodes for envs ``idx`` (static equilibrium, actuators nominal) and observe them.
+        """Start new episodes for envs ``idx`` (distinct rows; static equilibrium, actuators nominal)
+        and observe them.
 
         ``rngs``: the envs' generators, for the observation noise (one draw per env, in order).
         """
@@ -222,7 +224,7 @@ class TowingCore:
         self._draw_noise(idx, rngs)
         self.out = self.out.copy()  # the last step's infos may be views of it (``step``)
         args = (self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.out, self.work)
-        self._call(kernels.reset_rows, *args)
+        self._call(kernels.reset_rows, *args, self._starting)
         self.episode_values = self.episode_values.copy()  # as out: a step's infos may hold the last one
         for i, ep in zip(idx, episodes):
             self.episode_values[i] = tuple(episode_info(ep).values())

@@ -1212,12 +1212,15 @@ def init_blocks(tasks, systems, envs, work):
 
 
 @jit
-def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
-    """Start the episodes of envs ``rows`` at static equilibrium, actuators nominal; observe them.
+def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work, starting):
+    """Start the episodes of envs ``rows`` (distinct) at static equilibrium, actuators nominal;
+    observe them.
 
     The caller has set each env's ``sys`` block, speed, speed profile and road profile. The
     accelerations at the start use the road rate of the first physics step. Other lanes of the
-    same blocks are left exactly as they were.
+    same blocks are left exactly as they were. ``starting``: int64 scratch of one entry per
+    block (each block's count of starting lanes), passed in: an array made here would add
+    numpy's allocation to the first compile.
     """
     task, w = tasks[0], work[0]
     lanes = envs[0].x.shape[1]
@@ -1226,7 +1229,8 @@ def reset_rows(tasks, systems, envs, profiles, rows, noise, obs, out, work):
     # block whose other lanes go on fills its own rows. The same bits either way (both are
     # road_height's, tests/test_engine.py); a lane's own rows take the whole scalar road_height
     # per wheel and row, and every wheel of a new episode is on the road's fade-in.
-    starting = np.zeros(envs.shape[0], np.int64)
+    for b in range(envs.shape[0]):
+        starting[b] = 0
     for r in range(rows.shape[0]):
         starting[rows[r] // task.block_envs] += 1
     for r in range(rows.shape[0]):
