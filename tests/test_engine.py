@@ -154,6 +154,21 @@ def test_vector_env_threads_are_validated():
     assert TowSlipOutVectorEnv(num_envs=2, num_threads=1).num_threads == 1
 
 
+@pytest.mark.skipif(tow_env._jit.DISABLE_JIT or tow_env._jit.default_threads() < 2, reason="needs numba and 2 threads")
+def test_the_parallel_step_sets_its_own_thread_count():
+    """``step_parallel`` sets numba's thread count of the calling thread to the vector env's
+    ``num_threads`` itself (a setting made elsewhere in between does not hold it to another)."""
+    venv = TowSlipOutVectorEnv(num_envs=128, num_threads=2)
+    assert venv.core._step is tow_env.envs.step.step_parallel
+    venv.reset(seed=0)
+    try:
+        numba.set_num_threads(1)
+        venv.step(np.zeros((128, venv.single_action_space.shape[0]), np.float32))
+        assert numba.get_num_threads() == 2
+    finally:
+        numba.set_num_threads(tow_env._jit.default_threads())
+
+
 @pytest.mark.parametrize(
     "batch, threads, layout",
     [

@@ -218,9 +218,36 @@ def parallel_allowed() -> bool:
 
 
 def set_threads(n: int) -> None:
-    """Threads of the next parallel kernel launched from this Python thread (numba's thread-local setting)."""
-    if not DISABLE_JIT:
-        numba.set_num_threads(n)
+    """Threads of the next parallel kernel launched from this Python thread (numba's thread-local
+    setting), ``n`` in ``[1, default_threads()]``.
+
+    numba's ``set_num_threads`` takes two process-wide locks at every call (~1.5-3.4 us on the
+    2-core machine, against a 16-env step's ~26 us of compiled work; scratch timings). Once it
+    has started numba's threading layer, the C setter it ends with is called directly (0.4 us;
+    a numba internal, read defensively: where it is missing, the public function each time).
+    """
+    if DISABLE_JIT:
+        return
+    if not (isinstance(n, int) and 1 <= n <= numba.config.NUMBA_NUM_THREADS):
+        raise ValueError(f"thread count must be an integer in [1, {numba.config.NUMBA_NUM_THREADS}], got {n!r}")
+    if _C_SETTER:
+        _C_SETTER[0](n)
+        return
+    numba.set_num_threads(n)  # checks n and starts the threading layer
+    _C_SETTER.append(_c_setter() or numba.set_num_threads)
+
+
+_C_SETTER: list[Callable[[int], Any]] = []  # set_threads' setter, found at its first call
+
+
+def _c_setter() -> Callable[[int], Any] | None:
+    """numba's C setter of the thread count, once its threading layer has started (None if not found)."""
+    try:
+        parallel = sys.modules["numba.np.ufunc.parallel"]
+        setter = parallel._set_num_threads
+        return setter if parallel._is_initialized and callable(setter) else None
+    except Exception:  # pragma: no cover - depends on numba's internals
+        return None
 
 
 def compile_error(exc: Exception) -> RuntimeError:

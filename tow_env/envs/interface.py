@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from ..model import dof_names
 from .config import ROAD_SPLITS
-from .step import INFO_KEYS, N_OUT, OUT_INFO, OUT_REASON, TERMINATION_REASONS
+from .step import INFO_KEYS, OUT_INFO, OUT_REASON, TERMINATION_REASONS
 from .task import Episode, Task
 
 ROAD_SPLIT_NAMES = tuple(ROAD_SPLITS)
@@ -111,17 +111,18 @@ class Interface:
         (a (B,) structured array of ``EPISODE_DTYPES``): numbers only, the same keys at every
         step and reset. The numeric entries are ``out``'s rows themselves (``TowingCore`` never
         writes to an ``out`` again once a step has returned it), the rest copies."""
-        info = dict(zip(INFO_KEYS, out[OUT_INFO:]))
+        return dict(zip(BATCH_INFO_KEYS, self.batch_values(out, episodes)))
+
+    @staticmethod
+    def batch_values(out: np.ndarray, episodes: np.ndarray) -> list[np.ndarray]:
+        """``batch_info``'s values, in the order of its keys (``BATCH_INFO_KEYS``): the vector
+        env's step puts them into its infos without the dict."""
         codes = out[OUT_REASON].astype(np.int64)
-        info["termination_reason"] = codes
-        info["numerical_failure"] = codes == 0
-        for key in EPISODE_KEYS:
-            info[key] = episodes[key].copy()
-        return info
+        return [*out[OUT_INFO:], codes, codes == 0, *(episodes[key].copy() for key in EPISODE_KEYS)]
 
     def batch_info_keys(self) -> tuple[str, ...]:
         """The keys of ``batch_info``, in its order (those of every step's and reset's info)."""
-        return tuple(self.batch_info(np.zeros((N_OUT, 1)), np.zeros(1, dtype=list(EPISODE_DTYPES.items()))))
+        return BATCH_INFO_KEYS
 
 
 def termination_name(code: Any) -> Any:
@@ -172,3 +173,5 @@ EPISODE_DTYPES = {
 }
 """The keys of ``episode_info`` and their types."""
 EPISODE_KEYS = tuple(EPISODE_DTYPES)
+BATCH_INFO_KEYS = (*INFO_KEYS, "termination_reason", "numerical_failure", *EPISODE_KEYS)
+"""The keys of every step's and reset's info, in their order (``Interface.batch_info``)."""

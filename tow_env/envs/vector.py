@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 from . import step as kernels
 from .config import BadSeed, check_options, check_road_seed, check_seed
 from .core import TowingCore, threads
-from .interface import Interface
+from .interface import BATCH_INFO_KEYS, Interface
 from .task import Task
 from .towing import nonfinite_reward
 
@@ -163,7 +163,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         self._started = False
         self.episodes: list[Any] = [None] * n
         # the step infos' keys with their masks, in batch_info's order: key, _key, ...
-        self._masked_keys = tuple(name for key in self.interface.batch_info_keys() for name in (key, "_" + key))
+        self._masked_keys = tuple(name for key in BATCH_INFO_KEYS for name in (key, "_" + key))
 
     # ------------------------------------------------------------------------------------ reset
     def reset(
@@ -220,12 +220,13 @@ class TowSlipOutVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         core = self.core
         self.interface.check_action(actions, self.num_envs, core.actions)
-        if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
+        waiting = np.count_nonzero(self._autoreset)  # ndarray.any() costs 3x as much on a small batch
+        if self.autoreset_mode == AutoresetMode.DISABLED and waiting:
             ended = np.flatnonzero(self._autoreset).tolist()
             raise ValueError(
                 f"envs {ended} ended and autoreset_mode is DISABLED: reset(options={{'reset_mask': ...}}) them first"
             )
-        resetting = np.flatnonzero(self._autoreset) if self._autoreset.any() else self._all[:0]
+        resetting = np.flatnonzero(self._autoreset) if waiting else self._all[:0]
         stepping = np.flatnonzero(~self._autoreset) if resetting.size else self._all
         rngs = [self._rngs[i] for i in stepping] if core.noise.shape[1] else ()
         if core.step(rngs, stepping) >= 0:
@@ -235,10 +236,11 @@ class TowSlipOutVectorEnv(VectorEnv):
         terminated, truncated, dones, _, bad = episode_flags(out, self._steps, self.max_episode_steps, reward)
         if bad >= 0:  # the settings are checked against this; never a silent inf/NaN
             raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
-        info = self.interface.batch_info(out, self.core.episode_values)
+        values = self.interface.batch_values(out, self.core.episode_values)
         infos: dict[str, Any] = {}
         ended = np.flatnonzero(dones) if self.autoreset_mode == AutoresetMode.SAME_STEP else self._all[:0]
         if resetting.size:  # NEXT_STEP: the envs that ended last step start again, ignoring their action
+            info = dict(zip(BATCH_INFO_KEYS, values))
             _merge(infos, {k: v[stepping] for k, v in info.items()}, stepping, self.num_envs)
             episodes = [self.task.sample_episode(self._rngs[i]) for i in resetting]
             self._reset_rows(resetting, episodes, infos)
@@ -246,7 +248,7 @@ class TowSlipOutVectorEnv(VectorEnv):
             terminated[resetting] = False
             truncated[resetting] = False
         elif ended.size:  # SAME_STEP: the envs that end now start again at once; their step is in final_*
-            going = np.flatnonzero(~dones)
+            going, info = np.flatnonzero(~dones), dict(zip(BATCH_INFO_KEYS, values))
             _merge(infos, {k: v[going] for k, v in info.items()}, going, self.num_envs)
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in ended:
@@ -257,8 +259,8 @@ class TowSlipOutVectorEnv(VectorEnv):
             infos["final_info"], infos["_final_info"] = final_info, infos["_final_obs"].copy()
             self._reset_rows(ended, [self.task.sample_episode(self._rngs[i]) for i in ended], infos)
         else:  # every env stepped: every key is present for every env (one mask, shared by the keys)
-            columns: list[Any] = [np.ones(self.num_envs, dtype=bool)] * (2 * len(info))
-            columns[::2] = info.values()  # key, _key, ... in one C-level pass (a loop: ~20 us a step)
+            columns: list[Any] = [np.ones(self.num_envs, dtype=bool)] * (2 * len(values))
+            columns[::2] = values  # key, _key, ... in one C-level pass (a loop: ~20 us a step)
             infos = dict(zip(self._masked_keys, columns))
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
             self._autoreset = terminated | truncated  # not dones: a NEXT_STEP reset cleared some flags
