@@ -159,7 +159,11 @@ def test_a_steps_infos_keep_their_values_through_later_steps_and_resets():
     """The step's numeric infos are rows of the engine's output, not copies (``TowingCore.step``
     makes a new one each step, ``reset`` copies it before writing): whatever comes after, a
     partial reset (SB3's adapter resets its done envs so), the next steps, an autoreset, the
-    arrays a step returned keep its values, and so do the SB3 adapter's per-env infos."""
+    arrays a step returned keep its values, and so do the SB3 adapter's per-env infos. The
+    episodes' values are the same arrays at every step until a reset makes new ones
+    (``interface.episode_columns``): read-only, so that no one can write through one step's
+    info into the next one's."""
+    from tow_env.envs.interface import EPISODE_KEYS
     from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 
     venv = TowSlipOutVectorEnv(num_envs=3, max_episode_steps=4)
@@ -167,6 +171,10 @@ def test_a_steps_infos_keep_their_values_through_later_steps_and_resets():
     actions = random_actions(9, 3)
     *_, infos = venv.step(actions[0])
     kept = {k: v.copy() for k, v in infos.items() if isinstance(v, np.ndarray)}
+    for key in EPISODE_KEYS:
+        with pytest.raises(ValueError, match="read-only"):
+            infos[key][0] = 1
+    assert np.array_equal(infos["road_seed"], kept["road_seed"])
     venv.reset(options={"reset_mask": np.array([False, True, False])})
     for a in actions[1:]:  # the last steps end every episode and autoreset them
         venv.step(a)

@@ -31,7 +31,7 @@ from ..params import TowingParams
 from ..road import SurfaceMemo
 from . import step as kernels
 from .actuators import Actuators
-from .interface import EPISODE_DTYPES, OBS_CLIP, PREVIEW_SCALE, Interface, episode_info
+from .interface import OBS_CLIP, PREVIEW_SCALE, Interface, episode_columns
 from .task import Episode, Task
 
 
@@ -148,8 +148,9 @@ class TowingCore:
         self.out = np.zeros((kernels.N_OUT, batch))
         self.noise = np.zeros((batch, int(interface.noisy.sum()) if task.observation.obs_noise > 0.0 else 0))
         self.actions = np.zeros((batch, interface.n_act))
-        # each env's episode_info; a new array at each reset, as out at each step
-        self.episode_values = np.zeros(batch, dtype=list(EPISODE_DTYPES.items()))
+        # each env's episode_info, key by key (``interface.episode_columns``): new arrays at each
+        # reset, as out at each step
+        self.episode_values = episode_columns(batch)
         self.params: list[TowingParams] = [task.params] * batch
         # System block 0: the task's parameters in every lane, shared by every block whose envs
         # all have them; block b + 1: env block b's own (domain randomisation, or a reset option).
@@ -225,9 +226,7 @@ class TowingCore:
         self.out = self.out.copy()  # the last step's infos may be views of it (``step``)
         args = (self.tasks, self.systems, self.envs, self.profile, idx, self.noise, self.obs, self.out, self.work)
         self._call(kernels.reset_rows, *args, self._starting)
-        self.episode_values = self.episode_values.copy()  # as out: a step's infos may hold the last one
-        for i, ep in zip(idx, episodes):
-            self.episode_values[i] = tuple(episode_info(ep).values())
+        self.episode_values = episode_columns(self.batch, self.episode_values, idx, episodes)
 
     def _draw_noise(self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """One standard-normal draw per noisy channel for each of ``rows``, from its env's generator."""

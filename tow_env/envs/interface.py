@@ -106,19 +106,21 @@ class Interface:
         info.update(episode)
         return info
 
-    def batch_info(self, out: np.ndarray, episodes: np.ndarray) -> dict[str, np.ndarray]:
+    def batch_info(self, out: np.ndarray, episodes: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
         """The vector env's ``info`` arrays from ``out`` (N_OUT, B) and the episodes' values
-        (a (B,) structured array of ``EPISODE_DTYPES``): numbers only, the same keys at every
-        step and reset. The numeric entries are ``out``'s rows themselves (``TowingCore`` never
-        writes to an ``out`` again once a step has returned it), the rest copies."""
+        (``EPISODE_KEYS``' arrays of B values, ``episode_columns``): numbers only, the same keys
+        at every step and reset. The numeric entries are ``out``'s rows themselves
+        (``TowingCore`` never writes to an ``out`` again once a step has returned it), the
+        episodes' the arrays given (read-only: one is handed out at every step until a reset
+        makes new ones), the codes new arrays."""
         return dict(zip(BATCH_INFO_KEYS, self.batch_values(out, episodes)))
 
     @staticmethod
-    def batch_values(out: np.ndarray, episodes: np.ndarray) -> list[np.ndarray]:
+    def batch_values(out: np.ndarray, episodes: tuple[np.ndarray, ...]) -> list[np.ndarray]:
         """``batch_info``'s values, in the order of its keys (``BATCH_INFO_KEYS``): the vector
         env's step puts them into its infos without the dict."""
         codes = out[OUT_REASON].astype(np.int64)
-        return [*out[OUT_INFO:], codes, codes == 0, *(episodes[key].copy() for key in EPISODE_KEYS)]
+        return [*out[OUT_INFO:], codes, codes == 0, *episodes]
 
     def batch_info_keys(self) -> tuple[str, ...]:
         """The keys of ``batch_info``, in its order (those of every step's and reset's info)."""
@@ -173,5 +175,29 @@ EPISODE_DTYPES = {
 }
 """The keys of ``episode_info`` and their types."""
 EPISODE_KEYS = tuple(EPISODE_DTYPES)
+
+
+def episode_columns(
+    batch: int, before: tuple[np.ndarray, ...] | None = None, rows: Any = (), episodes: Any = ()
+) -> tuple[np.ndarray, ...]:
+    """The episodes' values of a batch, ``episode_info``'s for each key of ``EPISODE_KEYS`` in an
+    array of ``batch`` values (zeros, or those of ``before``), with rows ``rows`` set to
+    ``episodes``' (a sequence of ``Episode``).
+
+    New arrays, read-only: the vector env hands the same arrays out in every step's info until
+    a reset makes new ones, so no array it handed out is ever written again (as ``out``) and
+    none costs a copy per step (seven strided copies from a structured array took 4.6 us of a
+    16-env step: README's Speed section)."""
+    infos = [episode_info(ep) for ep in episodes]
+    columns = []
+    for i, key in enumerate(EPISODE_KEYS):
+        column = np.zeros(batch, dtype=EPISODE_DTYPES[key]) if before is None else before[i].copy()
+        if infos:
+            column[rows] = [info[key] for info in infos]
+        column.flags.writeable = False
+        columns.append(column)
+    return tuple(columns)
+
+
 BATCH_INFO_KEYS = (*INFO_KEYS, "termination_reason", "numerical_failure", *EPISODE_KEYS)
 """The keys of every step's and reset's info, in their order (``Interface.batch_info``)."""

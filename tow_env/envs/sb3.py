@@ -63,12 +63,12 @@ _FILLED = _Filled()
 
 
 class _StepInfos:
-    """One step's info values (the engine's ``out`` and a copy of the episode values), turned into
+    """One step's info values (the engine's ``out`` and the episode values' arrays), turned into
     per-env dicts on the first request for any of them."""
 
     __slots__ = ("interface", "out", "episodes", "keys", "_dicts")
 
-    def __init__(self, interface: Any, out: np.ndarray, episodes: np.ndarray, keys: frozenset[str]) -> None:
+    def __init__(self, interface: Any, out: np.ndarray, episodes: tuple[np.ndarray, ...], keys: frozenset[str]) -> None:
         self.interface, self.out, self.episodes, self.keys = interface, out, episodes, keys
         self._dicts: list[dict[str, Any]] | None = None
 
@@ -228,7 +228,7 @@ class TowSlipOutSB3VecEnv(VecEnv):
         if bad >= 0:  # as the vector env: never a silent inf/NaN
             raise FloatingPointError(nonfinite_reward(out[:, bad], bad))
         venv._autoreset = dones.copy()  # its own: the resets of done envs clear it in place
-        # neither array is ever written again: a step writes a new out, a reset a new episode_values
+        # no array is ever written again: a step writes a new out, a reset makes new episode_values
         src = _StepInfos(venv.interface, out, core.episode_values, self._info_keys)
         infos: list[_LazyInfo] = []
         append = infos.append

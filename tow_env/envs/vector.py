@@ -210,7 +210,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         for i, ep in zip(idx, episodes):
             self.episodes[i] = ep
         self._steps[idx] = 0
-        info = self.interface.batch_info(self.core.out[:, idx], self.core.episode_values[idx])
+        info = self.interface.batch_info(self.core.out[:, idx], tuple(v[idx] for v in self.core.episode_values))
         _merge(infos, info, idx, self.num_envs)
 
     # ------------------------------------------------------------------------------------- step
