@@ -136,8 +136,13 @@ def test_same_seed_same_vector_trajectory_and_pickle():
     venv.reset(seed=3)
     twin = pickle.loads(pickle.dumps(venv))
     for act in actions[:10]:
-        for x, y in zip(venv.step(act)[:4], twin.step(act)[:4]):
+        *ours, infos = venv.step(act)
+        *theirs, twin_infos = twin.step(act)
+        for x, y in zip(ours, theirs):
             np.testing.assert_array_equal(x, y)
+    # what the env hands out read-only at every step (the masks, the episodes' values) is so in the twin too
+    for key in ("_cost_tractor", "road_seed"):
+        assert not infos[key].flags.writeable and not twin_infos[key].flags.writeable, key
 
 
 def test_partial_reset_and_per_env_road_seed():
