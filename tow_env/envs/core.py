@@ -260,8 +260,9 @@ class TowingCore:
         without a copy. ``rngs``/``rows``: generators and rows for the observation noise. Returns
         the row of the first non-finite action (-1 if none); then nothing was stepped.
         """
-        self._draw_noise(rows, rngs)
-        if self._surfaces.entries:  # a dict's truth, not a Python __len__: the single env steps in ~12 us
+        if rngs:  # no call without noise: the single env steps in ~13 us
+            self._draw_noise(rows, rngs)
+        if self._surfaces.entries:  # a dict's truth, not a Python __len__
             self._surfaces.clear()
         step = self._step
         if step is kernels.step_parallel:

@@ -95,16 +95,23 @@ class Interface:
         return ValueError(f"action must be finite, got NaN or inf in {np.asarray(action, dtype=np.float64).tolist()}")
 
     # ---------------------------------------------------------------------------------- info
-    def info(self, values: list[float], episode: dict[str, Any]) -> dict[str, Any]:
+    def info(self, values: list[float], template: dict[str, Any]) -> dict[str, Any]:
         """The single env's ``info`` from its ``out`` column (``step.N_OUT``, as a list) and its
-        episode's ``episode_info``: plain Python numbers only (``termination_reason`` is a code:
+        episode's ``info_template``: plain Python numbers only (``termination_reason`` is a code:
         ``termination_name`` reads it). Reset and step infos have the same keys."""
-        info = dict(zip(INFO_KEYS, values[OUT_INFO:]))
+        info = template.copy()  # every key in place: the update below resizes nothing
+        info.update(zip(INFO_KEYS, values[OUT_INFO:]))
         code = int(values[OUT_REASON])
         info["termination_reason"] = code
         info["numerical_failure"] = code == 0
-        info.update(episode)
         return info
+
+    @staticmethod
+    def info_template(episode: dict[str, Any]) -> dict[str, Any]:
+        """An episode's ``info`` with its keys in order and ``episode`` (its ``episode_info``) in
+        place, the step's entries yet to come: what ``info`` copies at each step (2.1 against 2.6
+        us for a new dict, scratch timeit)."""
+        return {**dict.fromkeys(INFO_KEYS, 0.0), "termination_reason": -1, "numerical_failure": False, **episode}
 
     def batch_info(self, out: np.ndarray, episodes: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
         """The vector env's ``info`` arrays from ``out`` (N_OUT, B) and the episodes' values

@@ -319,8 +319,8 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         self.episode = self.task.sample_episode(self.np_random, settings)
         self.core.reset(_ROW, [self.episode], (self.np_random,))
-        self._episode_info = episode_info(self.episode)
-        return self.core.obs[0].copy(), self.interface.info(self.core.out[:, 0].tolist(), self._episode_info)
+        self._info_template = self.interface.info_template(episode_info(self.episode))
+        return self.core.obs[0].copy(), self.interface.info(self.core.out[:, 0].tolist(), self._info_template)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One control step: ``substeps`` physics steps toward the action's setpoints."""
@@ -338,7 +338,7 @@ class TowSlipOutEnv(gym.Env[np.ndarray, np.ndarray]):
             out[OUT_REWARD],
             out[OUT_REASON] >= 0,
             False,
-            self.interface.info(out, self._episode_info),
+            self.interface.info(out, self._info_template),
         )
 
     def render(self) -> np.ndarray | None:
