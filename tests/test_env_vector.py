@@ -136,13 +136,8 @@ def test_same_seed_same_vector_trajectory_and_pickle():
     venv.reset(seed=3)
     twin = pickle.loads(pickle.dumps(venv))
     for act in actions[:10]:
-        *ours, infos = venv.step(act)
-        *theirs, twin_infos = twin.step(act)
-        for x, y in zip(ours, theirs):
+        for x, y in zip(venv.step(act)[:4], twin.step(act)[:4]):
             np.testing.assert_array_equal(x, y)
-    # what the env hands out read-only at every step (the masks, the episodes' values) is so in the twin too
-    for key in ("_cost_tractor", "road_seed"):
-        assert not infos[key].flags.writeable and not twin_infos[key].flags.writeable, key
 
 
 def test_partial_reset_and_per_env_road_seed():
@@ -164,11 +159,9 @@ def test_a_steps_infos_keep_their_values_through_later_steps_and_resets():
     """The step's numeric infos are rows of the engine's output, not copies (``TowingCore.step``
     makes a new one each step, ``reset`` copies it before writing): whatever comes after, a
     partial reset (SB3's adapter resets its done envs so), the next steps, an autoreset, the
-    arrays a step returned keep its values, and so do the SB3 adapter's per-env infos. The
-    episodes' values are the same arrays at every step until a reset makes new ones
-    (``interface.episode_columns``): read-only, so that no one can write through one step's
-    info into the next one's."""
-    from tow_env.envs.interface import EPISODE_KEYS
+    arrays a step returned keep its values, and so do the SB3 adapter's per-env infos. And they
+    are the caller's own: what one writes into them (``torch.from_numpy`` shares their memory)
+    reaches no other step's infos."""
     from tow_env.envs.sb3 import TowSlipOutSB3VecEnv
 
     venv = TowSlipOutVectorEnv(num_envs=3, max_episode_steps=4)
@@ -176,10 +169,14 @@ def test_a_steps_infos_keep_their_values_through_later_steps_and_resets():
     actions = random_actions(9, 3)
     *_, infos = venv.step(actions[0])
     kept = {k: v.copy() for k, v in infos.items() if isinstance(v, np.ndarray)}
-    for key in EPISODE_KEYS:
-        with pytest.raises(ValueError, match="read-only"):
-            infos[key][0] = 1
-    assert np.array_equal(infos["road_seed"], kept["road_seed"])
+    _, _, _, _, written = venv.step(actions[0])  # its infos written into: the next step's keep their values
+    kept_written = {k: v.copy() for k, v in written.items() if isinstance(v, np.ndarray)}
+    for values in written.values():
+        if isinstance(values, np.ndarray):
+            values[...] = 0
+    *_, after = venv.step(actions[0])
+    for key in ("road_seed", "cruise_speed_kmh", "_road_seed", "_cost_tractor"):
+        assert np.array_equal(after[key], kept_written[key]), key
     venv.reset(options={"reset_mask": np.array([False, True, False])})
     for a in actions[1:]:  # the last steps end every episode and autoreset them
         venv.step(a)

@@ -65,3 +65,25 @@ def test_gym_env_with_num_envs_passes_check_env_specs():
     assert env.batch_size == (4,)
     assert env.rollout(10).batch_size == (4, 10)
     env.close()
+
+
+def test_native_vector_env_infos_read_into_the_tensordict():
+    """docs/integrations.md: every info entry is a number or a numeric array and every step has
+    the same keys, so TorchRL reads them into its tensordicts (here with the native vector env
+    and TorchRL's own info reader, given the entries' specs)."""
+    from gymnasium.vector import AutoresetMode
+    from torchrl.data import Unbounded
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.libs.gym import default_info_dict_reader
+
+    from tow_env.envs import TowSlipOutVectorEnv
+
+    env = GymWrapper(TowSlipOutVectorEnv(num_envs=3, max_episode_steps=20, autoreset_mode=AutoresetMode.SAME_STEP))
+    dtypes = {"road_seed": torch.int64, "cruise_speed_kmh": torch.float64, "tractor_acc_rms": torch.float64}
+    specs = {key: Unbounded(shape=(3,), dtype=dtype) for key, dtype in dtypes.items()}
+    env.set_info_dict_reader(default_info_dict_reader(list(dtypes), spec=specs))
+    td = env.rollout(5, break_when_any_done=False)
+    speeds = td["next", "cruise_speed_kmh"]
+    assert td["next", "road_seed"].shape == (3, 5) and (td["next", "road_seed"] == td["next", "road_seed"][:, :1]).all()
+    assert ((speeds >= 10.0) & (speeds <= 40.0)).all() and (td["next", "tractor_acc_rms"] > 0.0).all()
+    env.close()

@@ -17,7 +17,7 @@ is blended in over ``fade_distance`` metres, so every episode starts at static e
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -233,13 +233,6 @@ class TowingCore:
         if self.noise.shape[1]:
             for i, rng in zip(rows, rngs):
                 self.noise[i] = rng.normal(size=self.noise.shape[1])
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """As pickled: unpickling (and ``copy.deepcopy``) makes every array writable, and the
-        episodes' values are handed out read-only (``interface.episode_columns``)."""
-        self.__dict__.update(state)
-        for column in self.episode_values:
-            column.flags.writeable = False
 
     @staticmethod
     def _call(kernel, *args):

@@ -115,11 +115,10 @@ class Interface:
 
     def batch_info(self, out: np.ndarray, episodes: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
         """The vector env's ``info`` arrays from ``out`` (N_OUT, B) and the episodes' values
-        (``EPISODE_KEYS``' arrays of B values, ``episode_columns``): numbers only, the same keys
-        at every step and reset. The numeric entries are ``out``'s rows themselves
-        (``TowingCore`` never writes to an ``out`` again once a step has returned it), the
-        episodes' the arrays given (read-only: one is handed out at every step until a reset
-        makes new ones), the codes new arrays."""
+        (``episode_columns``: an array of B values for each key of ``EPISODE_KEYS``): numbers
+        only, the same keys at every step and reset. The numeric entries are ``out``'s rows
+        themselves (``TowingCore`` never writes to an ``out`` again once a step has returned it),
+        the rest new arrays: each step's infos are the caller's own."""
         return dict(zip(BATCH_INFO_KEYS, self.batch_values(out, episodes)))
 
     @staticmethod
@@ -127,7 +126,7 @@ class Interface:
         """``batch_info``'s values, in the order of its keys (``BATCH_INFO_KEYS``): the vector
         env's step puts them into its infos without the dict."""
         codes = out[OUT_REASON].astype(np.int64)
-        return [*out[OUT_INFO:], codes, codes == 0, *episodes]
+        return [*out[OUT_INFO:], codes, codes == 0, *(values.copy() for values in episodes)]
 
     def batch_info_keys(self) -> tuple[str, ...]:
         """The keys of ``batch_info``, in its order (those of every step's and reset's info)."""
@@ -191,17 +190,15 @@ def episode_columns(
     array of ``batch`` values (zeros, or those of ``before``), with rows ``rows`` set to
     ``episodes``' (a sequence of ``Episode``).
 
-    New arrays, read-only: the vector env hands the same arrays out in every step's info until
-    a reset makes new ones, so no array it handed out is ever written again (as ``out``) and
-    none costs a copy per step (seven strided copies from a structured array took 4.6 us of a
-    16-env step: README's Speed section)."""
+    New arrays, key by key: a step's infos copy them (contiguous: seven copies of 16 values took
+    1.6 us against 2.5 from the fields of a structured array, scratch timeit), and a reset makes
+    new ones, so that the SB3 adapter's lazy infos, which hold them, keep their values."""
     infos = [episode_info(ep) for ep in episodes]
     columns = []
     for i, key in enumerate(EPISODE_KEYS):
         column = np.zeros(batch, dtype=EPISODE_DTYPES[key]) if before is None else before[i].copy()
         if infos:
             column[rows] = [info[key] for info in infos]
-        column.flags.writeable = False
         columns.append(column)
     return tuple(columns)
 

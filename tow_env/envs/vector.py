@@ -162,19 +162,13 @@ class TowSlipOutVectorEnv(VectorEnv):
         self._all = np.arange(n)
         self._started = False
         self.episodes: list[Any] = [None] * n
-        # the infos of a step in which every env stepped, keys and masks in batch_info's order
-        # (key, _key, ...): every mask is this one read-only array of True, and a step copies
-        # the dict and puts its values in (2.7 us for 16 envs against 6.4 for a new dict of
-        # new columns and a new mask; a dict's copy keeps its table, the update resizes nothing)
-        present = np.ones(n, dtype=bool)
-        present.flags.writeable = False
-        self._all_stepped = {name: present for key in BATCH_INFO_KEYS for name in (key, "_" + key)}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """As pickled, the masks of ``_all_stepped`` read-only again (unpickling makes arrays writable)."""
-        self.__dict__.update(state)
-        for mask in self._all_stepped.values():
-            mask.flags.writeable = False
+        # the step infos' keys with their masks, in batch_info's order: key, _key, ...; a step in
+        # which every env stepped copies _keyed (those keys, None) and puts in its values and one
+        # new mask, a copy of _present (4.5 us for 16 envs against 6.0 for a dict grown key by
+        # key and a mask from np.ones, scratch timeit: a dict's copy keeps its table)
+        self._masked_keys = tuple(name for key in BATCH_INFO_KEYS for name in (key, "_" + key))
+        self._keyed = dict.fromkeys(self._masked_keys)
+        self._present = np.ones(n, dtype=bool)
 
     # ------------------------------------------------------------------------------------ reset
     def reset(
@@ -269,9 +263,11 @@ class TowSlipOutVectorEnv(VectorEnv):
             infos["final_obs"], infos["_final_obs"] = final_obs, np.isin(self._all, ended)
             infos["final_info"], infos["_final_info"] = final_info, infos["_final_obs"].copy()
             self._reset_rows(ended, [self.task.sample_episode(self._rngs[i]) for i in ended], infos)
-        else:  # every env stepped: every key is present for every env (the masks of _all_stepped)
-            infos = self._all_stepped.copy()
-            infos.update(zip(BATCH_INFO_KEYS, values))
+        else:  # every env stepped: every key is present for every env (one new mask, shared by the keys)
+            columns: list[Any] = [self._present.copy()] * (2 * len(values))
+            columns[::2] = values  # key, _key, ... in one C-level pass (a loop: ~20 us a step)
+            infos = self._keyed.copy()
+            infos.update(zip(self._masked_keys, columns))
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
             self._autoreset = terminated | truncated  # not dones: a NEXT_STEP reset cleared some flags
         return core.obs.copy(), reward, terminated, truncated, infos
