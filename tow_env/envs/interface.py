@@ -113,20 +113,27 @@ class Interface:
         us for a new dict, scratch timeit)."""
         return {**dict.fromkeys(INFO_KEYS, 0.0), "termination_reason": -1, "numerical_failure": False, **episode}
 
-    def batch_info(self, out: np.ndarray, episodes: tuple[np.ndarray, ...]) -> dict[str, np.ndarray]:
+    def batch_info(
+        self, out: np.ndarray, episodes: tuple[np.ndarray, ...], rows: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """The vector env's ``info`` arrays from ``out`` (N_OUT, B) and the episodes' values
-        (``episode_columns``: an array of B values for each key of ``EPISODE_KEYS``): numbers
-        only, the same keys at every step and reset. The numeric entries are ``out``'s rows
-        themselves (``TowingCore`` never writes to an ``out`` again once a step has returned it),
-        the rest new arrays: each step's infos are the caller's own."""
-        return dict(zip(BATCH_INFO_KEYS, self.batch_values(out, episodes)))
+        (``episode_columns``: an array of values for each key of ``EPISODE_KEYS``, every env's,
+        or ``rows`` of them: then ``out`` holds those rows' columns): numbers only, the same keys
+        at every step and reset. The numeric entries are ``out``'s rows themselves
+        (``TowingCore`` never writes to an ``out`` again once a step has returned it), the rest
+        new arrays: each step's infos are the caller's own."""
+        return dict(zip(BATCH_INFO_KEYS, self.batch_values(out, episodes, rows)))
 
     @staticmethod
-    def batch_values(out: np.ndarray, episodes: tuple[np.ndarray, ...]) -> list[np.ndarray]:
+    def batch_values(
+        out: np.ndarray, episodes: tuple[np.ndarray, ...], rows: np.ndarray | None = None
+    ) -> list[np.ndarray]:
         """``batch_info``'s values, in the order of its keys (``BATCH_INFO_KEYS``): the vector
-        env's step puts them into its infos without the dict."""
+        env's step puts them into its infos without the dict. The episodes' values are copies
+        (of ``rows`` only, if given: one copy, not a copy of a copy)."""
         codes = out[OUT_REASON].astype(np.int64)
-        return [*out[OUT_INFO:], codes, codes == 0, *(values.copy() for values in episodes)]
+        columns = (values.copy() for values in episodes) if rows is None else (values[rows] for values in episodes)
+        return [*out[OUT_INFO:], codes, codes == 0, *columns]
 
     def batch_info_keys(self) -> tuple[str, ...]:
         """The keys of ``batch_info``, in its order (those of every step's and reset's info)."""

@@ -166,8 +166,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         # which every env stepped copies _keyed (those keys, None) and puts in its values and one
         # new mask, a copy of _present (4.5 us for 16 envs against 6.0 for a dict grown key by
         # key and a mask from np.ones, scratch timeit: a dict's copy keeps its table)
-        self._masked_keys = tuple(name for key in BATCH_INFO_KEYS for name in (key, "_" + key))
-        self._keyed = dict.fromkeys(self._masked_keys)
+        self._keyed = dict.fromkeys(name for key in BATCH_INFO_KEYS for name in (key, "_" + key))
         self._present = np.ones(n, dtype=bool)
 
     # ------------------------------------------------------------------------------------ reset
@@ -215,7 +214,7 @@ class TowSlipOutVectorEnv(VectorEnv):
         for i, ep in zip(idx, episodes):
             self.episodes[i] = ep
         self._steps[idx] = 0
-        info = self.interface.batch_info(self.core.out[:, idx], tuple(v[idx] for v in self.core.episode_values))
+        info = self.interface.batch_info(self.core.out[:, idx], self.core.episode_values, idx)
         _merge(infos, info, idx, self.num_envs)
 
     # ------------------------------------------------------------------------------------- step
@@ -267,7 +266,7 @@ class TowSlipOutVectorEnv(VectorEnv):
             columns: list[Any] = [self._present.copy()] * (2 * len(values))
             columns[::2] = values  # key, _key, ... in one C-level pass (a loop: ~20 us a step)
             infos = self._keyed.copy()
-            infos.update(zip(self._masked_keys, columns))
+            infos.update(zip(self._keyed, columns))  # a dict iterates its keys in their order
         if self.autoreset_mode != AutoresetMode.SAME_STEP:
             self._autoreset = terminated | truncated  # not dones: a NEXT_STEP reset cleared some flags
         return core.obs.copy(), reward, terminated, truncated, infos
