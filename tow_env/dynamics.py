@@ -455,7 +455,7 @@ def add_product(out, mat_t, mat_s, shared, vec, n_in, n_out, nl):
     (then the remaining ones one by one), summed in registers in increasing ``m``: the same
     sums, with one load and store of ``out`` per six products instead of one per product (the
     compiled step 1.06-1.13x as fast, ``etd2_step``'s first compile about 2 s longer on a slow
-    machine: README, Speed); chunked too, the per-lane path cost as much compile again. The loop
+    machine: ``docs/performance.md``); chunked too, the per-lane path cost as much compile again. The loop
     over rows is inside the one over columns: consecutive passes update different rows of
     ``out``, so a pass does not wait for the last one's stores to reach its loads.
     """
@@ -521,7 +521,7 @@ def accept_step(sys, st, w):
     of some lanes (``vmaskmovpd`` is microcoded on AMD's cores, slow even when it stores no
     lane), and a store under an ``if`` per lane compiled to one for every row of the state and of
     the finiteness check: a third of ``control_step``'s own samples at 1024 envs
-    (``benchmarks/profile_step.py``, the README's Speed section). So the check is arithmetic
+    (``benchmarks/profile_step.py``, ``docs/performance.md``). So the check is arithmetic
     (``x * 0.0`` is NaN for a NaN or an infinite ``x``, else a zero), the lanes that failed are
     counted, and a block with none copies its new state whole; only a block with a failed lane
     stores lane by lane.

@@ -187,8 +187,8 @@ def _spectrum_cells(half, cells, phases, spec):
     """``spec[r, cells[i]] = half[i] (-1j) e^{i phases[r, i]}`` for every row ``r`` (``_Grid``).
 
     Compiled, and bit for bit what numpy gives for ``(0.5 * amps * (-1j)) * np.exp(1j * phases)``,
-    without its temporaries and its complex exp's special cases (the vector reset's time: README
-    Speed, ``benchmarks/ab_step.py --resets``): numpy's complex exp is libm's ``cexp``, which for a purely imaginary argument returns ``(cos phi, sin phi)``
+    without its temporaries and its complex exp's special cases (the vector reset's time:
+    ``docs/performance.md``, ``benchmarks/ab_step.py --resets``): numpy's complex exp is libm's ``cexp``, which for a purely imaginary argument returns ``(cos phi, sin phi)``
     from the ``sincos`` that libm's ``cos`` and ``sin`` are (``tests/test_road.py`` compares them
     on random phases), and the product of ``(0, -A/2)`` with ``(c, s)`` is ``(A/2 s, -(A/2 c))``
     exactly: each of its other terms is a product by zero. It releases the GIL, so that the
@@ -245,7 +245,7 @@ class _Synthesis:
 
     ``threads - 1``, not ``threads``: the caller's thread is the last worker, and one more thread
     would contend with the caller's Python for the cores and the GIL (a variant with ``threads``
-    workers was slower: README Speed, ``benchmarks/ab_step.py --resets``).
+    workers was slower: ``docs/performance.md``, ``benchmarks/ab_step.py --resets``).
 
     Each block is ``_synthesis_block`` of its phases, written to the next rows of a
     :class:`SurfaceMemo` if one has room (the memo keeps them), else to a fresh block, and then

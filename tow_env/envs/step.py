@@ -1025,7 +1025,7 @@ def rods_of_lane(task, sys, env, w, t):
     """``move_rods`` for lane ``t`` alone, every rod set (a reset, the blocks' start): compiled
     once for ``init_blocks`` and ``reset_rows``, so that the rods' arithmetic is copied into one
     function besides ``control_step``, not into each of the three (every copy lengthens the first
-    make + reset + step: the README's Speed section)."""
+    make + reset + step: ``docs/performance.md``)."""
     move_rods(task, sys, env, w, t, t + 1, np.bool_(False))
 
 
