@@ -44,6 +44,11 @@ in the folder is touched (no other name, no subfolder, nothing without a readabl
 Bad input (unknown agent, a missing or corrupt model file, a speed outside 10-40 km/h, an
 unknown road class) prints a one-line error naming it and exits with status 2.
 
+The same digits on every machine: run from the command line on x86-64 Linux with AVX2 and FMA,
+it runs itself again with OpenBLAS's Haswell kernels (``OPENBLAS_CORETYPE``, unless already set:
+``_blas_pinned_environ`` says why), the roads' synthesis calls libm's ``pow`` (``tow_env.road``)
+and the PPO policies act through a float64 actor (``agents.ppo._Actor``).
+
 The module reads top to bottom as one command (arguments, agents, scoring, tables, figures,
 files); a sixth of it is this specification of its outputs, hence its ~450 lines. The scoring
 itself is ``agents.evaluation``'s.
@@ -52,6 +57,8 @@ itself is ``agents.evaluation``'s.
 from __future__ import annotations
 
 import argparse
+import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -780,8 +787,40 @@ def run_tasks(args: argparse.Namespace, command: str) -> dict[str, Any]:
     return results
 
 
+def _blas_pinned_environ() -> dict[str, str] | None:
+    """The environment to run this command again in with OpenBLAS's Haswell kernels, or None.
+
+    Why: OpenBLAS, under numpy's and scipy's linear algebra (the ETD2 step's matrix exponential
+    of each randomised model, its rest state, the LQR designs' Riccati solutions), picks its
+    kernels for the CPU it loads on: SkylakeX's on an AVX-512 Intel, Haswell's on an AVX2 Intel
+    and on AMD's Zen. They sum in other orders, so the last bits differ; the contact-rich tasks
+    carry them into the leaderboard's printed digits (measured: with the same code, 21 rows of
+    ``--suite`` differed between an AMD EPYC and an Intel Ice Lake machine, none with
+    ``OPENBLAS_CORETYPE=Haswell``). The kernels are chosen when OpenBLAS loads, with numpy,
+    before this runs: hence a new run of the same command. Only on x86-64 Linux with AVX2 and FMA
+    (Haswell's kernels need both), and never when ``OPENBLAS_CORETYPE`` is already set (a user's
+    choice, or this run's).
+    """
+    if "OPENBLAS_CORETYPE" in os.environ or sys.platform != "linux" or platform.machine() != "x86_64":
+        return None
+    try:
+        flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags"))
+    except (OSError, StopIteration):
+        return None
+    if not {"avx2", "fma"} <= set(flags.split()):
+        return None
+    return {**os.environ, "OPENBLAS_CORETYPE": "Haswell"}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry point (exit status 2 with a one-line message on bad input)."""
+    """Command-line entry point (exit status 2 with a one-line message on bad input).
+
+    Run from the command line (``argv`` None), it runs itself again with OpenBLAS's Haswell
+    kernels where the CPU has them (``_blas_pinned_environ``), so that its digits are the same on
+    every such machine; called with ``argv``, it runs in the caller's process as it is.
+    """
+    if argv is None and (environ := _blas_pinned_environ()) is not None:
+        os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], environ)
     args = parse_args(argv)
     command = command_line("evaluate.py", argv)
     try:

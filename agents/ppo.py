@@ -13,6 +13,7 @@ wherever ``agents`` is importable.
 from __future__ import annotations
 
 import json
+import math
 import pickle
 import zipfile
 from pathlib import Path
@@ -24,6 +25,8 @@ from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from torch import nn
+
+from tow_env._jit import jit
 
 from .base import Agent
 
@@ -87,16 +90,105 @@ def _mean_is_the_action(policy: Any) -> bool:
     )
 
 
-def _policy_mean(policy: ActorCriticPolicy, obs: np.ndarray) -> np.ndarray:
-    """``policy.predict(obs, deterministic=True)`` for a batch (B, n_obs) float32, without its
-    per-call overhead (~0.6 ms: the modules' mode set, the checks, the ``Normal`` it builds to
-    return its mean): the same modules on the same tensor in the same order, so the same bits."""
-    if policy.training:
-        policy.set_training_mode(False)
-    with th.no_grad():
-        features = BasePolicy.extract_features(policy, th.as_tensor(obs), policy.pi_features_extractor)
-        mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-    action = mean.numpy().reshape((-1, *policy.action_space.shape))
+# Activations the compiled actor computes (``_ACTIVATIONS``' codes in ``_mlp_rows``).
+_ACTIVATIONS = {nn.Identity: 0, nn.Tanh: 1, nn.ReLU: 2}
+
+
+@jit
+def _mlp_rows(x, params, layers, out):  # pragma: no cover - compiled
+    """``out[r] = layer_L(... layer_1(x[r]))`` in float64, each layer's output ``j`` the bias plus
+    ``w[j, i] x[i]`` summed over ``i`` in order, then its activation (``layers`` rows: inputs,
+    outputs, weights' and biases' offsets in ``params``, activation code of ``_ACTIVATIONS``)."""
+    width = 1
+    for k in range(layers.shape[0]):
+        width = max(width, layers[k, 0], layers[k, 1])
+    a = np.empty(width)
+    b = np.empty(width)
+    for r in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            a[i] = x[r, i]
+        for k in range(layers.shape[0]):
+            n_in, n_out, w0, b0, act = layers[k, 0], layers[k, 1], layers[k, 2], layers[k, 3], layers[k, 4]
+            for j in range(n_out):
+                s = params[b0 + j]
+                row = w0 + j * n_in
+                for i in range(n_in):
+                    s += params[row + i] * a[i]
+                if act == 1:
+                    s = math.tanh(s)
+                elif act == 2 and s < 0.0:
+                    s = 0.0
+                b[j] = s
+            a, b = b, a
+        for j in range(out.shape[1]):
+            out[r, j] = a[j]
+
+
+class _Actor:
+    """A policy's deterministic actor (features, ``mlp_extractor.policy_net``, ``action_net``) as a
+    chain of dense layers computed by ``_mlp_rows``, or None (``of``) if it is not one.
+
+    Why not torch: torch's float32 matrix products take the CPU's widest SIMD code (AVX-512 on one
+    machine, AVX2 on another), which sum in other orders and round the actions' last bits
+    otherwise; in the contact-rich tasks those bits grow into the leaderboard's printed digits
+    (measured: 12 PPO rows of ``evaluate.py --suite`` moved between an AMD AVX2 and an Intel
+    AVX-512 machine). The same weights in float64, summed in a fixed order without reassociation
+    (numba keeps IEEE order unless told otherwise) and with libm's ``tanh``, give the same bits on
+    every CPU. The actions agree with torch's float32 ones to its rounding (``tests/test_train.py``).
+    """
+
+    def __init__(self, params: np.ndarray, layers: np.ndarray) -> None:
+        self.params, self.layers = params, layers
+        self.n_out = int(layers[-1, 1])
+
+    @classmethod
+    def of(cls, policy: ActorCriticPolicy) -> "_Actor | None":
+        from stable_baselines3.common.torch_layers import FlattenExtractor
+
+        if not isinstance(policy.pi_features_extractor, FlattenExtractor) or len(policy.observation_space.shape) != 1:
+            return None
+        head = policy.action_net if isinstance(policy.action_net, nn.Sequential) else [policy.action_net]
+        modules = [*policy.mlp_extractor.policy_net, *head]
+        dense: list[list[Any]] = []  # [weight, bias, activation code]
+        for module in modules:
+            if isinstance(module, nn.Linear):
+                bias = module.bias if module.bias is not None else th.zeros(module.out_features)
+                dense.append([module.weight.detach().double().numpy(), bias.detach().double().numpy(), 0])
+            elif type(module) in _ACTIVATIONS and dense and dense[-1][2] == 0:
+                dense[-1][2] = _ACTIVATIONS[type(module)]
+            else:
+                return None  # another module, or two activations in a row: torch computes it
+        if not dense or dense[0][0].shape[1] != policy.observation_space.shape[0]:
+            return None
+        params, layers, at = [], [], 0
+        for w, b, act in dense:
+            layers.append([w.shape[1], w.shape[0], at, at + w.size, act])
+            params += [w.ravel(), b]
+            at += w.size + b.size
+        return cls(np.ascontiguousarray(np.concatenate(params)), np.array(layers, dtype=np.int64))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(obs, dtype=np.float64).reshape(-1, int(self.layers[0, 0]))
+        out = np.empty((x.shape[0], self.n_out))
+        _mlp_rows(x, self.params, self.layers, out)
+        return out
+
+
+def _policy_mean(policy: ActorCriticPolicy, obs: np.ndarray, actor: _Actor | None = None) -> np.ndarray:
+    """``policy.predict(obs, deterministic=True)`` for a batch (B, n_obs) float32: the Gaussian's
+    mean clipped to the action box, without predict's per-call overhead (~0.6 ms: the modules' mode
+    set, the checks, the ``Normal`` it builds to return its mean). With ``actor`` (``_Actor.of``
+    the policy) computed by it, in float64 (its docstring: why); else by the same torch modules on
+    the same tensor in the same order as predict, so the same bits."""
+    if actor is not None:
+        mean = actor(obs)
+    else:
+        if policy.training:
+            policy.set_training_mode(False)
+        with th.no_grad():
+            features = BasePolicy.extract_features(policy, th.as_tensor(obs), policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features)).numpy()
+    action = mean.reshape((-1, *policy.action_space.shape))
     return np.clip(action, policy.action_space.low, policy.action_space.high)
 
 
@@ -119,6 +211,7 @@ class PPOAgent(Agent):
         super().__init__(config["settings"]["env_kwargs"])
         self.model, self.obs_rms, self.clip_obs, self.epsilon = model, obs_rms, float(clip_obs), float(epsilon)
         self.config, self.policy_dir = config, Path(policy_dir)
+        self._actor: _Actor | None | bool = False  # the compiled deterministic actor, made at the first act
         expected = model.observation_space.shape
         if expected != (self.layout.n_obs,):
             raise ValueError(
@@ -189,7 +282,9 @@ class PPOAgent(Agent):
     def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, None]:
         policy = self.model.policy
         if self.deterministic and _mean_is_the_action(policy):
-            action = _policy_mean(policy, self.normalize_obs(obs))
+            if self._actor is False:  # not yet looked at
+                self._actor = _Actor.of(policy)
+            action = _policy_mean(policy, self.normalize_obs(obs), self._actor)
         else:
             action, _ = self.model.predict(self.normalize_obs(obs), deterministic=self.deterministic)
         return np.asarray(action, dtype=np.float64), None

@@ -21,7 +21,9 @@ count):
 * the physics alone at the largest batch (``physics_bound``): the ETD2RK steps and force
   evaluations an env-step makes, without the rest of the step, a bound on the vector env's rate;
 * where the largest batch's step spends its time (``step_split``): the whole ``step()``, its
-  compiled step alone, the compiled step with the actuators and rods held, and the physics alone.
+  compiled step alone, the compiled step with the actuators and rods held, and the physics alone;
+  at 1024 envs also what the floor's 500 ns per env-step leave the rest of the step (all but
+  the physics) beside what the rest takes.
 
 ``--manoeuvres`` gives TowSlipOut-v0 the manoeuvre task's longitudinal loads, two manoeuvres
 per episode and its termination limits (``tow_env.tasks``), without its domain randomisation,
@@ -258,6 +260,12 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  its compiled step alone (TowingCore.step)        : {kernel * 1e9:8.0f}")
     print(f"  the same with every action 0 (actuators held)    : {held * 1e9:8.0f}")
     print(f"  the physics alone (the row above)                : {1e9 / bound:8.0f}")
+    if n == 1024:  # what the floor leaves the rest of the step, beside what the rest takes
+        rest, budget = full * 1e9 - 1e9 / bound, 1e9 / TARGET_VECTOR - 1e9 / bound
+        print(
+            f"  step() less the physics alone                    : {rest:8.0f}   (the 2 M floor's "
+            f"{1e9 / TARGET_VECTOR:.0f} ns leave it {budget:.0f})"
+        )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from agents import AGENTS, make_agent
 from agents.evaluation import rollout
 from agents.fixed import best_fixed_path, load_sweep
 from agents.lqr import LQR_PATH, LQRAgent, van_loan
+from agents.resources import POLICY_DIR
 from agents.skyhook import SKYHOOK_PATH, SkyhookAgent
 from tow_env.envs import TowSlipOutVectorEnv
 from tow_env.envs.interface import STATE_SCALES
@@ -254,3 +255,50 @@ def test_sb3_evaluate_policy_drives_the_agents():
             start = done
         assert lengths == [30, 30]
         np.testing.assert_allclose(sorted(rewards), sorted(total), rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in POLICY_DIR.iterdir() if (p / "model.zip").is_file()))
+def test_a_shipped_policys_action_is_its_actor_in_float64(name):
+    """The deterministic action of every shipped policy comes from ``agents.ppo._Actor`` (float64,
+    a fixed order of sums): the actor's layers in float64 by numpy to 1e-12, and torch's float32
+    ``predict`` to float32's rounding over two 64-wide layers (1e-5)."""
+    from torch import nn
+
+    from agents.ppo import PPOAgent, _Actor, _policy_mean
+
+    policy = PPOAgent.load(POLICY_DIR / name).model.policy
+    actor = _Actor.of(policy)
+    assert actor is not None
+    obs = np.random.default_rng(3).normal(0.0, 2.0, (32, policy.observation_space.shape[0])).astype(np.float32)
+    x = obs.astype(np.float64)
+    head = policy.action_net if isinstance(policy.action_net, nn.Sequential) else [policy.action_net]
+    for module in [*policy.mlp_extractor.policy_net, *head]:
+        if isinstance(module, nn.Linear):
+            x = x @ module.weight.detach().double().numpy().T + module.bias.detach().double().numpy()
+        else:
+            assert isinstance(module, nn.Tanh)
+            x = np.tanh(x)
+    expected = np.clip(x, policy.action_space.low, policy.action_space.high)
+    action = _policy_mean(policy, obs, actor)
+    assert action.dtype == np.float64
+    np.testing.assert_allclose(action, expected, rtol=0.0, atol=1e-12)
+    torch_action, _ = policy.predict(obs, deterministic=True)
+    np.testing.assert_allclose(action, torch_action, rtol=0.0, atol=1e-5)
+    assert np.abs(action - torch_action).max() > 0.0  # the float64 actor, not torch's float32 (it differs)
+
+
+def test_an_actor_the_compiled_chain_cannot_compute_is_torchs():
+    """A policy whose actor is not a chain of dense layers with tanh or ReLU (here ELU) is computed
+    by torch, the same bits as ``predict``."""
+    from stable_baselines3 import PPO
+    from torch import nn
+
+    from agents.ppo import _Actor, _policy_mean
+
+    env = gym.make("TowSlipOut-v0")
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8], "activation_fn": nn.ELU}, device="cpu", seed=0)
+    assert _Actor.of(model.policy) is None
+    obs = np.random.default_rng(0).normal(size=(4, *env.observation_space.shape)).astype(np.float32)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(_policy_mean(model.policy, obs, None), expected)
+    env.close()

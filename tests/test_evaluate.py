@@ -301,3 +301,27 @@ def test_policies_scored_in_another_process_equal_those_scored_here(tmp_path):
         if name.endswith(".png"):
             assert (tmp_path / "worker" / name).read_bytes() == (tmp_path / "elsewhere" / name).read_bytes(), name
     assert set(data["worker"]["episodes"]["active"]) == {"passive", "ppo"}
+
+
+def test_the_command_line_runs_again_with_openblass_haswell_kernels(monkeypatch):
+    """``evaluate.main`` from the command line runs itself again with ``OPENBLAS_CORETYPE=Haswell``
+    where the CPU has AVX2 and FMA (Linux, x86-64), never again once it is set, and never when a
+    user set it."""
+    import os
+    import platform
+
+    from agents import evaluate as ev
+
+    monkeypatch.setenv("OPENBLAS_CORETYPE", "SkylakeX")  # a user's choice (or the second run)
+    assert ev._blas_pinned_environ() is None
+    monkeypatch.delenv("OPENBLAS_CORETYPE")
+    cpu = Path("/proc/cpuinfo")
+    flags = set()
+    if cpu.is_file():
+        flags = set(next((x for x in cpu.read_text().splitlines() if x.startswith("flags")), "").split())
+    environ = ev._blas_pinned_environ()
+    if sys.platform == "linux" and platform.machine() == "x86_64" and {"avx2", "fma"} <= flags:
+        assert environ is not None and environ["OPENBLAS_CORETYPE"] == "Haswell"
+        assert {k: v for k, v in environ.items() if k != "OPENBLAS_CORETYPE"} == dict(os.environ)
+    else:
+        assert environ is None

@@ -142,6 +142,41 @@ def test_kept_harmonic_grid_changes_nothing() -> None:
         iso8608_profile("C", [200.0], DX, np.random.default_rng(42))  # checked before the cache: no TypeError
 
 
+def _avx512_dispatch() -> list[str]:
+    """numpy's dispatch targets of AVX-512 this machine has (``numpy.show_runtime``: X86_V4 and after)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    return [f for f in __cpu_dispatch__ if (f == "X86_V4" or f.startswith("AVX512")) and __cpu_features__.get(f)]
+
+
+@pytest.mark.skipif(not _avx512_dispatch(), reason="this CPU has no AVX-512 for numpy to dispatch to")
+def test_a_road_is_the_same_with_and_without_numpys_avx512_code() -> None:
+    """A road's heights do not depend on the SIMD code numpy picks for this CPU (``road._libm_pow``):
+    a profile made with numpy's AVX-512 loops and one made with them disabled
+    (``NPY_DISABLE_CPU_FEATURES``, read when numpy is imported) are the same bits. numpy's ``**``
+    on the harmonic grid gave other last bits on AVX-512 than without it."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import hashlib, numpy as np; from tow_env.road import iso8608_profile; "
+        "print(hashlib.sha256(iso8608_profile('C', 327.66, 0.02, np.random.default_rng(7)).tobytes()).hexdigest())"
+    )
+
+    def profile_hash(disabled: str | None) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
+        if disabled:
+            env["NPY_DISABLE_CPU_FEATURES"] = disabled
+        run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+        return run.stdout.strip()
+
+    here = hashlib.sha256(iso8608_profile("C", 327.66, 0.02, np.random.default_rng(7)).tobytes()).hexdigest()
+    assert profile_hash(None) == here
+    assert profile_hash(" ".join(_avx512_dispatch())) == here
+
+
 def test_wheel_delay_integer_shift() -> None:
     prof = iso8608_profile("C", 100.0, 0.02, np.random.default_rng(1))
     v, dt = 2.0, 0.01  # 0.02 m per step

@@ -134,9 +134,10 @@ def test_end_to_end_writes_a_loadable_policy(run):
     assert np.all(np.abs(far) < 1.0)
     single, _ = agent.predict(obs[0], deterministic=True)
     np.testing.assert_allclose(single, action[0], rtol=1e-6)
-    # the saved VecNormalize observation statistics are applied before the policy
+    # the saved VecNormalize observation statistics are applied before the policy (the agent's
+    # float64 actor, agents.ppo._Actor, and torch's float32 predict: float32's rounding apart)
     expected, _ = agent.model.predict(agent.normalize_obs(obs), deterministic=True)
-    np.testing.assert_allclose(action, np.clip(expected, -1, 1), rtol=1e-6)
+    np.testing.assert_allclose(action, np.clip(expected, -1, 1), rtol=0.0, atol=1e-5)
     assert not np.allclose(agent.normalize_obs(obs), obs)
     assert PPOAgent.load(run_dir / "best").model.observation_space == agent.model.observation_space
 

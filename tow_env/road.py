@@ -132,6 +132,21 @@ class _Grid(NamedTuple):
     half: np.ndarray  # A_i / 2: a cell's coefficient is A_i (-1j) e^{i phi} / 2 (``_spectrum_cells``)
 
 
+def _libm_pow(x: np.ndarray, p: float) -> np.ndarray:
+    """``x ** p`` element by element through the C library's ``pow`` (``math.pow``).
+
+    numpy's ``**`` takes other code on other CPUs: on one with AVX-512 (numpy's ``X86_V4``
+    dispatch) its vectorised power rounds the last bit of some harmonics otherwise than libm's
+    ``pow``, which numpy calls on a CPU without it. Every road's heights then differ in their last
+    bits, and the contact-rich tasks' episodes carry them into the leaderboard's printed digits
+    (``tests/test_road.py`` synthesises a road with numpy's AVX-512 code on and off). The grid is
+    computed once per road setting (``_harmonic_grid`` is cached), so the scalar calls cost
+    nothing that counts; they give the bits numpy gives without AVX-512, so no road changed on
+    a machine without it.
+    """
+    return np.fromiter((math.pow(v, p) for v in x.tolist()), dtype=np.float64, count=x.size)
+
+
 # An entry is 40 B a harmonic: 37 kB for an env's 16384-point road of 0.02 m, 2.4 MB for 20 km.
 @functools.lru_cache(maxsize=16)
 def _harmonic_grid(road_class: str, length: float, dx: float, n_min: float, n_max: float) -> _Grid:
@@ -149,7 +164,7 @@ def _harmonic_grid(road_class: str, length: float, dx: float, n_min: float, n_ma
     freqs = i * dn
     keep = (freqs >= n_min * (1 - _REL_TOL)) & (freqs <= n_max * (1 + _REL_TOL))
     freqs = freqs[keep]
-    amps = np.sqrt(2.0 * g0 * (freqs / N0) ** (-WAVINESS) * dn)
+    amps = np.sqrt(2.0 * g0 * _libm_pow(freqs / N0, -WAVINESS) * dn)
     cells = np.rint(freqs * n_fft * dx).astype(np.int64)
     # irfft(norm="forward"): x_k = X_0 + 2 Re sum X_i e^{2 pi i ik/N} + Re(X_{N/2}) (-1)^k, so an
     # interior cell needs X_i = A (-1j) e^{i phi} / 2, the Nyquist cell A sin(phi) (counted once).
