@@ -26,7 +26,8 @@ from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from torch import nn
 
-from tow_env._jit import jit
+from tow_env._jit import bits_float, jit_ieee, jit_inline
+from tow_env.dynamics import INV_LN2, LN2_HI, LN2_LO
 
 from .base import Agent
 
@@ -92,36 +93,88 @@ def _mean_is_the_action(policy: Any) -> bool:
 
 # Activations the compiled actor computes (``_ACTIVATIONS``' codes in ``_mlp_rows``).
 _ACTIVATIONS = {nn.Identity: 0, nn.Tanh: 1, nn.ReLU: 2}
+# (e^r - 1) / r = sum r^k / (k + 1)!, highest power first, to r^13: the next term is below
+# 1.2e-17 of the sum for |r| <= ln(2) / 2.
+_EXPM1_TAYLOR = tuple(1.0 / math.factorial(k + 1) for k in range(13, -1, -1))
+_TANH_ONE = 20.0  # tanh(x) rounds to 1 for x >= 19.06: 1 - tanh(20) = 8.5e-18, below half an ulp of 1
 
 
-@jit
+@jit_inline
+def _tanh(x):  # pragma: no cover - compiled
+    """``tanh x`` as arithmetic, ``expm1(2|x|) / (expm1(2|x|) + 2)`` with the sign of ``x``, for the
+    reason of ``tow_env.dynamics.rod_power``: libm's ``tanh`` is a call per element that no loop
+    vectorises (it took 80 % of a batch's actions), this is a few dozen operations that do, the
+    same IEEE operations on every CPU. ``expm1(y) = 2^k expm1(r) + (2^k - 1)`` with
+    ``y = k ln 2 + r``, ``|r| <= ln(2) / 2`` (both terms exact but for one rounding each). Within
+    4 ulp of the C library's ``tanh`` (``tests/test_agents.py``); NaN stays NaN."""
+    ax = abs(x)
+    ax = _TANH_ONE if ax > _TANH_ONE else ax
+    y = 2.0 * ax
+    k = np.floor(y * INV_LN2 + 0.5)
+    r = (y - k * LN2_HI) - k * LN2_LO
+    # Horner's steps written out: a loop over the tuple, even of constant length, is a loop
+    # inside the caller's loop over outputs, which then stays scalar (measured: no packed
+    # arithmetic in its machine code).
+    c = _EXPM1_TAYLOR
+    q = c[0] * r + c[1]
+    q = q * r + c[2]
+    q = q * r + c[3]
+    q = q * r + c[4]
+    q = q * r + c[5]
+    q = q * r + c[6]
+    q = q * r + c[7]
+    q = q * r + c[8]
+    q = q * r + c[9]
+    q = q * r + c[10]
+    q = q * r + c[11]
+    q = q * r + c[12]
+    q = q * r + c[13]
+    scale = bits_float(np.int64(k + 1023.0) << 52)  # 2^k, k in [0, 58]
+    em = scale * (r * q) + (scale - 1.0)
+    return math.copysign(em / (em + 2.0), x)
+
+
+@jit_ieee
 def _mlp_rows(x, params, layers, out):  # pragma: no cover - compiled
-    """``out[r] = layer_L(... layer_1(x[r]))`` in float64, each layer's output ``j`` the bias plus
+    """``out[r] = layer_L(... layer_1(x[r]))`` in float64: each layer's output ``j`` the bias plus
     ``w[j, i] x[i]`` summed over ``i`` in order, then its activation (``layers`` rows: inputs,
-    outputs, weights' and biases' offsets in ``params``, activation code of ``_ACTIVATIONS``)."""
+    outputs, the offsets in ``params`` of the weights, stored transposed (``w[j, i]`` at
+    ``i * outputs + j``), and of the biases, the activation's code in ``_ACTIVATIONS``).
+
+    The loop over the outputs ``j`` is innermost: every output's sum still runs over ``i`` in
+    order (no sum is reassociated, so the bits are the same on every CPU and for any batch),
+    and the compiler vectorises across outputs, for one row as for a batch. ``jit_ieee``: the one
+    division (``_tanh``'s, by at least 2) needs no zero check, which would keep its loop scalar."""
+    n_rows = x.shape[0]
     width = 1
     for k in range(layers.shape[0]):
         width = max(width, layers[k, 0], layers[k, 1])
-    a = np.empty(width)
-    b = np.empty(width)
-    for r in range(x.shape[0]):
-        for i in range(x.shape[1]):
-            a[i] = x[r, i]
-        for k in range(layers.shape[0]):
-            n_in, n_out, w0, b0, act = layers[k, 0], layers[k, 1], layers[k, 2], layers[k, 3], layers[k, 4]
+    a = np.empty((n_rows, width))
+    b = np.empty((n_rows, width))
+    a[:, : x.shape[1]] = x
+    for k in range(layers.shape[0]):
+        n_in, n_out, w0, b0, act = layers[k, 0], layers[k, 1], layers[k, 2], layers[k, 3], layers[k, 4]
+        # Views of the layer, so that the loops index by ``i`` and ``j`` alone: ``params[w0 + ...]``
+        # would carry numba's check for a negative index, and the loop would gather, not load
+        # (measured: 2-4x slower).
+        w = params[w0 : w0 + n_in * n_out].reshape((n_in, n_out))
+        bias = params[b0 : b0 + n_out]
+        for r in range(n_rows):
             for j in range(n_out):
-                s = params[b0 + j]
-                row = w0 + j * n_in
-                for i in range(n_in):
-                    s += params[row + i] * a[i]
-                if act == 1:
-                    s = math.tanh(s)
-                elif act == 2 and s < 0.0:
-                    s = 0.0
-                b[j] = s
-            a, b = b, a
-        for j in range(out.shape[1]):
-            out[r, j] = a[j]
+                b[r, j] = bias[j]
+            for i in range(n_in):
+                ai = a[r, i]
+                for j in range(n_out):
+                    b[r, j] += w[i, j] * ai
+            if act == 1:
+                for j in range(n_out):
+                    b[r, j] = _tanh(b[r, j])
+            elif act == 2:
+                for j in range(n_out):
+                    if b[r, j] < 0.0:
+                        b[r, j] = 0.0
+        a, b = b, a
+    out[:, :] = a[:, : out.shape[1]]
 
 
 class _Actor:
@@ -133,8 +186,8 @@ class _Actor:
     otherwise; in the contact-rich tasks those bits grow into the leaderboard's printed digits
     (measured: 12 PPO rows of ``evaluate.py --suite`` moved between an AMD AVX2 and an Intel
     AVX-512 machine). The same weights in float64, summed in a fixed order without reassociation
-    (numba keeps IEEE order unless told otherwise) and with libm's ``tanh``, give the same bits on
-    every CPU. The actions agree with torch's float32 ones to its rounding (``tests/test_train.py``).
+    (numba keeps IEEE order unless told otherwise) and with a ``tanh`` of IEEE operations
+    (``_tanh``), give the same bits on every CPU. The actions agree with torch's float32 ones to its rounding (``tests/test_train.py``).
     """
 
     def __init__(self, params: np.ndarray, layers: np.ndarray) -> None:
@@ -163,7 +216,7 @@ class _Actor:
         params, layers, at = [], [], 0
         for w, b, act in dense:
             layers.append([w.shape[1], w.shape[0], at, at + w.size, act])
-            params += [w.ravel(), b]
+            params += [w.T.ravel(), b]  # transposed: _mlp_rows' layout
             at += w.size + b.size
         return cls(np.ascontiguousarray(np.concatenate(params)), np.array(layers, dtype=np.int64))
 

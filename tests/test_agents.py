@@ -287,6 +287,76 @@ def test_a_shipped_policys_action_is_its_actor_in_float64(name):
     assert np.abs(action - torch_action).max() > 0.0  # the float64 actor, not torch's float32 (it differs)
 
 
+def test_the_actors_tanh_is_libms_to_a_few_ulp():
+    """``agents.ppo._tanh`` (arithmetic, so that the actor's loop over a layer's outputs
+    vectorises) against the C library's ``tanh``: within 4 ulp from tiny to saturated arguments,
+    most values exact; signed zeros, the infinities and NaN as libm gives them."""
+    import numba
+
+    from agents.ppo import _tanh
+
+    @numba.njit
+    def tanh_all(x):
+        out = np.empty(x.size)
+        for i in range(x.size):
+            out[i] = _tanh(x[i])
+        return out
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate(
+        [rng.normal(0.0, 3.0, 50_000), rng.uniform(-0.6, 0.6, 50_000), 10.0 ** rng.uniform(-300.0, 1.5, 20_000)]
+    )
+    x = np.concatenate([x, -x, [18.9, 19.1, 20.0, 20.5, 1e300, 5e-324]])
+    ref = np.array([math.tanh(v) for v in x])
+    got = tanh_all(x)
+    ulp = np.abs(got - ref) / np.spacing(np.abs(ref))
+    assert ulp.max() <= 4.0 and (got == ref).mean() > 0.7, ulp.max()
+    special = tanh_all(np.array([0.0, -0.0, np.inf, -np.inf, np.nan]))
+    assert special[:4].tolist() == [0.0, 0.0, 1.0, -1.0] and np.signbit(special[:2]).tolist() == [False, True]
+    assert np.isnan(special[4])
+
+
+def test_an_actors_action_for_one_row_is_the_same_in_any_batch():
+    """Each row of the float64 actor's batch is computed alone, in the same order: one row gives the
+    bits it gives among 1, 7 or 720 others (as the single env and the vector env must)."""
+    from agents.ppo import PPOAgent, _Actor
+
+    policy = PPOAgent.load(POLICY_DIR / "ppo_active").model.policy
+    actor = _Actor.of(policy)
+    obs = np.random.default_rng(5).normal(0.0, 2.0, (720, policy.observation_space.shape[0])).astype(np.float32)
+    batch = actor(obs)
+    for rows in (slice(0, 1), slice(3, 10), slice(700, 720)):
+        assert np.array_equal(actor(obs[rows]).view(np.int64), batch[rows].view(np.int64))
+    assert np.array_equal(actor(obs[5]).view(np.int64), batch[5:6].view(np.int64))
+
+
+def test_the_actor_uncompiled_gives_the_compiled_bits():
+    """``NUMBA_DISABLE_JIT=1`` runs the actor's source as plain Python: the same actions, bit for bit
+    (one copy of its arithmetic, as of the physics)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np; from agents.ppo import PPOAgent, _Actor; from agents.resources import POLICY_DIR; "
+        "p = PPOAgent.load(POLICY_DIR / 'ppo_active').model.policy; "
+        "o = np.random.default_rng(5).normal(0.0, 2.0, (6, p.observation_space.shape[0])).astype(np.float32); "
+        "print(_Actor.of(p)(o).view(np.int64).tolist())"
+    )
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            env={**os.environ, "NUMBA_DISABLE_JIT": flag},
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        for flag in ("1", "0")
+    ]
+    assert all(r.returncode == 0 for r in runs), [r.stderr[-2000:] for r in runs]
+    assert runs[0].stdout == runs[1].stdout and runs[0].stdout.strip()
+
+
 def test_an_actor_the_compiled_chain_cannot_compute_is_torchs():
     """A policy whose actor is not a chain of dense layers with tanh or ReLU (here ELU) is computed
     by torch, the same bits as ``predict``."""
