@@ -103,8 +103,9 @@ _TANH_ONE = 20.0  # tanh(x) rounds to 1 for x >= 19.06: 1 - tanh(20) = 8.5e-18, 
 def _tanh(x):  # pragma: no cover - compiled
     """``tanh x`` as arithmetic, ``expm1(2|x|) / (expm1(2|x|) + 2)`` with the sign of ``x``, for the
     reason of ``tow_env.dynamics.rod_power``: libm's ``tanh`` is a call per element that no loop
-    vectorises (it took 80 % of a batch's actions), this is a few dozen operations that do, the
-    same IEEE operations on every CPU. ``expm1(y) = 2^k expm1(r) + (2^k - 1)`` with
+    vectorises, this is a few dozen operations that do (6,400 values, a batch of 50 rows' two
+    64-wide layers: 48 us by libm, 7.9 us by this, in a scratch timing), the same IEEE
+    operations on every CPU. ``expm1(y) = 2^k expm1(r) + (2^k - 1)`` with
     ``y = k ln 2 + r``, ``|r| <= ln(2) / 2`` (both terms exact but for one rounding each). Within
     4 ulp of the C library's ``tanh`` (``tests/test_agents.py``); NaN stays NaN."""
     ax = abs(x)
@@ -112,9 +113,10 @@ def _tanh(x):  # pragma: no cover - compiled
     y = 2.0 * ax
     k = np.floor(y * INV_LN2 + 0.5)
     r = (y - k * LN2_HI) - k * LN2_LO
-    # Horner's steps written out: a loop over the tuple, even of constant length, is a loop
-    # inside the caller's loop over outputs, which then stays scalar (measured: no packed
-    # arithmetic in its machine code).
+    # Horner's steps written out: a loop over the tuple vectorises with its caller's loop over
+    # outputs only if LLVM unrolls it fully, which it did for 12 and 14 terms and not for 16 or
+    # 17 (scratch builds: no packed arithmetic in the machine code); written out, it does not
+    # hang on that heuristic.
     c = _EXPM1_TAYLOR
     q = c[0] * r + c[1]
     q = q * r + c[2]
@@ -187,7 +189,8 @@ class _Actor:
     (measured: 12 PPO rows of ``evaluate.py --suite`` moved between an AMD AVX2 and an Intel
     AVX-512 machine). The same weights in float64, summed in a fixed order without reassociation
     (numba keeps IEEE order unless told otherwise) and with a ``tanh`` of IEEE operations
-    (``_tanh``), give the same bits on every CPU. The actions agree with torch's float32 ones to its rounding (``tests/test_train.py``).
+    (``_tanh``), give the same bits on every CPU. The actions agree with torch's float32 ones to
+    its rounding (``tests/test_train.py``).
     """
 
     def __init__(self, params: np.ndarray, layers: np.ndarray) -> None:
