@@ -193,9 +193,17 @@ class _Actor:
     its rounding (``tests/test_train.py``).
     """
 
-    def __init__(self, params: np.ndarray, layers: np.ndarray) -> None:
+    def __init__(self, params: np.ndarray, layers: np.ndarray, sources: list[th.Tensor]) -> None:
         self.params, self.layers = params, layers
         self.n_out = int(layers[-1, 1])
+        self._sources = sources  # the torch weights copied, and their in-place change counters then
+        self._versions = [t._version for t in sources]
+
+    def is_current(self) -> bool:
+        """Whether none of the weights copied has changed since: torch counts every in-place change
+        of a tensor (an optimiser's step, ``load_state_dict``, SB3's ``set_parameters``), so a model
+        trained on after the copy is caught."""
+        return all(t._version == v for t, v in zip(self._sources, self._versions))
 
     @classmethod
     def of(cls, policy: ActorCriticPolicy) -> "_Actor | None":
@@ -206,8 +214,10 @@ class _Actor:
         head = policy.action_net if isinstance(policy.action_net, nn.Sequential) else [policy.action_net]
         modules = [*policy.mlp_extractor.policy_net, *head]
         dense: list[list[Any]] = []  # [weight, bias, activation code]
+        sources: list[th.Tensor] = []
         for module in modules:
             if isinstance(module, nn.Linear):
+                sources += [p for p in (module.weight, module.bias) if p is not None]
                 bias = module.bias if module.bias is not None else th.zeros(module.out_features)
                 dense.append([module.weight.detach().double().numpy(), bias.detach().double().numpy(), 0])
             elif type(module) in _ACTIVATIONS and dense and dense[-1][2] == 0:
@@ -221,7 +231,7 @@ class _Actor:
             layers.append([w.shape[1], w.shape[0], at, at + w.size, act])
             params += [w.T.ravel(), b]  # transposed: _mlp_rows' layout
             at += w.size + b.size
-        return cls(np.ascontiguousarray(np.concatenate(params)), np.array(layers, dtype=np.int64))
+        return cls(np.ascontiguousarray(np.concatenate(params)), np.array(layers, dtype=np.int64), sources)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(obs, dtype=np.float64).reshape(-1, int(self.layers[0, 0]))
@@ -267,7 +277,9 @@ class PPOAgent(Agent):
         super().__init__(config["settings"]["env_kwargs"])
         self.model, self.obs_rms, self.clip_obs, self.epsilon = model, obs_rms, float(clip_obs), float(epsilon)
         self.config, self.policy_dir = config, Path(policy_dir)
-        self._actor: _Actor | None | bool = False  # the compiled deterministic actor, made at the first act
+        # (the policy, its compiled deterministic actor or None: ``_Actor.of``), made at the first act
+        # and again when the policy or its weights changed
+        self._actor: tuple[ActorCriticPolicy, _Actor | None] | None = None
         expected = model.observation_space.shape
         if expected != (self.layout.n_obs,):
             raise ValueError(
@@ -338,9 +350,10 @@ class PPOAgent(Agent):
     def _act(self, obs: np.ndarray, state: np.ndarray | None) -> tuple[np.ndarray, None]:
         policy = self.model.policy
         if self.deterministic and _mean_is_the_action(policy):
-            if self._actor is False:  # not yet looked at
-                self._actor = _Actor.of(policy)
-            action = _policy_mean(policy, self.normalize_obs(obs), self._actor)
+            made = self._actor
+            if made is None or made[0] is not policy or (made[1] is not None and not made[1].is_current()):
+                made = self._actor = (policy, _Actor.of(policy))
+            action = _policy_mean(policy, self.normalize_obs(obs), made[1])
         else:
             action, _ = self.model.predict(self.normalize_obs(obs), deterministic=self.deterministic)
         return np.asarray(action, dtype=np.float64), None

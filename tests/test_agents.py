@@ -330,6 +330,30 @@ def test_an_actors_action_for_one_row_is_the_same_in_any_batch():
     assert np.array_equal(actor(obs[5]).view(np.int64), batch[5:6].view(np.int64))
 
 
+def test_an_agents_actor_follows_its_policys_weights_when_they_change():
+    """The float64 actor is a copy of the policy's weights: after an in-place change (an optimiser's
+    step) or ``load_state_dict``, the agent acts with the new weights, as torch's ``predict`` does."""
+    import torch as th
+
+    from agents.ppo import PPOAgent
+
+    agent = PPOAgent.load(POLICY_DIR / "ppo_clamp")
+    policy = agent.model.policy
+    obs = np.random.default_rng(2).normal(0.0, 1.0, (5, agent.layout.n_obs))
+    before, _ = agent.predict(obs, deterministic=True)
+    saved = {k: v.clone() for k, v in policy.state_dict().items()}
+    with th.no_grad():
+        for p in policy.action_net.parameters():
+            p.mul_(-1.0)
+    flipped, _ = agent.predict(obs, deterministic=True)
+    expected, _ = agent.model.predict(agent.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(flipped, expected, rtol=0.0, atol=1e-5)
+    assert np.abs(flipped - before).max() > 0.1
+    policy.load_state_dict(saved)
+    again, _ = agent.predict(obs, deterministic=True)
+    assert np.array_equal(again, before)
+
+
 def test_the_actor_uncompiled_gives_the_compiled_bits():
     """``NUMBA_DISABLE_JIT=1`` runs the actor's source as plain Python: the same actions, bit for bit
     (one copy of its arithmetic, as of the physics)."""
